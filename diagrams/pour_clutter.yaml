@@ -1,0 +1,24 @@
+# Pouring in clutter: the brown mug among random clutter, fruit and a cup.
+random_seed: 2
+task: pour
+held: {kind: bottle, num_almonds: 8}
+objects:
+  - name: mug
+    kind: mug
+    variant: brown
+    role: target
+    region: {low: [0.78, -0.30, -40], high: [0.95, -0.05, 40]}
+  - name: apple
+    kind: fruit
+    variant: apple
+    role: clutter
+    region: {low: [0.70, -0.40, -180], high: [1.05, 0.25, 180]}
+  - name: purple_cup
+    kind: cup
+    variant: purple_cup
+    role: clutter
+    region: {low: [0.70, -0.40, -180], high: [1.05, 0.25, 180]}
+clutter:
+  count_min: 4
+  count_max: 7
+  region: {low: [0.68, -0.42, -180], high: [1.08, 0.28, 180]}

@@ -1,0 +1,15 @@
+# Pouring with a distractor: the brown target mug and a pink mug beside it.
+random_seed: 1
+task: pour
+held: {kind: bottle, num_almonds: 8}
+objects:
+  - name: mug
+    kind: mug
+    variant: brown
+    role: target
+    region: {low: [0.78, -0.30, -40], high: [0.95, -0.05, 40]}
+  - name: distractor_mug
+    kind: mug
+    variant: pink
+    role: distractor
+    region: {low: [0.75, -0.35, -60], high: [1.00, 0.15, 60]}

@@ -1,0 +1,147 @@
+"""MakeObjAttnDiagram: the PR2 tabletop world as one Drake Diagram.
+
+Subsystems (all named): ``plant`` (MultibodyPlant, discrete), ``scene_graph``,
+``camera`` (the head RgbdSensor, sample-and-hold at scenario.camera.fps) and,
+when a Meshcat is given, ``meshcat_visualizer``.
+
+Exported ports (stable names used by later issues and the CLI):
+
+* inputs: ``pr2.actuation`` (7 right-arm torques [N m], chain order)
+* outputs: ``camera.rgb_image`` (ImageRgba8U), ``camera.depth_image``
+  (ImageDepth32F), ``camera.label_image`` (ImageLabel16I), ``camera.body_pose``
+  (X_WB of the camera body), ``pr2.state`` (q, v of the 7 arm joints),
+  ``plant.state``, ``plant.body_poses``, ``query_object``,
+  ``contact_results``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import (
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    Role,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.sensors import CameraInfo, RgbdSensor, RgbdSensorDiscrete
+
+from drake_objattn.scenario import CameraConfig, Scenario
+from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
+from drake_objattn.world.scene import World, add_world
+
+RENDERER_NAME = "objattn_vtk"
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjAttnStation:
+    """The built diagram and handles into it."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    world: World
+    camera_info: CameraInfo
+    X_WC: RigidTransform  # head camera (optical frame) in the world at the default state
+    meshcat_visualizer: MeshcatVisualizer | None
+    scenario: Scenario
+
+
+def make_camera_info(camera: CameraConfig) -> CameraInfo:
+    """Ideal pinhole with the configured horizontal FOV, square pixels and the
+    principal point at the image centre."""
+    focal = camera.width / (2.0 * np.tan(np.deg2rad(camera.horizontal_fov_deg) / 2.0))
+    return CameraInfo(width=camera.width, height=camera.height, focal_x=focal, focal_y=focal,
+                      center_x=camera.width / 2.0 - 0.5, center_y=camera.height / 2.0 - 0.5)
+
+
+def _add_camera(builder, plant, scene_graph, world: World, camera: CameraConfig):
+    info = make_camera_info(camera)
+    core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(camera.clip_near, camera.clip_far),
+                            RigidTransform())
+    color = ColorRenderCamera(core, False)
+    depth = DepthRenderCamera(core, DepthRange(camera.clip_near, camera.clip_far))
+    frame = world.pr2.frame(camera.frame)
+    X_BC = frame.GetFixedPoseInBodyFrame()
+    parent_id = plant.GetBodyFrameIdOrThrow(frame.body().index())
+    sensor = RgbdSensor(parent_id=parent_id, X_PB=X_BC, color_camera=color, depth_camera=depth)
+    discrete = builder.AddNamedSystem(
+        "camera", RgbdSensorDiscrete(sensor=sensor, period=1.0 / camera.fps,
+                                     render_label_image=True))
+    builder.Connect(scene_graph.get_query_output_port(), discrete.query_object_input_port())
+    return discrete, info
+
+
+def _set_default_arm_and_almonds(plant: MultibodyPlant, world: World) -> None:
+    """Arm at q0; almonds at their start offsets in the bottle at that posture."""
+    for name, q in zip(RIGHT_ARM_JOINTS, world.pr2.q0):
+        plant.GetJointByName(name, world.pr2.arm_instance).set_default_angle(q)
+    if not world.almonds:
+        return
+    context = plant.CreateDefaultContext()
+    X_WB = plant.EvalBodyPoseInWorld(context, world.held_body)
+    for body, p_BA in zip(world.almonds, world.almond_offsets):
+        plant.SetDefaultFreeBodyPose(body, X_WB @ RigidTransform(p_BA))
+
+
+def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) -> ObjAttnStation:
+    """Builds plant + scene graph + head camera (+ Meshcat) for `scenario`."""
+    builder = DiagramBuilder()
+    plant_config = MultibodyPlantConfig(time_step=scenario.plant_time_step,
+                                        discrete_contact_approximation="lagged")
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
+
+    world = add_world(plant, scenario)
+    arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(world.pr2.arm_instance)]
+    filter_collisions_within(plant, scene_graph, [*world.pr2.collision_bodies, *arm_bodies])
+    plant.Finalize()
+    _set_default_arm_and_almonds(plant, world)
+
+    camera, info = _add_camera(builder, plant, scene_graph, world, scenario.camera)
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, prefix="visual"))
+        visualizer.set_name("meshcat_visualizer")
+
+    builder.ExportInput(plant.get_actuation_input_port(world.pr2.arm_instance), "pr2.actuation")
+    builder.ExportOutput(plant.get_state_output_port(world.pr2.arm_instance), "pr2.state")
+    builder.ExportOutput(plant.get_state_output_port(), "plant.state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "plant.body_poses")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
+    builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")
+    builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")
+    builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.body_pose")
+
+    diagram = builder.Build()
+    diagram.set_name(f"objattn_{scenario.task}")
+
+    context = plant.CreateDefaultContext()
+    frame = world.pr2.frame(scenario.camera.frame)
+    X_WC = plant.CalcRelativeTransform(context, plant.world_frame(), frame)
+    return ObjAttnStation(diagram=diagram, plant=plant, scene_graph=scene_graph, world=world,
+                          camera_info=info, X_WC=X_WC, meshcat_visualizer=visualizer,
+                          scenario=scenario)

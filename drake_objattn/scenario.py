@@ -1,0 +1,289 @@
+"""Typed scenario description, loaded from YAML with Drake's typed loader.
+
+A scenario is everything needed to build one world: the PR2's posture, the
+table, the head camera, the held bottle with its almonds, and the objects on
+the table. One ``random_seed`` feeds all randomness (random placement regions,
+clutter shapes and colours, textures), so the same file gives the same world.
+
+Example (see diagrams/pour.yaml)::
+
+    random_seed: 0
+    objects:
+      - name: mug
+        kind: mug
+        variant: brown
+        region: {low: [0.80, -0.20, -30], high: [0.90, -0.05, 30]}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import field
+from pathlib import Path
+
+import numpy as np
+
+#: Object kinds a scenario may place, and what `variant` means for each.
+OBJECT_KINDS = {
+    "mug": "a MUG_PRESETS name (brown, pink, white, blue, black_and_white, tall_green, short_red)",
+    "cup": "a CUP_PRESETS name (orange_cup, green_cup, purple_cup)",
+    "fruit": "orange, lemon, lime, apple or apricot",
+    "dustpan": "ignored",
+    "sweeper": "ignored",
+    "clutter": "ignored (a random clutter shape drawn from the scenario seed)",
+    "mesh": "ignored (a user mesh: set `mesh`)",
+}
+
+
+@dataclasses.dataclass
+class PlacementRegion:
+    """Uniform box of (x [m], y [m], yaw [deg]) on the table top, world frame."""
+
+    low: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    high: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclasses.dataclass
+class MeshFile:
+    """A user-supplied mesh (OBJ, or anything Drake's Mesh reads)."""
+
+    # Path to the mesh file; relative paths are resolved against the YAML file.
+    path: str = ""
+    # Uniform scale applied to the mesh.
+    scale: float = 1.0
+    # Colour (r, g, b, a in [0, 1]) used when the file carries no material.
+    rgba: list[float] = field(default_factory=lambda: [0.6, 0.6, 0.6, 1.0])
+    # Mass [kg]; the inertia is that of a solid box of the mesh's bounding box.
+    mass: float = 0.2
+
+
+@dataclasses.dataclass
+class ObjectPlacement:
+    """One object on the table."""
+
+    # Unique model-instance name (also the label in the label image).
+    name: str = ""
+    # One of OBJECT_KINDS.
+    kind: str = "mug"
+    # The preset within the kind (see OBJECT_KINDS).
+    variant: str = ""
+    # Role in the task: target, distractor or clutter (used by later issues).
+    role: str = "target"
+    # Fixed (x, y, yaw_deg) on the table, used when `region` is not given.
+    xy_yaw: list[float] = field(default_factory=lambda: [0.85, -0.1, 0.0])
+    # When set, (x, y, yaw) is drawn uniformly from it with the scenario seed.
+    region: PlacementRegion | None = None
+    # Weld the object to the table instead of letting it move freely.
+    welded: bool = False
+    # For kind == "mesh": the file to load.
+    mesh: MeshFile | None = None
+
+
+@dataclasses.dataclass
+class ClutterConfig:
+    """Random clutter shapes, count drawn from [count_min, count_max]."""
+
+    count_min: int = 0
+    count_max: int = 0
+    region: PlacementRegion = field(
+        default_factory=lambda: PlacementRegion(low=[0.65, -0.40, -180], high=[1.05, 0.30, 180])
+    )
+
+
+@dataclasses.dataclass
+class Pr2Config:
+    """Posture of the parts of the PR2 that do not move, and the arm's start."""
+
+    # Path of the facts table; empty = models/pr2/pr2_facts.yaml.
+    facts_file: str = ""
+    # Base pose in the world: (x [m], y [m], yaw [deg]).
+    base_xy_yaw: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Spine height [m], in [0, 0.33]; welded.
+    torso_lift: float = 0.3
+    # Head pan (positive = look left) and tilt (positive = look down) [rad]; welded.
+    head_pan: float = 0.0
+    head_tilt: float = 0.85
+    # Initial right-arm joint angles [rad], chain order (RIGHT_ARM_JOINTS).
+    right_arm_q0: list[float] = field(
+        default_factory=lambda: [-0.35, 0.45, 0.0, -0.75, 0.0, -0.25, 0.0]
+    )
+    # Welded left-arm posture [rad], chain order: tucked up and out of view.
+    left_arm_q: list[float] = field(
+        default_factory=lambda: [1.9, 1.2, 1.6, -2.0, 0.0, -0.5, 0.0]
+    )
+    # Finger opening of both grippers [rad], welded (0 = closed, 0.548 = open).
+    finger_angle: float = 0.25
+    # Counterbalance model of the right arm: "gravity_off" (arm and what it
+    # holds feel no gravity, like every PR2 simulator) or "none".
+    counterbalance: str = "gravity_off"
+
+
+@dataclasses.dataclass
+class CameraConfig:
+    """The head RGB-D camera (an ideal pinhole)."""
+
+    # Name of the optical frame in the facts table that the camera sits at.
+    frame: str = "head_mount_kinect_rgb_optical_frame"
+    width: int = 320
+    height: int = 240
+    # Horizontal field of view [deg] (the Kinect's is 57).
+    horizontal_fov_deg: float = 57.0
+    clip_near: float = 0.05
+    clip_far: float = 5.0
+    # Rendering rate [Hz] of the published images.
+    fps: float = 10.0
+
+
+@dataclasses.dataclass
+class TableConfig:
+    """A box table in front of the robot; its top is where objects rest."""
+
+    # Centre of the table top (x, y) and the height of the top [m].
+    center_xy: list[float] = field(default_factory=lambda: [0.9, 0.0])
+    top_height: float = 0.62
+    # Size of the top (x, y) [m] and its thickness.
+    size_xy: list[float] = field(default_factory=lambda: [0.7, 1.2])
+    thickness: float = 0.04
+    rgba: list[float] = field(default_factory=lambda: [0.82, 0.78, 0.70, 1.0])
+
+
+@dataclasses.dataclass
+class HeldObjectConfig:
+    """What the right gripper holds: the pouring bottle (with almonds inside)
+    or the sweeping tool. It is welded to the gripper and shares the arm's
+    counterbalance (no gravity), so it does not make the arm sag."""
+
+    # bottle | sweeper | none
+    kind: str = "bottle"
+    # Almonds: small spheres that start inside the bottle (kind bottle only).
+    num_almonds: int = 8
+    almond_radius: float = 0.006
+    almond_mass: float = 0.0012
+
+
+@dataclasses.dataclass
+class Scenario:
+    """Everything needed to build one world."""
+
+    # The only source of randomness: placement regions, clutter, textures.
+    random_seed: int = 0
+    # Task name (pour or sweep); used by later issues' experts and costs.
+    task: str = "pour"
+    # Discrete plant step [s].
+    plant_time_step: float = 0.005
+    # Default simulation length [s] for `objattn simulate`.
+    simulation_duration: float = 2.0
+    pr2: Pr2Config = field(default_factory=Pr2Config)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    table: TableConfig = field(default_factory=TableConfig)
+    held: HeldObjectConfig = field(default_factory=HeldObjectConfig)
+    objects: list[ObjectPlacement] = field(default_factory=list)
+    clutter: ClutterConfig = field(default_factory=ClutterConfig)
+    # Directory of the YAML file (set by the loader; resolves relative paths).
+    source_dir: str = ""
+
+
+class ScenarioError(ValueError):
+    """A scenario file or text that cannot be used, with the reason."""
+
+
+def load_scenario(
+    *, filename: str | Path | None = None, text: str | None = None, name: str | None = None
+) -> Scenario:
+    """Loads a Scenario from a YAML file or text and validates it.
+
+    `name` selects a top-level key (a file may hold several scenarios).
+    Unknown keys, wrong types and missing mesh files raise ScenarioError naming
+    the key or path and the file.
+    """
+    from pydrake.common.yaml import yaml_load_typed
+
+    if (filename is None) == (text is None):
+        raise ScenarioError("give exactly one of filename= or text=")
+    where = str(filename) if filename is not None else "<scenario text>"
+    if filename is not None and not Path(filename).is_file():
+        raise ScenarioError(f"scenario file not found: {filename}")
+    try:
+        kwargs = {"filename": str(filename)} if filename is not None else {"data": text}
+        scenario = yaml_load_typed(schema=Scenario, child_name=name, **kwargs)
+    except (RuntimeError, TypeError, ValueError, KeyError) as e:
+        raise ScenarioError(f"{where}: {e}") from None
+    scenario.source_dir = str(Path(filename).resolve().parent) if filename is not None else ""
+    validate_scenario(scenario, where=where)
+    return scenario
+
+
+def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
+    """Range and consistency checks the YAML loader cannot express."""
+
+    def fail(key: str, msg: str):
+        raise ScenarioError(f"{where}: {key}: {msg}")
+
+    if not 0.0 <= scenario.pr2.torso_lift <= 0.33:
+        fail("pr2.torso_lift", f"{scenario.pr2.torso_lift!r} must be in [0, 0.33] m")
+    if len(scenario.pr2.right_arm_q0) != 7:
+        fail("pr2.right_arm_q0", f"needs 7 angles, got {len(scenario.pr2.right_arm_q0)}")
+    if len(scenario.pr2.left_arm_q) != 7:
+        fail("pr2.left_arm_q", f"needs 7 angles, got {len(scenario.pr2.left_arm_q)}")
+    if scenario.pr2.counterbalance not in ("gravity_off", "none"):
+        fail("pr2.counterbalance", f"{scenario.pr2.counterbalance!r} is not gravity_off|none")
+    if scenario.camera.width <= 0 or scenario.camera.height <= 0:
+        fail("camera", f"size {scenario.camera.width}x{scenario.camera.height} must be positive")
+    if scenario.plant_time_step <= 0:
+        fail("plant_time_step", f"{scenario.plant_time_step!r} must be > 0")
+    if scenario.held.kind not in ("bottle", "sweeper", "none"):
+        fail("held.kind", f"{scenario.held.kind!r} is not bottle|sweeper|none")
+    if scenario.held.num_almonds < 0:
+        fail("held.num_almonds", f"{scenario.held.num_almonds!r} must be >= 0")
+    if scenario.held.almond_radius <= 0 or scenario.held.almond_mass <= 0:
+        fail("held", "almond_radius and almond_mass must be > 0")
+    if not 0 <= scenario.clutter.count_min <= scenario.clutter.count_max:
+        fail("clutter", f"need 0 <= count_min <= count_max, got "
+                        f"{scenario.clutter.count_min}, {scenario.clutter.count_max}")
+    names = set()
+    for i, obj in enumerate(scenario.objects):
+        key = f"objects[{i}]"
+        if not obj.name:
+            fail(f"{key}.name", "is empty")
+        if obj.name in names:
+            fail(f"{key}.name", f"{obj.name!r} is used twice")
+        names.add(obj.name)
+        if obj.kind not in OBJECT_KINDS:
+            fail(f"{key}.kind", f"{obj.kind!r} is not one of {sorted(OBJECT_KINDS)}")
+        if len(obj.xy_yaw) != 3:
+            fail(f"{key}.xy_yaw", f"needs (x, y, yaw_deg), got {obj.xy_yaw!r}")
+        if obj.region is not None:
+            _check_region(obj.region, f"{key}.region", fail)
+        if obj.kind == "mesh":
+            if obj.mesh is None or not obj.mesh.path:
+                fail(f"{key}.mesh.path", "kind 'mesh' needs a mesh path")
+            path = resolve_path(scenario, obj.mesh.path)
+            if not path.is_file():
+                fail(f"{key}.mesh.path", f"mesh file not found: {path}")
+            if obj.mesh.scale <= 0:
+                fail(f"{key}.mesh.scale", f"{obj.mesh.scale!r} must be > 0")
+    _check_region(scenario.clutter.region, "clutter.region", fail)
+
+
+def _check_region(region: PlacementRegion, key: str, fail) -> None:
+    if len(region.low) != 3 or len(region.high) != 3:
+        fail(key, f"low/high need (x, y, yaw_deg), got {region.low!r}, {region.high!r}")
+    if any(lo > hi for lo, hi in zip(region.low, region.high)):
+        fail(key, f"low {region.low!r} exceeds high {region.high!r}")
+
+
+def resolve_path(scenario: Scenario, path: str) -> Path:
+    """A path from the scenario, relative to its YAML file's directory."""
+    p = Path(path).expanduser()
+    if not p.is_absolute() and scenario.source_dir:
+        p = Path(scenario.source_dir) / p
+    return p
+
+
+def sample_xy_yaw(placement: ObjectPlacement, rng: np.random.Generator) -> tuple[float, float, float]:
+    """(x, y, yaw_rad) for a placement: drawn from its region or its fixed value."""
+    if placement.region is None:
+        x, y, yaw_deg = placement.xy_yaw
+    else:
+        x, y, yaw_deg = rng.uniform(placement.region.low, placement.region.high)
+    return float(x), float(y), float(np.deg2rad(yaw_deg))

@@ -1,0 +1,169 @@
+"""Adds procedural objects (world/shapes.py) and user meshes to a plant.
+
+The visual mesh of a ProceduralObject is written once as OBJ (+ MTL + PNG) to
+a cache directory keyed by its content hash, so identical objects share files
+and a rebuilt scenario reuses them. Collision is the object's list of
+primitives (concave objects such as mugs and the bottle are many boxes, so
+their cavities stay open for the almonds).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Box, Convex, Cylinder, IllustrationProperties, Mesh, Sphere
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import RigidBody, RotationalInertia, SpatialInertia
+
+from drake_objattn.world.mesh import write_obj
+from drake_objattn.world.shapes import (
+    BoxPrimitive,
+    CylinderPrimitive,
+    ProceduralObject,
+    SpherePrimitive,
+)
+
+DEFAULT_FRICTION = CoulombFriction(static_friction=0.7, dynamic_friction=0.5)
+
+
+def mesh_cache_dir() -> Path:
+    """Where generated meshes live: $DRAKE_OBJATTN_CACHE or ~/.cache/drake_objattn."""
+    root = os.environ.get("DRAKE_OBJATTN_CACHE") or Path.home() / ".cache" / "drake_objattn"
+    path = Path(root) / "meshes"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _content_hash(obj: ProceduralObject) -> str:
+    h = hashlib.sha1()
+    for array in (obj.visual.vertices, obj.visual.normals, obj.visual.faces):
+        h.update(np.ascontiguousarray(array).tobytes())
+    if obj.visual.uvs is not None:
+        h.update(np.ascontiguousarray(obj.visual.uvs).tobytes())
+    h.update(np.asarray(obj.rgba, dtype=float).tobytes())
+    if obj.texture is not None:
+        h.update(np.ascontiguousarray(obj.texture).tobytes())
+    return h.hexdigest()[:16]
+
+
+def write_object_mesh(obj: ProceduralObject) -> Path:
+    """The OBJ file of `obj`'s visual mesh (written on first use)."""
+    path = mesh_cache_dir() / f"{obj.family}_{_content_hash(obj)}.obj"
+    if not path.is_file():
+        write_obj(obj.visual, path, texture=obj.texture, rgba=obj.rgba)
+    return path
+
+
+def spatial_inertia_of(obj: ProceduralObject) -> SpatialInertia:
+    ixx, iyy, izz, ixy, ixz, iyz = obj.inertia
+    return SpatialInertia.MakeFromCentralInertia(
+        obj.mass, np.asarray(obj.com, dtype=float),
+        RotationalInertia(ixx, iyy, izz, ixy, ixz, iyz),
+    )
+
+
+def _primitive_shape(p):
+    if isinstance(p, BoxPrimitive):
+        return Box(*p.size), RigidTransform(RollPitchYaw(p.rpy), np.asarray(p.xyz))
+    if isinstance(p, CylinderPrimitive):
+        return Cylinder(p.radius, p.length), RigidTransform(RollPitchYaw(p.rpy), np.asarray(p.xyz))
+    if isinstance(p, SpherePrimitive):
+        return Sphere(p.radius), RigidTransform(np.asarray(p.xyz))
+    raise TypeError(f"unknown collision primitive {p!r}")
+
+
+def add_procedural_body(
+    plant: MultibodyPlant,
+    obj: ProceduralObject,
+    *,
+    instance_name: str,
+    friction: CoulombFriction = DEFAULT_FRICTION,
+) -> RigidBody:
+    """A new model instance named `instance_name` with one body carrying the
+    object's mesh (visual + perception) and collision primitives."""
+    instance = plant.AddModelInstance(instance_name)
+    body = plant.AddRigidBody(instance_name, instance, spatial_inertia_of(obj))
+    register_procedural_geometry(plant, body, obj, friction=friction)
+    return body
+
+
+def register_procedural_geometry(
+    plant: MultibodyPlant,
+    body: RigidBody,
+    obj: ProceduralObject,
+    *,
+    X_BO: RigidTransform | None = None,
+    friction: CoulombFriction = DEFAULT_FRICTION,
+) -> None:
+    """Registers `obj`'s visual mesh and collision primitives on `body`, the
+    object frame O at X_BO in the body frame (identity by default)."""
+    X_BO = X_BO or RigidTransform()
+    mesh_path = write_object_mesh(obj)
+    # No diffuse colour here: the MTL (Kd, map_Kd) carries colour and texture.
+    plant.RegisterVisualGeometry(body, X_BO, Mesh(str(mesh_path)), f"{obj.name}_visual",
+                                 IllustrationProperties())
+    for i, primitive in enumerate(obj.collision):
+        shape, X_OG = _primitive_shape(primitive)
+        plant.RegisterCollisionGeometry(body, X_BO @ X_OG, shape, f"{obj.name}_collision{i}",
+                                        friction)
+
+
+@dataclasses.dataclass(frozen=True)
+class UserMesh:
+    """A user's mesh file as it sits on the table: bottom at z = 0."""
+
+    path: Path
+    scale: float
+    lowest_z: float  # of the scaled mesh, in its own frame
+    half_extent_xy: float  # bounding circle radius, for placement
+
+
+def inspect_user_mesh(path: Path, scale: float) -> UserMesh:
+    """Reads the mesh's convex hull to find its resting height and footprint."""
+    hull = Convex(str(path), scale).GetConvexHull()
+    vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    if vertices.size == 0:
+        raise ValueError(f"mesh {path} has no vertices")
+    return UserMesh(
+        path=path,
+        scale=scale,
+        lowest_z=float(vertices[:, 2].min()),
+        half_extent_xy=float(np.linalg.norm(vertices[:, :2], axis=1).max()),
+    )
+
+
+def add_user_mesh_body(
+    plant: MultibodyPlant,
+    mesh: UserMesh,
+    *,
+    instance_name: str,
+    rgba,
+    mass: float,
+) -> RigidBody:
+    """A body with the user's mesh as visual and its convex hull as collision.
+    Inertia: a solid box of the mesh's bounding box about its centre."""
+    hull = Convex(str(mesh.path), mesh.scale).GetConvexHull()
+    vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    size = np.maximum(hi - lo, 1e-3)
+    com = (lo + hi) / 2
+    instance = plant.AddModelInstance(instance_name)
+    body = plant.AddRigidBody(
+        instance_name, instance,
+        SpatialInertia.MakeFromCentralInertia(mass, com, RotationalInertia(*_box_moments(mass, size))),
+    )
+    plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(str(mesh.path), mesh.scale),
+                                 f"{instance_name}_visual", np.asarray(rgba, dtype=float))
+    plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(str(mesh.path), mesh.scale),
+                                    f"{instance_name}_collision", DEFAULT_FRICTION)
+    return body
+
+
+def _box_moments(mass: float, size) -> tuple[float, float, float]:
+    x, y, z = size
+    return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)

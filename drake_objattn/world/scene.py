@@ -1,0 +1,216 @@
+"""The tabletop world of a Scenario, added to a MultibodyPlant.
+
+Order of the random draws (all from one Generator seeded by
+scenario.random_seed): object placements in file order, then the clutter
+count, then each clutter object's shape and placement, then fruit textures.
+So adding clutter never moves the task objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, Frame, RigidBody, SpatialInertia
+
+from drake_objattn.scenario import ObjectPlacement, Scenario, resolve_path, sample_xy_yaw
+from drake_objattn.world import shapes
+from drake_objattn.world.objects import (
+    DEFAULT_FRICTION,
+    add_procedural_body,
+    add_user_mesh_body,
+    inspect_user_mesh,
+    register_procedural_geometry,
+    spatial_inertia_of,
+)
+from drake_objattn.world.pr2 import TOOL_FRAME, Pr2Model, add_pr2
+
+#: How the held object sits in the tool frame T (x along the fingers, z up
+#: when the gripper is level): the bottle's base 9 cm below the grasp point,
+#: its axis along T's z.
+X_TOOL_BOTTLE = RigidTransform([0.0, 0.0, -0.09])
+#: The sweeper's handle runs along T's x; its base (brush) ahead of the grasp.
+X_TOOL_SWEEPER = RigidTransform(RollPitchYaw(0.0, np.pi / 2, 0.0), [0.0, 0.0, 0.0])
+#: Minimum gap [m] between bounding circles of objects placed from regions.
+PLACEMENT_GAP = 0.01
+MAX_PLACEMENT_TRIES = 200
+
+
+@dataclasses.dataclass(frozen=True)
+class PlacedObject:
+    """An object on the table."""
+
+    name: str
+    kind: str
+    variant: str
+    role: str
+    body: RigidBody
+    X_WO: RigidTransform  # initial pose of the object frame (base centre)
+    radius: float  # bounding circle in the table plane
+
+
+@dataclasses.dataclass(frozen=True)
+class World:
+    """Handles to everything in the plant."""
+
+    pr2: Pr2Model
+    table_top_z: float
+    objects: dict[str, PlacedObject]
+    held_body: RigidBody | None
+    mouth_frame: Frame | None  # bottle mouth centre (kind bottle only)
+    almonds: tuple[RigidBody, ...]
+    almond_offsets: np.ndarray  # (N, 3) start positions in the bottle frame
+
+
+def _make_object(placement: ObjectPlacement, rng: np.random.Generator):
+    kind, variant = placement.kind, placement.variant
+    if kind == "mug":
+        if variant not in shapes.MUG_PRESETS:
+            raise ValueError(f"object {placement.name!r}: mug variant {variant!r} is not one of "
+                             f"{sorted(shapes.MUG_PRESETS)}")
+        return shapes.make_mug(shapes.MUG_PRESETS[variant], name=placement.name)
+    if kind == "cup":
+        if variant not in shapes.CUP_PRESETS:
+            raise ValueError(f"object {placement.name!r}: cup variant {variant!r} is not one of "
+                             f"{sorted(shapes.CUP_PRESETS)}")
+        return shapes.make_cup(shapes.CUP_PRESETS[variant], name=placement.name)
+    if kind == "fruit":
+        return shapes.make_fruit(variant, rng, name=placement.name)
+    if kind == "dustpan":
+        return shapes.make_dustpan(name=placement.name)
+    if kind == "sweeper":
+        return shapes.make_sweeper(name=placement.name)
+    if kind == "clutter":
+        return shapes.make_clutter(rng, name=placement.name)
+    raise ValueError(f"object {placement.name!r}: unknown kind {kind!r}")
+
+
+def _footprint_radius(obj) -> float:
+    lo, hi = obj.visual.bounds()
+    return float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
+
+
+def _place(placement: ObjectPlacement, radius: float, placed: list, rng) -> tuple:
+    """(x, y, yaw); region draws are rejected while they overlap placed objects."""
+    for _ in range(MAX_PLACEMENT_TRIES if placement.region is not None else 1):
+        x, y, yaw = sample_xy_yaw(placement, rng)
+        if all(np.hypot(x - px, y - py) >= radius + pr + PLACEMENT_GAP for px, py, pr in placed):
+            return x, y, yaw
+    if placement.region is None:
+        return x, y, yaw  # a fixed pose is the user's choice, overlap or not
+    raise ValueError(f"object {placement.name!r}: no free spot in its region after "
+                     f"{MAX_PLACEMENT_TRIES} draws (region too small for the objects)")
+
+
+def add_table(plant: MultibodyPlant, scenario: Scenario) -> float:
+    """A welded box table; returns the height of its top."""
+    table = scenario.table
+    instance = plant.AddModelInstance("table")
+    body = plant.AddRigidBody("table", instance, SpatialInertia.SolidBoxWithMass(
+        20.0, table.size_xy[0], table.size_xy[1], table.thickness))
+    X_WT = RigidTransform([table.center_xy[0], table.center_xy[1],
+                           table.top_height - table.thickness / 2])
+    plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WT)
+    shape = Box(table.size_xy[0], table.size_xy[1], table.thickness)
+    plant.RegisterVisualGeometry(body, RigidTransform(), shape, "table_visual",
+                                 np.asarray(table.rgba, dtype=float))
+    plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "table_collision",
+                                    DEFAULT_FRICTION)
+    return table.top_height
+
+
+def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
+    """Adds robot, table, held object, almonds and table objects (before Finalize)."""
+    rng = np.random.default_rng(scenario.random_seed)
+    pr2 = add_pr2(plant, scenario.pr2)
+    top = add_table(plant, scenario)
+
+    placements = list(scenario.objects)
+    clutter_count = int(rng.integers(scenario.clutter.count_min, scenario.clutter.count_max + 1))
+    for i in range(clutter_count):
+        placements.append(ObjectPlacement(name=f"clutter{i}", kind="clutter", role="clutter",
+                                          region=scenario.clutter.region))
+
+    objects, placed = {}, []
+    for placement in placements:
+        if placement.kind == "mesh":
+            mesh = inspect_user_mesh(resolve_path(scenario, placement.mesh.path),
+                                     placement.mesh.scale)
+            radius = mesh.half_extent_xy
+            x, y, yaw = _place(placement, radius, placed, rng)
+            body = add_user_mesh_body(plant, mesh, instance_name=placement.name,
+                                      rgba=placement.mesh.rgba, mass=placement.mesh.mass)
+            z = top - mesh.lowest_z
+        else:
+            obj = _make_object(placement, rng)
+            radius = _footprint_radius(obj)
+            x, y, yaw = _place(placement, radius, placed, rng)
+            body = add_procedural_body(plant, obj, instance_name=placement.name)
+            z = top
+        placed.append((x, y, radius))
+        X_WO = RigidTransform(RollPitchYaw(0.0, 0.0, yaw), [x, y, z + 1e-4])
+        if placement.welded:
+            plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WO)
+        else:
+            plant.SetDefaultFreeBodyPose(body, X_WO)
+        objects[placement.name] = PlacedObject(
+            name=placement.name, kind=placement.kind, variant=placement.variant,
+            role=placement.role, body=body, X_WO=X_WO, radius=radius)
+
+    held_body, mouth_frame, almonds, offsets = _add_held_object(plant, scenario, pr2)
+    return World(pr2=pr2, table_top_z=top, objects=objects, held_body=held_body,
+                 mouth_frame=mouth_frame, almonds=almonds, almond_offsets=offsets)
+
+
+def _add_held_object(plant: MultibodyPlant, scenario: Scenario, pr2: Pr2Model):
+    """The held object becomes a body of the arm's model instance (so it shares
+    the arm's counterbalance), welded to the tool frame."""
+    kind = scenario.held.kind
+    if kind == "none":
+        return None, None, (), np.zeros((0, 3))
+    if kind == "bottle":
+        obj, X_TO = shapes.make_bottle(name="bottle"), X_TOOL_BOTTLE
+    else:
+        obj, X_TO = shapes.make_sweeper(name="sweeper"), X_TOOL_SWEEPER
+    body = plant.AddRigidBody(obj.name, pr2.arm_instance, spatial_inertia_of(obj))
+    register_procedural_geometry(plant, body, obj)
+    plant.WeldFrames(pr2.frame(TOOL_FRAME), body.body_frame(), X_TO)
+    if kind != "bottle":
+        return body, None, (), np.zeros((0, 3))
+    mouth_frame = plant.AddFrame(FixedOffsetFrame(
+        "bottle_mouth", body.body_frame(), RigidTransform(np.asarray(obj.mouth_xyz)),
+        pr2.arm_instance))
+    almonds = tuple(_add_almonds(plant, scenario, obj))
+    offsets = almond_offsets(obj, count=len(almonds), radius=scenario.held.almond_radius)
+    return body, mouth_frame, almonds, offsets
+
+
+def almond_offsets(bottle, *, count: int, radius: float) -> np.ndarray:
+    """Start positions of the almonds in the bottle frame: layers of a ring of
+    up to 3 just above the bottle's inner floor, inside its inner radius."""
+    inner = bottle.inner_radius - radius * 1.2
+    floor = bottle.floor_z + radius * 1.1
+    per_layer = 3 if inner > radius * 1.2 else 1
+    out = []
+    for i in range(count):
+        layer, k = divmod(i, per_layer)
+        angle = 2 * np.pi * k / per_layer + layer * np.pi / per_layer
+        r = 0.0 if per_layer == 1 else min(inner, 1.25 * radius)
+        out.append([r * np.cos(angle), r * np.sin(angle), floor + layer * 2.3 * radius])
+    return np.array(out).reshape(-1, 3)
+
+
+def _add_almonds(plant: MultibodyPlant, scenario: Scenario, bottle) -> list[RigidBody]:
+    held = scenario.held
+    instance = plant.AddModelInstance("almonds")
+    bodies = []
+    for i in range(held.num_almonds):
+        almond = shapes.make_almond(radius=held.almond_radius, mass=held.almond_mass,
+                                    name=f"almond{i}")
+        body = plant.AddRigidBody(f"almond{i}", instance, spatial_inertia_of(almond))
+        register_procedural_geometry(plant, body, almond)
+        bodies.append(body)
+    return bodies
