@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -212,7 +213,8 @@ def snapshot_html(
         backend = "selenium" if find_chromedriver() else "cli"
     flags = list(CHROMIUM_FLAGS) + [f"--window-size={width},{height}"]
     flags += list(extra_flags)
-    with tempfile.TemporaryDirectory(prefix="snapshot_chromium_") as profile:
+    with tempfile.TemporaryDirectory(prefix="snapshot_chromium_",
+                                     ignore_cleanup_errors=True) as profile:
         flags.append(f"--user-data-dir={profile}")
         if backend == "cli":
             png = _snapshot_cli(chromium, flags, html_path, profile,
@@ -226,27 +228,55 @@ def snapshot_html(
     return png_path
 
 
+def _run_killing_group(cmd: list, timeout_s: float):
+    """Run cmd in its own session; on timeout kill the whole process group
+    (chromium's renderer/GPU children too) and return None."""
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+        return proc.returncode, err
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.communicate()
+        return None, ""
+
+
+# Chromium 156 (headless --screenshot) sometimes never writes the screenshot
+# and never exits when --virtual-time-budget is small (<= ~100 ms hung in 4/6
+# runs here); 1000+ ms was reliable (0 hangs in 20+ runs).
+_CLI_MIN_BUDGET_MS = 1000
+
+
 def _snapshot_cli(chromium: str, flags: list, html_path: Path, workdir: str,
                   *, wait_s: float, timeout_s: float) -> bytes:
     out = Path(workdir) / "screenshot.png"
+    budget_ms = max(_CLI_MIN_BUDGET_MS, int(wait_s * 1000))
     cmd = [chromium, *flags, f"--screenshot={out}",
-           f"--virtual-time-budget={max(1, int(wait_s * 1000))}",
-           html_path.as_uri()]
-    try:
-        proc = subprocess.run(cmd, stdin=subprocess.DEVNULL,
-                              capture_output=True, text=True,
-                              timeout=timeout_s, start_new_session=True)
-    except subprocess.TimeoutExpired as e:
-        raise SnapshotError(
-            f"chromium --screenshot timed out after {timeout_s}s on "
-            f"{html_path}") from e
-    if proc.returncode != 0 or not out.is_file():
-        tail = "\n".join(
-            l for l in proc.stderr.splitlines() if "dbus" not in l)[-2000:]
-        raise SnapshotError(
-            f"chromium --screenshot failed (exit {proc.returncode}) on "
-            f"{html_path}:\n{tail}")
-    return out.read_bytes()
+           f"--virtual-time-budget={budget_ms}", html_path.as_uri()]
+    deadline = time.monotonic() + timeout_s
+    # A healthy run takes ~1.5 s; allow one retry after a hang.
+    per_try = max(10.0, timeout_s / 2)
+    for _attempt in range(2):
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            break
+        rc, err = _run_killing_group(cmd, min(per_try, remaining))
+        if rc is None:
+            continue  # hung: killed, retry
+        if rc != 0 or not out.is_file():
+            tail = "\n".join(
+                l for l in err.splitlines() if "dbus" not in l)[-2000:]
+            raise SnapshotError(
+                f"chromium --screenshot failed (exit {rc}) on "
+                f"{html_path}:\n{tail}")
+        return out.read_bytes()
+    raise SnapshotError(
+        f"chromium --screenshot timed out ({timeout_s}s) on {html_path}")
 
 
 # JS: the biggest canvas that has a WebGL context, with its renderer string.
@@ -272,6 +302,8 @@ for (const c of document.querySelectorAll('canvas')) {
 return {ready: document.readyState, webgl: best,
         canvases: document.querySelectorAll('canvas').length};
 """
+
+_WEBGL_GRACE_S = 5.0
 
 # JS (async): resolve after n animation frames.
 _JS_FRAMES = r"""
@@ -318,9 +350,18 @@ def _snapshot_selenium(chromium: str, chromedriver: str, flags: list,
             "deviceScaleFactor": 1, "mobile": False})
         driver.get(html_path.as_uri())
 
+        # Wait for the load to complete, then (if asked) up to
+        # _WEBGL_GRACE_S more for a WebGL canvas to appear.
         info = driver.execute_script(_JS_WEBGL_INFO)
-        while (info["ready"] != "complete" or info["webgl"] is None):
-            if time.monotonic() > deadline:
+        webgl_deadline = None
+        while info["webgl"] is None:
+            now = time.monotonic()
+            if info["ready"] == "complete":
+                if not require_webgl:
+                    break
+                if webgl_deadline is None:
+                    webgl_deadline = now + _WEBGL_GRACE_S
+            if now > deadline or (webgl_deadline and now > webgl_deadline):
                 break
             time.sleep(0.05)
             info = driver.execute_script(_JS_WEBGL_INFO)

@@ -15,13 +15,16 @@ Example (see diagrams/pour.yaml)::
         region: {low: [0.80, -0.20, -30], high: [0.90, -0.05, 30]}
 """
 
-from __future__ import annotations
+
 
 import dataclasses
+import types
+import typing
 from dataclasses import field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 #: Object kinds a scenario may place, and what `variant` means for each.
 OBJECT_KINDS = {
@@ -203,6 +206,16 @@ def load_scenario(
     where = str(filename) if filename is not None else "<scenario text>"
     if filename is not None and not Path(filename).is_file():
         raise ScenarioError(f"scenario file not found: {filename}")
+    raw_text = Path(filename).read_text() if filename is not None else text
+    try:
+        raw = yaml.safe_load(raw_text)
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{where}: not valid YAML: {e}") from None
+    if name is not None:
+        if not isinstance(raw, dict) or name not in raw:
+            raise ScenarioError(f"{where}: no scenario named {name!r} at the top level")
+        raw = raw[name]
+    check_against_schema(raw if raw is not None else {}, Scenario, key="", where=where)
     try:
         kwargs = {"filename": str(filename)} if filename is not None else {"data": text}
         scenario = yaml_load_typed(schema=Scenario, child_name=name, **kwargs)
@@ -211,6 +224,52 @@ def load_scenario(
     scenario.source_dir = str(Path(filename).resolve().parent) if filename is not None else ""
     validate_scenario(scenario, where=where)
     return scenario
+
+
+def check_against_schema(value, schema, *, key: str, where: str) -> None:
+    """Walks raw YAML data against a dataclass schema so that an unknown key
+    or a wrong type is reported with its full key path (Drake's loader names
+    neither for some errors)."""
+
+    def fail(msg: str):
+        raise ScenarioError(f"{where}: {key or '<top level>'}: {msg}")
+
+    def child(name) -> str:
+        return f"{key}.{name}" if key else str(name)
+
+    origin = typing.get_origin(schema)
+    if dataclasses.is_dataclass(schema):
+        if not isinstance(value, dict):
+            fail(f"expected a mapping ({schema.__name__}), got {value!r}")
+        hints = typing.get_type_hints(schema)
+        for name, item in value.items():
+            if name not in hints or name == "source_dir":
+                known = ", ".join(k for k in hints if k != "source_dir")
+                raise ScenarioError(f"{where}: {child(name)}: unknown key (known: {known})")
+            check_against_schema(item, hints[name], key=child(name), where=where)
+    elif origin in (typing.Union, types.UnionType):
+        options = [t for t in typing.get_args(schema) if t is not type(None)]
+        if value is None and len(options) < len(typing.get_args(schema)):
+            return
+        check_against_schema(value, options[0], key=key, where=where)
+    elif origin is list:
+        if not isinstance(value, list):
+            fail(f"expected a list, got {value!r}")
+        (item_type,) = typing.get_args(schema)
+        for i, item in enumerate(value):
+            check_against_schema(item, item_type, key=f"{key}[{i}]", where=where)
+    elif schema is bool:
+        if not isinstance(value, bool):
+            fail(f"expected true/false, got {value!r}")
+    elif schema is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            fail(f"expected an integer, got {value!r}")
+    elif schema is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            fail(f"expected a number, got {value!r}")
+    elif schema is str:
+        if not isinstance(value, str):
+            fail(f"expected a string, got {value!r}")
 
 
 def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
