@@ -97,7 +97,7 @@ def _set_default_arm_and_almonds(plant: MultibodyPlant, world: World) -> None:
     context = plant.CreateDefaultContext()
     X_WB = plant.EvalBodyPoseInWorld(context, world.held_body)
     for body, p_BA in zip(world.almonds, world.almond_offsets):
-        plant.SetDefaultFreeBodyPose(body, X_WB @ RigidTransform(p_BA))
+        plant.SetDefaultFloatingBaseBodyPose(body, X_WB @ RigidTransform(p_BA))
 
 
 def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) -> ObjAttnStation:

@@ -15,7 +15,17 @@ import os
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Box, Convex, Cylinder, IllustrationProperties, Mesh, Sphere
+from pydrake.geometry import (
+    Box,
+    Convex,
+    Cylinder,
+    GeometryInstance,
+    IllustrationProperties,
+    Mesh,
+    PerceptionProperties,
+    RenderLabel,
+    Sphere,
+)
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import RigidBody, RotationalInertia, SpatialInertia
@@ -105,8 +115,13 @@ def register_procedural_geometry(
     X_BO = X_BO or RigidTransform()
     mesh_path = write_object_mesh(obj)
     # No diffuse colour here: the MTL (Kd, map_Kd) carries colour and texture.
-    plant.RegisterVisualGeometry(body, X_BO, Mesh(str(mesh_path)), f"{obj.name}_visual",
-                                 IllustrationProperties())
+    # The label image shows the body index, as for MultibodyPlant's defaults.
+    instance = GeometryInstance(X_BO, Mesh(str(mesh_path)), f"{obj.name}_visual")
+    instance.set_illustration_properties(IllustrationProperties())
+    perception = PerceptionProperties()
+    perception.AddProperty("label", "id", RenderLabel(int(body.index())))
+    instance.set_perception_properties(perception)
+    plant.RegisterVisualGeometry(body, instance)
     for i, primitive in enumerate(obj.collision):
         shape, X_OG = _primitive_shape(primitive)
         plant.RegisterCollisionGeometry(body, X_BO @ X_OG, shape, f"{obj.name}_collision{i}",

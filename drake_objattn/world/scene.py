@@ -155,7 +155,7 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
         if placement.welded:
             plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WO)
         else:
-            plant.SetDefaultFreeBodyPose(body, X_WO)
+            plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
         objects[placement.name] = PlacedObject(
             name=placement.name, kind=placement.kind, variant=placement.variant,
             role=placement.role, body=body, X_WO=X_WO, radius=radius)
