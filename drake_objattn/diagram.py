@@ -6,7 +6,9 @@ when a Meshcat is given, ``meshcat_visualizer``.
 
 Exported ports (stable names used by later issues and the CLI):
 
-* inputs: ``pr2.actuation`` (7 right-arm torques [N m], chain order)
+* inputs: ``pr2.actuation`` (7 right-arm torques [N m], chain order; the
+  plant clips them to the effort limits; the ``counterbalance`` torque is
+  applied beside them as a generalized force, outside those limits)
 * outputs: ``camera.rgb_image`` (ImageRgba8U), ``camera.depth_image``
   (ImageDepth32F), ``camera.label_image`` (ImageLabel16I), ``camera.body_pose``
   (X_WB of the camera body), ``pr2.state`` (q, v of the 7 arm joints),
@@ -40,9 +42,11 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import MatrixGain
 from pydrake.systems.sensors import CameraInfo, RgbdSensor, RgbdSensorDiscrete
 
 from drake_objattn.scenario import CameraConfig, Scenario
+from drake_objattn.systems.counterbalance import Counterbalance
 from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
 from drake_objattn.world.scene import World, add_world
 
@@ -100,6 +104,15 @@ def _set_default_arm_and_almonds(plant: MultibodyPlant, world: World) -> None:
         plant.SetDefaultFloatingBaseBodyPose(body, X_WB @ RigidTransform(p_BA))
 
 
+def arm_velocity_selector(plant: MultibodyPlant, arm_instance) -> np.ndarray:
+    """(nv, 7) matrix placing the arm's 7 generalized forces in the plant's
+    full generalized-force vector."""
+    B = np.zeros((plant.num_velocities(), plant.num_velocities(arm_instance)))
+    for column, name in enumerate(RIGHT_ARM_JOINTS):
+        B[plant.GetJointByName(name, arm_instance).velocity_start(), column] = 1.0
+    return B
+
+
 def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) -> ObjAttnStation:
     """Builds plant + scene graph + head camera (+ Meshcat) for `scenario`."""
     builder = DiagramBuilder()
@@ -125,7 +138,20 @@ def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) ->
             MeshcatVisualizerParams(role=Role.kIllustration, prefix="visual"))
         visualizer.set_name("meshcat_visualizer")
 
-    builder.ExportInput(plant.get_actuation_input_port(world.pr2.arm_instance), "pr2.actuation")
+    actuation = plant.get_actuation_input_port(world.pr2.arm_instance)
+    if scenario.pr2.counterbalance != "none":
+        # The spring acts beside the motors, so its torque enters as an applied
+        # generalized force: the plant's actuator effort limits do not clip it.
+        counterbalance = Counterbalance.AddToBuilder(builder=builder, scenario=scenario)
+        to_generalized = builder.AddNamedSystem(
+            "counterbalance_to_generalized_force",
+            MatrixGain(arm_velocity_selector(plant, world.pr2.arm_instance)))
+        builder.Connect(plant.get_state_output_port(world.pr2.arm_instance),
+                        counterbalance.get_arm_state_input_port())
+        builder.Connect(counterbalance.get_torque_output_port(), to_generalized.get_input_port())
+        builder.Connect(to_generalized.get_output_port(),
+                        plant.get_applied_generalized_force_input_port())
+    builder.ExportInput(actuation, "pr2.actuation")
     builder.ExportOutput(plant.get_state_output_port(world.pr2.arm_instance), "pr2.state")
     builder.ExportOutput(plant.get_state_output_port(), "plant.state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "plant.body_poses")

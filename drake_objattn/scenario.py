@@ -102,13 +102,14 @@ class Pr2Config:
     # Base pose in the world: (x [m], y [m], yaw [deg]).
     base_xy_yaw: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     # Spine height [m], in [0, 0.33]; welded.
-    torso_lift: float = 0.3
+    torso_lift: float = 0.15
     # Head pan (positive = look left) and tilt (positive = look down) [rad]; welded.
-    head_pan: float = 0.0
-    head_tilt: float = 0.85
-    # Initial right-arm joint angles [rad], chain order (RIGHT_ARM_JOINTS).
+    head_pan: float = -0.25
+    head_tilt: float = 1.05
+    # Initial right-arm joint angles [rad], chain order (RIGHT_ARM_JOINTS):
+    # the gripper level, tool frame at about (0.52, -0.45, 0.92) in the world.
     right_arm_q0: list[float] = field(
-        default_factory=lambda: [-0.35, 0.45, 0.0, -0.75, 0.0, -0.25, 0.0]
+        default_factory=lambda: [-1.2581, -0.0470, -1.6870, -1.9928, 2.9993, -0.7406, -1.3848]
     )
     # Welded left-arm posture [rad], chain order: tucked up and out of view.
     left_arm_q: list[float] = field(
@@ -116,8 +117,12 @@ class Pr2Config:
     )
     # Finger opening of both grippers [rad], welded (0 = closed, 0.548 = open).
     finger_angle: float = 0.25
-    # Counterbalance model of the right arm: "gravity_off" (arm and what it
-    # holds feel no gravity, like every PR2 simulator) or "none".
+    # Counterbalance model of the right arm (world/counterbalance.py):
+    # "gravity_off": the arm and what it holds feel no gravity (as in every
+    #   PR2 simulator) and a torque term carries the almonds (the default);
+    # "compensation": everything feels gravity and a torque term cancels the
+    #   gravity of arm, held object and almonds;
+    # "none": gravity acts and nothing cancels it.
     counterbalance: str = "gravity_off"
 
 
@@ -142,10 +147,10 @@ class TableConfig:
     """A box table in front of the robot; its top is where objects rest."""
 
     # Centre of the table top (x, y) and the height of the top [m].
-    center_xy: list[float] = field(default_factory=lambda: [0.9, 0.0])
-    top_height: float = 0.62
+    center_xy: list[float] = field(default_factory=lambda: [0.75, -0.05])
+    top_height: float = 0.66
     # Size of the top (x, y) [m] and its thickness.
-    size_xy: list[float] = field(default_factory=lambda: [0.7, 1.2])
+    size_xy: list[float] = field(default_factory=lambda: [0.6, 1.1])
     thickness: float = 0.04
     rgba: list[float] = field(default_factory=lambda: [0.82, 0.78, 0.70, 1.0])
 
@@ -284,8 +289,9 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
         fail("pr2.right_arm_q0", f"needs 7 angles, got {len(scenario.pr2.right_arm_q0)}")
     if len(scenario.pr2.left_arm_q) != 7:
         fail("pr2.left_arm_q", f"needs 7 angles, got {len(scenario.pr2.left_arm_q)}")
-    if scenario.pr2.counterbalance not in ("gravity_off", "none"):
-        fail("pr2.counterbalance", f"{scenario.pr2.counterbalance!r} is not gravity_off|none")
+    if scenario.pr2.counterbalance not in ("gravity_off", "compensation", "none"):
+        fail("pr2.counterbalance",
+             f"{scenario.pr2.counterbalance!r} is not gravity_off|compensation|none")
     if scenario.camera.width <= 0 or scenario.camera.height <= 0:
         fail("camera", f"size {scenario.camera.width}x{scenario.camera.height} must be positive")
     if scenario.plant_time_step <= 0:

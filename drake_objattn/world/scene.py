@@ -189,18 +189,22 @@ def _add_held_object(plant: MultibodyPlant, scenario: Scenario, pr2: Pr2Model):
 
 
 def almond_offsets(bottle, *, count: int, radius: float) -> np.ndarray:
-    """Start positions of the almonds in the bottle frame: layers of a ring of
-    up to 3 just above the bottle's inner floor, inside its inner radius."""
-    inner = bottle.inner_radius - radius * 1.2
-    floor = bottle.floor_z + radius * 1.1
-    per_layer = 3 if inner > radius * 1.2 else 1
+    """Start positions (body origins = sphere bottoms) of the almonds in the
+    bottle frame: resting layers on the inner floor, each a centre almond plus
+    a ring spaced evenly, so every full layer has its centre of mass on the
+    bottle's axis and nothing shifts when the simulation starts."""
+    ring = bottle.inner_radius - radius - 0.001
+    slots = int(2 * np.pi * ring // (2.1 * radius)) if ring >= 2.1 * radius else 0
+    per_layer = 1 + slots
     out = []
-    for i in range(count):
-        layer, k = divmod(i, per_layer)
-        angle = 2 * np.pi * k / per_layer + layer * np.pi / per_layer
-        r = 0.0 if per_layer == 1 else min(inner, 1.25 * radius)
-        out.append([r * np.cos(angle), r * np.sin(angle), floor + layer * 2.3 * radius])
-    return np.array(out).reshape(-1, 3)
+    for layer_start in range(0, count, per_layer):
+        in_layer = min(per_layer, count - layer_start)
+        z = bottle.floor_z + 1e-4 + (layer_start // per_layer) * 2.05 * radius
+        out.append([0.0, 0.0, z])
+        for k in range(in_layer - 1):
+            angle = 2 * np.pi * k / (in_layer - 1)
+            out.append([ring * np.cos(angle), ring * np.sin(angle), z])
+    return np.array(out, dtype=float).reshape(-1, 3)
 
 
 def _add_almonds(plant: MultibodyPlant, scenario: Scenario, bottle) -> list[RigidBody]:
