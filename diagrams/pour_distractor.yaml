@@ -7,7 +7,7 @@ objects:
     kind: mug
     variant: brown
     role: target
-    region: {low: [0.58, -0.30, -40], high: [0.75, -0.08, 40]}
+    region: {low: [0.58, -0.30, 50], high: [0.75, -0.08, 130]}
   - name: distractor_mug
     kind: mug
     variant: pink

@@ -53,6 +53,21 @@ from drake_objattn.world.scene import World, add_world
 RENDERER_NAME = "objattn_vtk"
 
 
+def make_lights():
+    """A key light from the robot's right and above plus a soft camera light.
+    Measured on our mug renders (7 mugs x 3 yaws): a mug/cup ImageNet class is
+    in EfficientNet-Lite0's top 5 for 11 of 21 crops, against 5 of 21 with
+    Drake's default headlight alone (which renders objects flat)."""
+    from pydrake.geometry import LightParameter
+
+    return [
+        LightParameter(type="directional", direction=[0.2, -1.0, -0.6], intensity=0.8,
+                       frame="world"),
+        LightParameter(type="directional", direction=[0.0, 0.0, 1.0], intensity=0.4,
+                       frame="camera"),
+    ]
+
+
 @dataclasses.dataclass(frozen=True)
 class ObjAttnStation:
     """The built diagram and handles into it."""
@@ -121,7 +136,7 @@ def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) ->
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
-    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams(lights=make_lights())))
 
     world = add_world(plant, scenario)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(world.pr2.arm_instance)]

@@ -104,8 +104,8 @@ class Pr2Config:
     # Spine height [m], in [0, 0.33]; welded.
     torso_lift: float = 0.15
     # Head pan (positive = look left) and tilt (positive = look down) [rad]; welded.
-    head_pan: float = -0.25
-    head_tilt: float = 1.05
+    head_pan: float = -0.1
+    head_tilt: float = 0.9
     # Initial right-arm joint angles [rad], chain order (RIGHT_ARM_JOINTS):
     # the gripper level, tool frame at about (0.52, -0.45, 0.92) in the world.
     right_arm_q0: list[float] = field(
@@ -130,12 +130,17 @@ class Pr2Config:
 class CameraConfig:
     """The head RGB-D camera (an ideal pinhole)."""
 
-    # Name of the optical frame in the facts table that the camera sits at.
-    frame: str = "head_mount_kinect_rgb_optical_frame"
+    # Name of the optical frame in the facts table that the camera sits at:
+    # the head's colour Prosilica camera (45 deg). The Kinect
+    # (head_mount_kinect_rgb_optical_frame, 57 deg) sees mugs at 320x240 too
+    # small for ImageNet features: over 12 pour.yaml seeds, "coffee mug" was
+    # in EfficientNet-Lite0's top 5 for 3 crops, against top-1 for all 12
+    # with this camera (see models/pr2/README.md).
+    frame: str = "high_def_optical_frame"
     width: int = 320
     height: int = 240
-    # Horizontal field of view [deg] (the Kinect's is 57).
-    horizontal_fov_deg: float = 57.0
+    # Horizontal field of view [deg].
+    horizontal_fov_deg: float = 45.0
     clip_near: float = 0.05
     clip_far: float = 5.0
     # Rendering rate [Hz] of the published images.
