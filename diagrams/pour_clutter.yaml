@@ -12,13 +12,13 @@ objects:
     kind: fruit
     variant: apple
     role: clutter
-    region: {low: [0.70, -0.40, -180], high: [1.05, 0.25, 180]}
+    region: {low: [0.56, -0.38, -180], high: [0.92, 0.15, 180]}
   - name: purple_cup
     kind: cup
     variant: purple_cup
     role: clutter
-    region: {low: [0.70, -0.40, -180], high: [1.05, 0.25, 180]}
+    region: {low: [0.56, -0.38, -180], high: [0.92, 0.15, 180]}
 clutter:
   count_min: 4
   count_max: 7
-  region: {low: [0.68, -0.42, -180], high: [1.08, 0.28, 180]}
+  region: {low: [0.55, -0.40, -180], high: [0.95, 0.18, 180]}

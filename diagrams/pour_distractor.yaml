@@ -12,4 +12,4 @@ objects:
     kind: mug
     variant: pink
     role: distractor
-    region: {low: [0.75, -0.35, -60], high: [1.00, 0.15, 60]}
+    region: {low: [0.58, -0.36, 30], high: [0.90, 0.10, 150]}

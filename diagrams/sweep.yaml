@@ -8,8 +8,8 @@ objects:
     kind: fruit
     variant: orange
     role: target
-    region: {low: [0.75, -0.30, -180], high: [0.95, -0.05, 180]}
+    region: {low: [0.60, -0.32, -180], high: [0.80, -0.08, 180]}
   - name: dustpan
     kind: dustpan
     role: target
-    region: {low: [0.80, 0.00, -30], high: [1.00, 0.20, 30]}
+    region: {low: [0.68, 0.00, -30], high: [0.88, 0.15, 30]}

@@ -37,12 +37,12 @@ import signal
 import subprocess
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence, Union
 
 import numpy as np
 
-PathLike = Union[str, os.PathLike]
+PathLike = str | os.PathLike
 
 __all__ = [
     "SnapshotError",
@@ -92,7 +92,7 @@ class ChromiumNotFoundError(SnapshotError, FileNotFoundError):
     """A required browser binary (chromium or chromedriver) is missing."""
 
 
-def find_chromium() -> Optional[str]:
+def find_chromium() -> str | None:
     """Path of a Chromium executable, or None.  ``$CHROMIUM_BIN`` overrides."""
     env = os.environ.get("CHROMIUM_BIN")
     if env:
@@ -107,7 +107,7 @@ def find_chromium() -> Optional[str]:
     return None
 
 
-def find_chromedriver() -> Optional[str]:
+def find_chromedriver() -> str | None:
     """Path of chromedriver, or None.  ``$CHROMEDRIVER_BIN`` overrides."""
     env = os.environ.get("CHROMEDRIVER_BIN")
     if env:
@@ -270,7 +270,7 @@ def _snapshot_cli(chromium: str, flags: list, html_path: Path, workdir: str,
             continue  # hung: killed, retry
         if rc != 0 or not out.is_file():
             tail = "\n".join(
-                l for l in err.splitlines() if "dbus" not in l)[-2000:]
+                line for line in err.splitlines() if "dbus" not in line)[-2000:]
             raise SnapshotError(
                 f"chromium --screenshot failed (exit {rc}) on "
                 f"{html_path}:\n{tail}")

@@ -89,7 +89,7 @@ class ClutterConfig:
     count_min: int = 0
     count_max: int = 0
     region: PlacementRegion = field(
-        default_factory=lambda: PlacementRegion(low=[0.65, -0.40, -180], high=[1.05, 0.30, 180])
+        default_factory=lambda: PlacementRegion(low=[0.55, -0.40, -180], high=[0.95, 0.18, 180])
     )
 
 

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from typing import Dict, List, Optional, Tuple, Union
+from typing import Union
 
 import cv2
 import numpy as np
@@ -83,7 +83,7 @@ HEAD_CHANNELS = 1280
 #:   blocks 11-14 is also stride 32).
 #: * "head": 1x1 head conv + BN + ReLU6, 1280 ch, stride 32 -- identical to
 #:   ``model.extract_features(x)``.
-FEATURE_STAGE_INFO: Dict[Union[int, str], Tuple[int, int]] = {
+FEATURE_STAGE_INFO: dict[int | str, tuple[int, int]] = {
     2: (16, 2),
     4: (24, 4),
     8: (40, 8),
@@ -93,14 +93,14 @@ FEATURE_STAGE_INFO: Dict[Union[int, str], Tuple[int, int]] = {
 }
 
 #: ImageNet-1k classes that a mug / cup of coffee is typically classified as.
-IMAGENET_MUG_CLASSES: Dict[int, str] = {
+IMAGENET_MUG_CLASSES: dict[int, str] = {
     504: "coffee mug",
     967: "espresso",
     968: "cup",
 }
 
 #: ImageNet-1k domestic cat classes.
-IMAGENET_CAT_CLASSES: Dict[int, str] = {
+IMAGENET_CAT_CLASSES: dict[int, str] = {
     281: "tabby cat",
     282: "tiger cat",
     283: "Persian cat",
@@ -109,7 +109,7 @@ IMAGENET_CAT_CLASSES: Dict[int, str] = {
 }
 
 #: Union of the small tables above (not a full label map).
-IMAGENET_CLASS_NAMES: Dict[int, str] = {**IMAGENET_MUG_CLASSES, **IMAGENET_CAT_CLASSES}
+IMAGENET_CLASS_NAMES: dict[int, str] = {**IMAGENET_MUG_CLASSES, **IMAGENET_CAT_CLASSES}
 
 _NUM_CLASSES = 1000
 
@@ -140,7 +140,7 @@ def _build_architecture() -> nn.Module:
     return EfficientNet.from_name(MODEL_NAME, image_size=None)
 
 
-def _read_state_dict(path: str) -> Dict[str, torch.Tensor]:
+def _read_state_dict(path: str) -> dict[str, torch.Tensor]:
     if not os.path.exists(path):
         raise FileNotFoundError(f"EfficientNet-Lite0 weights file not found: {path!r}")
     if not os.path.isfile(path):
@@ -169,7 +169,7 @@ def _read_state_dict(path: str) -> Dict[str, torch.Tensor]:
     return dict(obj)
 
 
-def _check_state_dict(path: str, state: Dict[str, torch.Tensor], model: nn.Module) -> None:
+def _check_state_dict(path: str, state: dict[str, torch.Tensor], model: nn.Module) -> None:
     expected = model.state_dict()
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(set(state) - set(expected))
@@ -201,7 +201,7 @@ def _check_state_dict(path: str, state: Dict[str, torch.Tensor], model: nn.Modul
 
 
 def load_efficientnet_lite0(
-    weights_path: Optional[PathLike] = None, *, num_threads: Optional[int] = None
+    weights_path: PathLike | None = None, *, num_threads: int | None = None
 ) -> nn.Module:
     """Build EfficientNet-Lite0 with ImageNet weights, in eval mode, on CPU.
 
@@ -283,7 +283,7 @@ def preprocess_rgb(images: np.ndarray) -> torch.Tensor:
 
 def classify(
     model: nn.Module, rgb_uint8: np.ndarray, *, size: int = INPUT_SIZE, topk: int = 5
-) -> List[Tuple[int, float]]:
+) -> list[tuple[int, float]]:
     """Top-k ImageNet classes for one RGB crop.
 
     The crop is resized (aspect ratio NOT preserved) to ``size x size`` with
@@ -321,7 +321,7 @@ def classify(
     return [(int(i), float(v)) for i, v in zip(idx.tolist(), vals.tolist())]
 
 
-def feature_stages(model: nn.Module, x: torch.Tensor) -> Dict[Union[int, str], torch.Tensor]:
+def feature_stages(model: nn.Module, x: torch.Tensor) -> dict[int | str, torch.Tensor]:
     """Run stem + MBConv blocks + head conv, returning maps keyed by stride.
 
     Args:
@@ -345,7 +345,7 @@ def feature_stages(model: nn.Module, x: torch.Tensor) -> Dict[Union[int, str], t
     if not x.is_floating_point():
         raise TypeError(f"feature_stages expects a float tensor, got dtype {x.dtype}")
 
-    out: Dict[Union[int, str], torch.Tensor] = {}
+    out: dict[int | str, torch.Tensor] = {}
     # Stem (stride 2, 32 ch).
     h = model._swish(model._bn0(model._conv_stem(x)))
     stride = 2

@@ -24,10 +24,10 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.geometry import Box as BoxShape
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
-from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import (
     FixedOffsetFrame,

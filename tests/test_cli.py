@@ -1,0 +1,67 @@
+"""The objattn command: robot-info figures, simulate artifacts, clear errors."""
+
+import json
+import os
+
+import cv2
+import numpy as np
+import pytest
+
+from drake_objattn.cli import main
+from drake_objattn.html_snapshot import find_chromium, image_is_blank, load_rgb, snapshot_html
+
+from conftest import DIAGRAMS
+
+
+def test_robot_info_json(capsys):
+    assert main(["robot-info", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    names = [j["name"] for j in info["actuated_joints"]]
+    assert names == ["r_shoulder_pan_joint", "r_shoulder_lift_joint", "r_upper_arm_roll_joint",
+                     "r_elbow_flex_joint", "r_forearm_roll_joint", "r_wrist_flex_joint",
+                     "r_wrist_roll_joint"]
+    assert [j["effort_limit"] for j in info["actuated_joints"]] == [30, 30, 30, 30, 30, 10, 10]
+    assert info["actuated_joints"][4]["lower"] is None  # continuous forearm roll
+    np.testing.assert_allclose(info["tool_frame_in_torso_at_q0"]["xyz"], [1.001, -0.188, 0.0], atol=1e-6)
+    camera = info["head_camera"]
+    assert (camera["width"], camera["height"]) == (320, 240)
+    np.testing.assert_allclose(camera["horizontal_fov_deg"], 45.0, atol=1e-6)
+    np.testing.assert_allclose(camera["fx"], 160 / np.tan(np.deg2rad(22.5)), rtol=1e-9)
+    # The camera is above the table, looking down at it.
+    assert camera["X_WC"]["xyz"][2] > 1.0
+
+
+def test_simulate_writes_replay_and_image(tmp_path, capsys):
+    html, png = tmp_path / "replay.html", tmp_path / "rgb.png"
+    code = main(["simulate", "--scenario_file", str(DIAGRAMS / "pour.yaml"), "--duration", "0.3",
+                 "--record", str(html), "--save_image", str(png), "--quiet", "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["meshcat_html"] == str(html) and summary["rgb_image"] == str(png)
+    assert html.stat().st_size > 100_000  # three.js and the scene are inlined
+    image = cv2.imread(str(png))
+    assert image.shape == (240, 320, 3) and image.std() > 10
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temp files
+
+
+def test_recorded_replay_renders_in_headless_chromium(tmp_path):
+    if find_chromium() is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("CI is set but chromium is not installed")
+        pytest.skip("chromium not installed (run .ci/install_chromium.sh)")
+    html = tmp_path / "replay.html"
+    assert main(["simulate", "--duration", "0.2", "--record", str(html), "--quiet"]) == 0
+    shot = snapshot_html(html, tmp_path / "shot.png", width=640, height=480, wait_s=2.0)
+    rgb = load_rgb(shot)
+    assert not image_is_blank(rgb)
+    # The table top colour (0.82, 0.78, 0.70) or its shading shows somewhere.
+    beige = (np.abs(rgb.astype(int) - [200, 190, 170]).max(axis=-1) < 45).sum()
+    assert beige > 500, f"only {beige} table-coloured pixels in the replay screenshot"
+
+
+def test_bad_scenario_is_a_clear_cli_error(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("camera: {widht: 3}\n")
+    assert main(["simulate", "--scenario_file", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "camera.widht" in err
