@@ -47,6 +47,7 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor, RgbdSensorDiscrete
 
 from drake_objattn.scenario import CameraConfig, Scenario
 from drake_objattn.systems.counterbalance import Counterbalance
+from drake_objattn.world.counterbalance import payload_in_bottle
 from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
 from drake_objattn.world.scene import World, add_world
 
@@ -119,6 +120,13 @@ def _set_default_arm_and_almonds(plant: MultibodyPlant, world: World) -> None:
         plant.SetDefaultFloatingBaseBodyPose(body, X_WB @ RigidTransform(p_BA))
 
 
+def needs_counterbalance(scenario: Scenario) -> bool:
+    """The torque term is needed to compensate gravity, or to carry almonds
+    when the arm itself is gravity-free."""
+    mode = scenario.pr2.counterbalance
+    return mode == "compensation" or (mode == "gravity_off" and payload_in_bottle(scenario)[0] > 0)
+
+
 def arm_velocity_selector(plant: MultibodyPlant, arm_instance) -> np.ndarray:
     """(nv, 7) matrix placing the arm's 7 generalized forces in the plant's
     full generalized-force vector."""
@@ -154,7 +162,7 @@ def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) ->
         visualizer.set_name("meshcat_visualizer")
 
     actuation = plant.get_actuation_input_port(world.pr2.arm_instance)
-    if scenario.pr2.counterbalance != "none":
+    if needs_counterbalance(scenario):
         # The spring acts beside the motors, so its torque enters as an applied
         # generalized force: the plant's actuator effort limits do not clip it.
         counterbalance = Counterbalance.AddToBuilder(builder=builder, scenario=scenario)

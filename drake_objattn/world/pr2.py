@@ -59,6 +59,9 @@ COLLISION_LINK_PREFIXES = ("r_upper_arm_link", "r_forearm_link", "r_wrist_flex_l
                            "r_gripper_palm_link", "r_gripper_l_finger", "r_gripper_r_finger",
                            "base_link", "torso_lift_link")
 
+#: Shapes thinner than this (the sources' 1 mm marker cubes) are not drawn.
+MIN_SHAPE_SIZE = 0.005
+
 _LIGHT = (0.85, 0.85, 0.87, 1.0)
 _DARK = (0.18, 0.18, 0.20, 1.0)
 _ACCENT = (0.25, 0.35, 0.55, 1.0)
@@ -125,6 +128,14 @@ def _spatial_inertia(link) -> SpatialInertia:
     )
 
 
+def _needs_body(link) -> bool:
+    """A welded link needs a body only for real mass or a visible shape."""
+    if link is None or link.mass is None:
+        return False
+    has_shape = any(min(box.size) >= MIN_SHAPE_SIZE for box in link.boxes)
+    return has_shape or not _spatial_inertia(link).get_mass() == 0.0
+
+
 def _looks_placeholder(link) -> bool:
     """The sources' stand-in inertials: <= 0.1 kg with a round-number diagonal
     inertia (0.01 or 0.001 kg m^2) and no products."""
@@ -176,8 +187,9 @@ def add_pr2(
             child = facts.links.get(joint.child)
             parent_frame = frames[link_name]
             instance = arm_instance if joint.child in arm_links else body_instance
-            if joint.name not in RIGHT_ARM_JOINTS and (child is None or child.mass is None):
-                # A frame-only link: a fixed offset from its parent.
+            if joint.name not in RIGHT_ARM_JOINTS and not _needs_body(child):
+                # A frame-only link (or one with neither real mass nor shape):
+                # a fixed offset from its parent, which costs the solver nothing.
                 X_PC = joint_origin(joint) @ joint_motion(joint, posture.get(joint.name, 0.0))
                 frames[joint.child] = plant.AddFrame(
                     FixedOffsetFrame(joint.child, parent_frame, X_PC, instance)
@@ -234,7 +246,7 @@ def _add_link_geometry(plant, body, link, collision_bodies):
     wants_collision = link.name.startswith(COLLISION_LINK_PREFIXES)
     friction = CoulombFriction(0.8, 0.6)
     for i, box in enumerate(link.boxes):
-        if min(box.size) < 0.005:  # the sources' 1 mm marker cubes
+        if min(box.size) < MIN_SHAPE_SIZE:  # the sources' 1 mm marker cubes
             continue
         X_BG = RigidTransform(np.asarray(box.center))
         if box.role == "visual":
