@@ -91,8 +91,8 @@ def cmd_robot_info(args) -> int:
 
 
 def cmd_draw_diagram(args) -> int:
+    from drake_objattn.atomic_io import atomic_write
     from drake_objattn.diagram import MakeObjAttnDiagram
-    from drake_objattn.simulate import atomic_write
 
     dot = shutil.which("dot")
     if dot is None:

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_objattn.atomic_io import atomic_write
+
 PathLike = str | os.PathLike
 
 __all__ = [
@@ -152,21 +154,7 @@ def _require_chromedriver() -> str:
 def _atomic_write_png(png_bytes: bytes, png_path: Path) -> None:
     if not png_bytes.startswith(b"\x89PNG\r\n\x1a\n"):
         raise SnapshotError(f"browser did not return PNG data for {png_path}")
-    png_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=png_path.name + ".", suffix=".tmp",
-                               dir=png_path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(png_bytes)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, png_path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write(png_path, png_bytes)
 
 
 def snapshot_html(

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from drake_objattn.atomic_io import atomic_write
 
 
 @dataclasses.dataclass(frozen=True)
@@ -23,26 +24,6 @@ class SimulationResult:
     @property
     def realtime_factor(self) -> float:
         return self.duration / max(self.wall_time, 1e-9)
-
-
-def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Writes `data` to `path` through a temp file in the same directory and an
-    atomic rename, so a reader never sees a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode = "w" if isinstance(data, str) else "wb"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as f:
-            f.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def write_png(path: str | os.PathLike, rgb: np.ndarray) -> Path:
