@@ -119,6 +119,15 @@ def add_table(plant: MultibodyPlant, scenario: Scenario) -> float:
                                  np.asarray(table.rgba, dtype=float))
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "table_collision",
                                     DEFAULT_FRICTION)
+    # Legs: visual only (nothing reaches under the table).
+    leg = Box(0.04, 0.04, table.top_height - table.thickness)
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            X_TL = RigidTransform([sx * (table.size_xy[0] / 2 - 0.04),
+                                   sy * (table.size_xy[1] / 2 - 0.04),
+                                   -(table.top_height - table.thickness) / 2 - table.thickness / 2])
+            plant.RegisterVisualGeometry(body, X_TL, leg, f"table_leg_{sx}_{sy}",
+                                         np.asarray(table.rgba, dtype=float) * [0.6, 0.6, 0.6, 1])
     return table.top_height
 
 
