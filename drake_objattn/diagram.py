@@ -45,7 +45,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 from pydrake.systems.sensors import CameraInfo, RgbdSensor, RgbdSensorDiscrete
 
-from drake_objattn.scenario import CameraConfig, Scenario
+from drake_objattn.scenario import CameraConfig, LightingConfig, Scenario
 from drake_objattn.systems.counterbalance import Counterbalance
 from drake_objattn.world.counterbalance import payload_in_bottle
 from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
@@ -54,18 +54,19 @@ from drake_objattn.world.scene import World, add_world
 RENDERER_NAME = "objattn_vtk"
 
 
-def make_lights():
-    """A key light from the robot's right and above plus a soft camera light.
-    Measured on our mug renders (7 mugs x 3 yaws): a mug/cup ImageNet class is
+def make_lights(lighting: LightingConfig) -> list:
+    """A key light fixed in the world plus a light along the camera's view.
+    The default key comes from the robot's right and above. Measured on our
+    mug renders (7 mugs x 3 yaws, Kinect frame): a mug/cup ImageNet class was
     in EfficientNet-Lite0's top 5 for 11 of 21 crops, against 5 of 21 with
     Drake's default headlight alone (which renders objects flat)."""
     from pydrake.geometry import LightParameter
 
     return [
-        LightParameter(type="directional", direction=[0.2, -1.0, -0.6], intensity=0.8,
-                       frame="world"),
-        LightParameter(type="directional", direction=[0.0, 0.0, 1.0], intensity=0.4,
-                       frame="camera"),
+        LightParameter(type="directional", direction=list(lighting.key_direction),
+                       intensity=lighting.key_intensity, frame="world"),
+        LightParameter(type="directional", direction=[0.0, 0.0, 1.0],
+                       intensity=lighting.camera_intensity, frame="camera"),
     ]
 
 
@@ -144,7 +145,7 @@ def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) ->
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
-    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams(lights=make_lights())))
+    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams(lights=make_lights(scenario.lighting))))
 
     world = add_world(plant, scenario)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(world.pr2.arm_instance)]

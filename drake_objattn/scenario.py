@@ -30,6 +30,7 @@ import yaml
 OBJECT_KINDS = {
     "mug": "a MUG_PRESETS name (brown, pink, white, blue, black_and_white, tall_green, short_red)",
     "cup": "a CUP_PRESETS name (orange_cup, green_cup, purple_cup)",
+    "bottle": "ignored (the open bottle, standing)",
     "fruit": "orange, lemon, lime, apple or apricot",
     "dustpan": "ignored",
     "sweeper": "ignored",
@@ -158,6 +159,20 @@ class TableConfig:
     size_xy: list[float] = field(default_factory=lambda: [0.6, 1.1])
     thickness: float = 0.04
     rgba: list[float] = field(default_factory=lambda: [0.82, 0.78, 0.70, 1.0])
+    # Top texture: "" (plain rgba) or a pattern (stripes, checker, dots,
+    # speckle, noise) in rgba and texture_rgb, drawn with the scenario seed.
+    texture: str = ""
+    texture_rgb: list[float] = field(default_factory=lambda: [0.55, 0.45, 0.35])
+
+
+@dataclasses.dataclass
+class LightingConfig:
+    """Renderer lights: a directional key light fixed in the world and a
+    directional light along the camera's view."""
+
+    key_direction: list[float] = field(default_factory=lambda: [0.2, -1.0, -0.6])
+    key_intensity: float = 0.8
+    camera_intensity: float = 0.4
 
 
 @dataclasses.dataclass
@@ -189,6 +204,7 @@ class Scenario:
     pr2: Pr2Config = field(default_factory=Pr2Config)
     camera: CameraConfig = field(default_factory=CameraConfig)
     table: TableConfig = field(default_factory=TableConfig)
+    lighting: LightingConfig = field(default_factory=LightingConfig)
     held: HeldObjectConfig = field(default_factory=HeldObjectConfig)
     objects: list[ObjectPlacement] = field(default_factory=list)
     clutter: ClutterConfig = field(default_factory=ClutterConfig)
@@ -333,6 +349,11 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
             if obj.mesh.scale <= 0:
                 fail(f"{key}.mesh.scale", f"{obj.mesh.scale!r} must be > 0")
     _check_region(scenario.clutter.region, "clutter.region", fail)
+    textures = ("", "stripes", "checker", "dots", "speckle", "noise")
+    if scenario.table.texture not in textures:
+        fail("table.texture", f"{scenario.table.texture!r} is not one of {textures}")
+    if len(scenario.lighting.key_direction) != 3 or not any(scenario.lighting.key_direction):
+        fail("lighting.key_direction", f"{scenario.lighting.key_direction!r} must be a nonzero 3-vector")
 
 
 def _check_region(region: PlacementRegion, key: str, fail) -> None:

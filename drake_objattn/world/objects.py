@@ -49,24 +49,9 @@ def mesh_cache_dir() -> Path:
     return path
 
 
-def _content_hash(obj: ProceduralObject) -> str:
-    h = hashlib.sha1()
-    for array in (obj.visual.vertices, obj.visual.normals, obj.visual.faces):
-        h.update(np.ascontiguousarray(array).tobytes())
-    if obj.visual.uvs is not None:
-        h.update(np.ascontiguousarray(obj.visual.uvs).tobytes())
-    h.update(np.asarray(obj.rgba, dtype=float).tobytes())
-    if obj.texture is not None:
-        h.update(np.ascontiguousarray(obj.texture).tobytes())
-    return h.hexdigest()[:16]
-
-
 def write_object_mesh(obj: ProceduralObject) -> Path:
     """The OBJ file of `obj`'s visual mesh (written on first use)."""
-    path = mesh_cache_dir() / f"{obj.family}_{_content_hash(obj)}.obj"
-    if not path.is_file():
-        write_obj(obj.visual, path, texture=obj.texture, rgba=obj.rgba)
-    return path
+    return write_textured_mesh(obj.visual, texture=obj.texture, rgba=obj.rgba, stem=obj.family)
 
 
 def spatial_inertia_of(obj: ProceduralObject) -> SpatialInertia:
@@ -113,19 +98,38 @@ def register_procedural_geometry(
     """Registers `obj`'s visual mesh and collision primitives on `body`, the
     object frame O at X_BO in the body frame (identity by default)."""
     X_BO = X_BO or RigidTransform()
-    mesh_path = write_object_mesh(obj)
-    # No diffuse colour here: the MTL (Kd, map_Kd) carries colour and texture.
-    # The label image shows the body index, as for MultibodyPlant's defaults.
-    instance = GeometryInstance(X_BO, Mesh(str(mesh_path)), f"{obj.name}_visual")
+    register_mesh_visual(plant, body, write_object_mesh(obj), name=f"{obj.name}_visual",
+                         X_BG=X_BO)
+    for i, primitive in enumerate(obj.collision):
+        shape, X_OG = _primitive_shape(primitive)
+        plant.RegisterCollisionGeometry(body, X_BO @ X_OG, shape, f"{obj.name}_collision{i}",
+                                        friction)
+
+
+def register_mesh_visual(plant: MultibodyPlant, body: RigidBody, mesh_path: Path, *,
+                         name: str, X_BG: RigidTransform) -> None:
+    """An OBJ as illustration + perception geometry. No diffuse colour is set:
+    the MTL (Kd, map_Kd) carries colour and texture. The label image shows the
+    body index, as for MultibodyPlant's own defaults."""
+    instance = GeometryInstance(X_BG, Mesh(str(mesh_path)), name)
     instance.set_illustration_properties(IllustrationProperties())
     perception = PerceptionProperties()
     perception.AddProperty("label", "id", RenderLabel(int(body.index())))
     instance.set_perception_properties(perception)
     plant.RegisterVisualGeometry(body, instance)
-    for i, primitive in enumerate(obj.collision):
-        shape, X_OG = _primitive_shape(primitive)
-        plant.RegisterCollisionGeometry(body, X_BO @ X_OG, shape, f"{obj.name}_collision{i}",
-                                        friction)
+
+
+def write_textured_mesh(mesh, *, texture, rgba, stem: str) -> Path:
+    """A cached OBJ of a TriMesh with an optional texture, keyed by content."""
+    h = hashlib.sha1()
+    arrays = [mesh.vertices, mesh.normals, mesh.faces, np.asarray(rgba, dtype=float)]
+    arrays += [a for a in (mesh.uvs, texture) if a is not None]
+    for array in arrays:
+        h.update(np.ascontiguousarray(array).tobytes())
+    path = mesh_cache_dir() / f"{stem}_{h.hexdigest()[:16]}.obj"
+    if not path.is_file():
+        write_obj(mesh, path, texture=texture, rgba=rgba)
+    return path
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,8 +1,9 @@
 """The tabletop world of a Scenario, added to a MultibodyPlant.
 
 Order of the random draws (all from one Generator seeded by
-scenario.random_seed): object placements in file order, then the clutter
-count, then each clutter object's shape and placement, then fruit textures.
+scenario.random_seed): the table texture, then object shapes and placements
+in file order, then the clutter count, then each clutter object's shape and
+placement.
 So adding clutter never moves the task objects.
 """
 
@@ -18,13 +19,16 @@ from pydrake.multibody.tree import FixedOffsetFrame, Frame, RigidBody, SpatialIn
 
 from drake_objattn.scenario import ObjectPlacement, Scenario, resolve_path, sample_xy_yaw
 from drake_objattn.world import shapes
+from drake_objattn.world.mesh import box as box_mesh
 from drake_objattn.world.objects import (
     DEFAULT_FRICTION,
     add_procedural_body,
     add_user_mesh_body,
     inspect_user_mesh,
+    register_mesh_visual,
     register_procedural_geometry,
     spatial_inertia_of,
+    write_textured_mesh,
 )
 from drake_objattn.world.pr2 import TOOL_FRAME, Pr2Model, add_pr2
 
@@ -79,6 +83,8 @@ def _make_object(placement: ObjectPlacement, rng: np.random.Generator):
         return shapes.make_cup(shapes.CUP_PRESETS[variant], name=placement.name)
     if kind == "fruit":
         return shapes.make_fruit(variant, rng, name=placement.name)
+    if kind == "bottle":
+        return shapes.make_bottle(name=placement.name)
     if kind == "dustpan":
         return shapes.make_dustpan(name=placement.name)
     if kind == "sweeper":
@@ -105,7 +111,7 @@ def _place(placement: ObjectPlacement, radius: float, placed: list, rng) -> tupl
                      f"{MAX_PLACEMENT_TRIES} draws (region too small for the objects)")
 
 
-def add_table(plant: MultibodyPlant, scenario: Scenario) -> float:
+def add_table(plant: MultibodyPlant, scenario: Scenario, rng: np.random.Generator) -> float:
     """A welded box table; returns the height of its top."""
     table = scenario.table
     instance = plant.AddModelInstance("table")
@@ -115,8 +121,16 @@ def add_table(plant: MultibodyPlant, scenario: Scenario) -> float:
                            table.top_height - table.thickness / 2])
     plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WT)
     shape = Box(table.size_xy[0], table.size_xy[1], table.thickness)
-    plant.RegisterVisualGeometry(body, RigidTransform(), shape, "table_visual",
-                                 np.asarray(table.rgba, dtype=float))
+    if table.texture:
+        size = (table.size_xy[0], table.size_xy[1], table.thickness)
+        texture = shapes.make_pattern_texture(
+            table.texture, [table.rgba[:3], table.texture_rgb], rng, size=(256, 256),
+            aspect=table.size_xy[1] / table.size_xy[0])
+        path = write_textured_mesh(box_mesh(size), texture=texture, rgba=table.rgba, stem="table")
+        register_mesh_visual(plant, body, path, name="table_visual", X_BG=RigidTransform())
+    else:
+        plant.RegisterVisualGeometry(body, RigidTransform(), shape, "table_visual",
+                                     np.asarray(table.rgba, dtype=float))
     plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "table_collision",
                                     DEFAULT_FRICTION)
     # Legs: visual only (nothing reaches under the table).
@@ -135,7 +149,7 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
     """Adds robot, table, held object, almonds and table objects (before Finalize)."""
     rng = np.random.default_rng(scenario.random_seed)
     pr2 = add_pr2(plant, scenario.pr2)
-    top = add_table(plant, scenario)
+    top = add_table(plant, scenario, rng)
 
     placements = list(scenario.objects)
     clutter_count = int(rng.integers(scenario.clutter.count_min, scenario.clutter.count_max + 1))
