@@ -1,0 +1,219 @@
+"""Per-frame perception cost: backbone, region proposals and object featurising.
+
+    python benchmarks/perception.py --json [--reps 20] [--proposal_net PATH]
+
+On a 320x240 frame (``skimage.data.coffee`` resized; random noise if
+scikit-image is missing) with 30 fixed random boxes (sides 16-100 px) it
+prints, for each variant (torch threads 1 / 2, ``inference_mode`` vs
+``no_grad``, channels_last, bf16 autocast, input scale):
+
+* ``backbone_s16_ms`` -- stem + blocks up to the stride-16 stage (what the
+  region proposer needs); ``backbone_full_ms`` -- the whole net incl. head;
+  ``backbone_s16_to_32_ms`` -- resuming from the stride-16 map to stride 32;
+* ``propose_ms`` -- ``RegionProposalNet.propose`` on the stride-16 map
+  (head from ``--proposal_net`` or, if none, a randomly initialised head:
+  same cost, meaningless boxes; ``null`` if the module is missing);
+* ``shared_ms`` -- shared-mode featurising of the 30 boxes reusing the
+  proposer's maps (``feature_maps=``), ``shared_own_pass_ms`` -- shared mode
+  running its own backbone pass, ``crop_ms`` -- crop mode;
+* ``crop_over_shared`` (= crop_ms / shared_own_pass_ms; ``..._reused`` uses
+  shared_ms), ``cos_crop_shared`` -- mean over boxes of cos(f_crop, f_shared);
+* ``total_ms`` = backbone_s16 + propose + shared (+ resume to 32 when the
+  default stage needs it); goal <= 20 ms.
+
+Timings are medians over ``--reps`` repetitions after warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+WIDTH, HEIGHT, NUM_BOXES = 320, 240, 30
+
+
+def frame_and_boxes(seed: int = 0):
+    import cv2
+
+    try:
+        from skimage import data
+        rgb = cv2.resize(data.coffee(), (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
+        source = "skimage.data.coffee"
+    except ImportError:
+        rgb = np.random.default_rng(seed).integers(0, 256, (HEIGHT, WIDTH, 3), np.uint8)
+        source = "noise"
+    rng = np.random.default_rng(seed)
+    wh = rng.uniform(16, 100, (NUM_BOXES, 2))
+    xy = rng.uniform(0, 1, (NUM_BOXES, 2)) * ([WIDTH, HEIGHT] - wh)
+    boxes = np.concatenate([xy, xy + wh], axis=1).astype(np.float32)
+    return rgb, boxes, source
+
+
+def median_ms(fn, reps: int, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return round(1e3 * float(np.median(times)), 2)
+
+
+def load_proposer(path):
+    try:
+        from drake_objattn.vision import proposal_net as pn
+    except ImportError as exc:
+        return None, f"drake_objattn.vision.proposal_net not importable: {exc}"
+    if path is not None:
+        return pn.load_proposal_net(path), f"trained head {path}"
+    import torch
+    return pn.RegionProposalNet(generator=torch.Generator().manual_seed(0)), \
+        "randomly initialised head (timing only)"
+
+
+def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf16,
+                input_scale, stages, reps):
+    import cv2
+    import torch
+
+    from drake_objattn.vision.backbone import feature_stages, preprocess_rgb
+    from drake_objattn.vision.featurizer import FeaturizerConfig, ObjectFeaturizer
+
+    torch.set_num_threads(threads)
+    model = model.to(memory_format=torch.channels_last if channels_last
+                     else torch.contiguous_format)
+    img = rgb
+    if input_scale != 1.0:
+        size = (int(round(WIDTH * input_scale)), int(round(HEIGHT * input_scale)))
+        img = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if input_scale < 1
+                         else cv2.INTER_LINEAR)
+    x = preprocess_rgb(img)
+    if channels_last:
+        x = x.contiguous(memory_format=torch.channels_last)
+
+    def ctx():
+        stack = contextlib.ExitStack()
+        stack.enter_context(torch.inference_mode() if grad_mode == "inference_mode"
+                            else torch.no_grad())
+        if bf16:
+            stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
+        return stack
+
+    def s16():
+        with ctx():
+            return feature_stages(model, x, stages=(16,))[16]
+
+    def full():
+        with ctx():
+            return feature_stages(model, x)
+
+    f16 = s16().float()
+
+    def s16_to_32():
+        with ctx():
+            return feature_stages(model, f16, stages=(32,), from_stage=16)
+
+    row = {"threads": threads, "grad_mode": grad_mode, "channels_last": channels_last,
+           "bf16": bf16, "input_scale": input_scale,
+           "input_hw": [int(x.shape[2]), int(x.shape[3])],
+           "stages": "+".join(str(k) for k in stages)}
+    row["backbone_s16_ms"] = median_ms(s16, reps)
+    row["backbone_full_ms"] = median_ms(full, reps)
+    row["backbone_s16_to_32_ms"] = median_ms(s16_to_32, reps)
+    if net is not None:
+        size = (int(x.shape[3]), int(x.shape[2]))
+        row["propose_ms"] = median_ms(lambda: net.propose(f16, size), reps)
+    else:
+        row["propose_ms"] = None
+
+    kw = dict(stages=stages, channels_last=channels_last, bf16=bf16)
+    shared_own = ObjectFeaturizer(model, FeaturizerConfig(mode="shared", input_scale=input_scale,
+                                                          **kw))
+    crop = ObjectFeaturizer(model, FeaturizerConfig(mode="crop", **kw))
+    # The proposer's maps: the stride-16 map of this frame (at full scale only).
+    if input_scale == 1.0:
+        given = {16: f16}
+        row["shared_ms"] = median_ms(lambda: shared_own.features(rgb, boxes, feature_maps=given),
+                                     reps)
+    else:
+        given = None
+        row["shared_ms"] = None
+    row["shared_own_pass_ms"] = median_ms(lambda: shared_own.features(rgb, boxes), reps)
+    row["crop_ms"] = median_ms(lambda: crop.features(rgb, boxes), max(3, reps // 4), warmup=1)
+    f_shared = shared_own.features(rgb, boxes)
+    f_crop = crop.features(rgb, boxes)
+    if given is not None:
+        f_given = shared_own.features(rgb, boxes, feature_maps=given)
+        row["max_abs_diff_given_vs_own"] = float(np.abs(f_given - f_shared).max())
+    row["crop_over_shared"] = round(row["crop_ms"] / row["shared_own_pass_ms"], 2)
+    row["crop_over_shared_reused"] = (round(row["crop_ms"] / row["shared_ms"], 1)
+                                      if row["shared_ms"] else None)
+    row["cos_crop_shared"] = round(float(np.mean(np.sum(f_crop * f_shared, axis=1))), 4)
+    shared_part = row["shared_ms"] if row["shared_ms"] is not None else (
+        row["shared_own_pass_ms"] - row["backbone_s16_ms"])
+    row["total_ms"] = round(row["backbone_s16_ms"] + (row["propose_ms"] or 0.0) + shared_part, 2)
+    model.to(memory_format=torch.contiguous_format)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", action="store_true", help="print JSON only")
+    parser.add_argument("--reps", type=int, default=20)
+    parser.add_argument("--proposal_net", type=Path, default=None)
+    parser.add_argument("--quick", action="store_true", help="only the default variant")
+    args = parser.parse_args()
+
+    import torch
+
+    from drake_objattn.vision.backbone import load_efficientnet_lite0
+    from drake_objattn.vision.featurizer import FeaturizerConfig
+
+    log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+    model = load_efficientnet_lite0()
+    rgb, boxes, source = frame_and_boxes()
+    net, net_info = load_proposer(args.proposal_net)
+    default_stages = FeaturizerConfig().stages
+    base = dict(threads=1, grad_mode="inference_mode", channels_last=False, bf16=False,
+                input_scale=1.0, stages=default_stages)
+    variants = [base]
+    if not args.quick:
+        variants += [
+            {**base, "threads": 2},
+            {**base, "grad_mode": "no_grad"},
+            {**base, "channels_last": True},
+            {**base, "channels_last": True, "threads": 2},
+            {**base, "bf16": True},
+            {**base, "bf16": True, "channels_last": True},
+            {**base, "input_scale": 0.75},
+            {**base, "input_scale": 0.5},
+            {**base, "input_scale": 0.75, "channels_last": True},
+            {**base, "stages": (32,)},
+            {**base, "stages": ("head",)},
+        ]
+    rows = []
+    for v in variants:
+        row = run_variant(model, rgb, boxes, net, reps=args.reps, **v)
+        rows.append(row)
+        log(json.dumps(row))
+    torch.set_num_threads(1)
+    result = {"benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}", "frame": source,
+              "num_boxes": NUM_BOXES, "proposer": net_info,
+              "default_stages": "+".join(str(k) for k in default_stages),
+              "goal_total_ms": 20.0, "goal_crop_over_shared": 5.0, "rows": rows}
+    print(json.dumps(result, indent=None if args.json else 1))
+
+
+if __name__ == "__main__":
+    main()

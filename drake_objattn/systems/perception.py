@@ -1,0 +1,92 @@
+"""The one adapter where the Drake systems meet torch: loaded perception models.
+
+`Perception` holds the frozen EfficientNet-Lite0, the trained region proposal
+head and the featurizer, all loaded once (by the builder or the CLI, never
+inside a LeafSystem), and offers the three numpy-in/numpy-out calls the
+RegionProposer and ObjectFeaturizer systems make.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_PROPOSER_WEIGHTS = ROOT / "models" / "perception" / "region_proposer.pt"
+
+
+@dataclasses.dataclass
+class PerceptionConfig:
+    """How the meta-attention and f(o) run."""
+
+    # Trained proposal head; empty = models/perception/region_proposer.pt.
+    proposer_weights: str = ""
+    # Keep the top N proposals per frame (the paper used 30 at run time).
+    top_n: int = 30
+    # f(o): EfficientNet-Lite0 stages pooled (16 = the 112-channel stride-16
+    # map the proposer already computes; see vision/featurizer.py).
+    feature_stages: list = dataclasses.field(default_factory=lambda: [16])
+    # shared (pool the frame's map) or crop (one backbone pass per box).
+    feature_mode: str = "shared"
+    # torch threads for the backbone.
+    num_threads: int = 2
+    # Run the backbone in bfloat16 with channels-last tensors (about 2x faster
+    # on CPUs with AMX/AVX512-BF16; features agree with fp32 to cos >= 0.998).
+    bf16: bool = False
+
+
+class Perception:
+    """Backbone + proposal head + featurizer, loaded once."""
+
+    def __init__(self, config: PerceptionConfig | None = None):
+        import torch
+
+        from drake_objattn.vision.backbone import load_efficientnet_lite0
+        from drake_objattn.vision.featurizer import FeaturizerConfig, ObjectFeaturizer
+        from drake_objattn.vision.proposal_net import load_proposal_net
+
+        self.config = config = config or PerceptionConfig()
+        weights = Path(config.proposer_weights or DEFAULT_PROPOSER_WEIGHTS)
+        self._torch = torch
+        self.backbone = load_efficientnet_lite0(num_threads=config.num_threads)
+        if config.bf16:
+            self.backbone = self.backbone.to(memory_format=torch.channels_last)
+        self.proposal_net = load_proposal_net(weights)
+        self.proposal_net.config = dataclasses.replace(self.proposal_net.config,
+                                                       top_n=config.top_n)
+        self.featurizer = ObjectFeaturizer(self.backbone, FeaturizerConfig(
+            stages=tuple(config.feature_stages), mode=config.feature_mode,
+            channels_last=config.bf16, bf16=config.bf16))
+
+    @property
+    def feature_dim(self) -> int:
+        return self.featurizer.feature_dim
+
+    def _precision(self):
+        if self.config.bf16:
+            return self._torch.autocast("cpu", dtype=self._torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def backbone_maps(self, rgb: np.ndarray) -> dict:
+        """{16: (1, 112, h, w)} float32 map of one (H, W, 3) uint8 frame."""
+        from drake_objattn.vision.backbone import preprocess_rgb
+        from drake_objattn.vision.proposal_net import stride16_features
+
+        x = preprocess_rgb(rgb)
+        if self.config.bf16:
+            x = x.contiguous(memory_format=self._torch.channels_last)
+        with self._torch.inference_mode(), self._precision():
+            return {16: stride16_features(self.backbone, x).float()}
+
+    def propose(self, maps: dict, image_size: tuple[int, int]):
+        """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame."""
+        return self.proposal_net.propose(maps[16], image_size)
+
+    def featurize(self, rgb: np.ndarray, boxes: np.ndarray, maps: dict) -> np.ndarray:
+        """(N, D) unit rows f(o_i); shared mode reuses `maps` (same frame)."""
+        if self.config.feature_mode == "shared":
+            return self.featurizer.features(rgb, boxes, feature_maps=maps)
+        return self.featurizer.features(rgb, boxes)

@@ -1,0 +1,93 @@
+"""RegionProposer: the task-independent meta-attention as a Drake system."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
+
+from drake_objattn.vision.hypotheses import ObjectHypotheses
+
+
+class BackboneMaps:
+    """The backbone's feature maps of one frame (an opaque dict of tensors),
+    passed to the ObjectFeaturizer so the frame is not run twice."""
+
+    def __init__(self, maps: dict | None = None, time: float = -1.0):
+        self.maps = maps or {}
+        self.time = time
+
+
+class RegionProposer(LeafSystem):
+    """rgb_image -> object hypotheses o_i (boxes g(o_i), objectness scores).
+
+    .. pydrake_system::
+
+        name: RegionProposer
+        input_ports:
+        - rgb_image
+        output_ports:
+        - object_hypotheses
+        - backbone_maps
+
+    Sample-and-hold: a periodic unrestricted update at ``period`` (offset by
+    ``offset`` so that it runs just after the camera's own sample at the same
+    tick) runs the backbone and the proposal head; both outputs are state
+    output ports (no direct feedthrough). ``object_hypotheses`` carries
+    ObjectHypotheses with features of dimension 0 (the ObjectFeaturizer adds
+    f(o_i)); N = 0 is a normal output.
+    """
+
+    def __init__(self, *, perception, width: int, height: int, period: float,
+                 offset: float = 1e-3):
+        super().__init__()
+        if period <= 0:
+            raise ValueError(f"period={period!r} must be > 0")
+        self._perception = perception
+        self._size = (int(width), int(height))
+        self._rgb_port = self.DeclareAbstractInputPort(
+            "rgb_image", AbstractValue.Make(ImageRgba8U(width, height)))
+        self._hypotheses_state = self.DeclareAbstractState(
+            AbstractValue.Make(ObjectHypotheses.empty(self._size)))
+        self._maps_state = self.DeclareAbstractState(AbstractValue.Make(BackboneMaps()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+        self._hypotheses_port = self.DeclareStateOutputPort(
+            "object_hypotheses", self._hypotheses_state)
+        self._maps_port = self.DeclareStateOutputPort("backbone_maps", self._maps_state)
+
+    @staticmethod
+    def AddToBuilder(*, builder, perception, camera_port, width, height, period,
+                     name="region_proposer"):
+        system = builder.AddNamedSystem(
+            name, RegionProposer(perception=perception, width=width, height=height,
+                                 period=period))
+        builder.Connect(camera_port, system.get_rgb_image_input_port())
+        return system
+
+    def get_rgb_image_input_port(self):
+        return self._rgb_port
+
+    def get_object_hypotheses_output_port(self):
+        return self._hypotheses_port
+
+    def get_backbone_maps_output_port(self):
+        return self._maps_port
+
+    def _update(self, context, state):
+        rgb = rgb_from_image(self._rgb_port.Eval(context), self._size)
+        maps = self._perception.backbone_maps(rgb)
+        boxes, scores = self._perception.propose(maps, self._size)
+        hypotheses = ObjectHypotheses(boxes, scores, np.zeros((len(boxes), 0)), self._size)
+        state.get_mutable_abstract_state(self._hypotheses_state).set_value(hypotheses)
+        state.get_mutable_abstract_state(self._maps_state).set_value(
+            BackboneMaps(maps, context.get_time()))
+
+
+def rgb_from_image(image, size: tuple[int, int]) -> np.ndarray:
+    """(H, W, 3) uint8 view of a Drake ImageRgba8U, checking its size."""
+    width, height = size
+    if image.width() != width or image.height() != height:
+        raise ValueError(f"rgb_image is {image.width()}x{image.height()}, "
+                         f"expected {width}x{height}")
+    return np.ascontiguousarray(image.data[..., :3])
