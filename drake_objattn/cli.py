@@ -4,6 +4,9 @@
         --record results/pour.html --save_image results/pour_rgb.png
     objattn robot-info --json
     objattn draw-diagram --scenario_file diagrams/pour.yaml --out diagrams/pour.svg
+    objattn pretrain-proposals            # reproduces models/perception/region_proposer.pt
+    objattn eval-proposals --json         # recall@10/30 per family, vs a depth baseline
+    objattn show-proposals --scenario_file diagrams/pour_clutter.yaml --out proposals.png
 
 Every command takes the scenario as --scenario_file (YAML path), optionally
 --scenario_name (a top-level key in that file) or --scenario_text (inline
@@ -105,6 +108,37 @@ def cmd_draw_diagram(args) -> int:
     return 0
 
 
+def cmd_pretrain_proposals(args) -> int:
+    from drake_objattn.learning.pretrain_proposals import PretrainConfig, pretrain_proposals
+
+    config = PretrainConfig(seed=args.seed, num_worlds=args.num_worlds,
+                            frames_per_world=args.frames_per_world, epochs=args.epochs,
+                            num_threads=args.threads)
+    summary = pretrain_proposals(config, out=args.out, data_dir=args.data_dir,
+                                 progress=not args.quiet)
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_eval_proposals(args) -> int:
+    from drake_objattn.learning.eval_proposals import evaluate_proposals
+
+    result = evaluate_proposals(weights=args.weights, data_dir=args.data_dir, seed=args.seed,
+                                num_worlds=args.num_worlds,
+                                frames_per_world=args.frames_per_world,
+                                num_threads=args.threads, progress=not args.quiet)
+    print(json.dumps(result, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_show_proposals(args) -> int:
+    from drake_objattn.overlays import show_proposals
+
+    path = show_proposals(_load(args), out=args.out, weights=args.weights)
+    print(f"proposals: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="objattn", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -132,6 +166,47 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p)
     p.add_argument("--out", type=Path, required=True, help="SVG path, e.g. diagrams/pour.svg")
     p.set_defaults(func=cmd_draw_diagram)
+
+    from drake_objattn.learning.pretrain_proposals import (
+        DEFAULT_DATA_DIR,
+        DEFAULT_WEIGHTS,
+        PretrainConfig,
+    )
+
+    defaults = PretrainConfig()
+    p = sub.add_parser("pretrain-proposals",
+                       help="render clutter-only scenes and train the region proposer")
+    p.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="weights file to write")
+    p.add_argument("--data_dir", type=Path, default=DEFAULT_DATA_DIR,
+                   help="where rendered scene shards are cached (a rerun resumes)")
+    p.add_argument("--seed", type=int, default=defaults.seed, help="the one random seed")
+    p.add_argument("--num_worlds", type=int, default=defaults.num_worlds,
+                   help="rendered worlds (table, lights, camera, object pool)")
+    p.add_argument("--frames_per_world", type=int, default=defaults.frames_per_world)
+    p.add_argument("--epochs", type=int, default=defaults.epochs)
+    p.add_argument("--threads", type=int, default=defaults.num_threads, help="torch threads")
+    p.add_argument("--json", action="store_true", help="one-line JSON summary")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_pretrain_proposals)
+
+    p = sub.add_parser("eval-proposals",
+                       help="recall of the proposer (and a depth baseline) on held-out scenes")
+    p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS)
+    p.add_argument("--data_dir", type=Path, default=DEFAULT_DATA_DIR)
+    p.add_argument("--seed", type=int, default=1000, help="seed of the held-out scenes")
+    p.add_argument("--num_worlds", type=int, default=10)
+    p.add_argument("--frames_per_world", type=int, default=20)
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--json", action="store_true", help="one-line JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_eval_proposals)
+
+    p = sub.add_parser("show-proposals",
+                       help="draw the proposals (blue) on the head-camera image as PNG")
+    _add_scenario_args(p)
+    p.add_argument("--out", type=Path, required=True, help="PNG path")
+    p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS)
+    p.set_defaults(func=cmd_show_proposals)
     return parser
 
 
@@ -141,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, FileNotFoundError) as e:
+    except (ScenarioError, FileNotFoundError, ValueError) as e:
         print(f"objattn {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -77,6 +77,8 @@ class ObjectPlacement:
     xy_yaw: list[float] = field(default_factory=lambda: [0.85, -0.1, 0.0])
     # When set, (x, y, yaw) is drawn uniformly from it with the scenario seed.
     region: PlacementRegion | None = None
+    # Uniform scale of a procedural object (1 = its preset size).
+    scale: float = 1.0
     # Weld the object to the table instead of letting it move freely.
     welded: bool = False
     # For kind == "mesh": the file to load.
@@ -340,6 +342,8 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
             fail(f"{key}.xy_yaw", f"needs (x, y, yaw_deg), got {obj.xy_yaw!r}")
         if obj.region is not None:
             _check_region(obj.region, f"{key}.region", fail)
+        if not 0.05 <= obj.scale <= 20.0:
+            fail(f"{key}.scale", f"{obj.scale!r} must be in [0.05, 20]")
         if obj.kind == "mesh":
             if obj.mesh is None or not obj.mesh.path:
                 fail(f"{key}.mesh.path", "kind 'mesh' needs a mesh path")

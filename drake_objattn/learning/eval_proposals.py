@@ -73,22 +73,29 @@ def evaluate_proposals(
     num_worlds: int = 10,
     frames_per_world: int = 20,
     num_threads: int = 2,
+    min_score: float | None = None,
+    bf16: bool | None = None,
     progress: bool = True,
 ) -> dict:
-    import torch
+    """Recall@10/30 per family of the learned proposer (run as the systems run
+    it: PerceptionConfig's min_score unless given) and of the depth baseline."""
     from tqdm import tqdm
 
-    from drake_objattn.vision.backbone import load_efficientnet_lite0, preprocess_rgb
+    from drake_objattn.systems.perception import Perception, PerceptionConfig
     from drake_objattn.vision.depth_segmentation import propose_from_depth
-    from drake_objattn.vision.proposal_net import load_proposal_net, stride16_features
-    from drake_objattn.world.random_scenes import SceneSetConfig
+    from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     scenes = SceneSetConfig(seed=seed, num_worlds=num_worlds, frames_per_world=frames_per_world,
                             task_objects=True)
-    paths = render_scene_set(Path(data_dir) / f"eval_seed{seed}", scenes, with_depth=True,
-                             progress=progress)
-    model = load_efficientnet_lite0(num_threads=num_threads)
-    net = load_proposal_net(weights)
+    paths = render_scene_set(Path(data_dir) / f"eval_{scene_set_key(scenes)}", scenes,
+                             with_depth=True, progress=progress)
+    # Run the proposer exactly as the RegionProposer system does.
+    config = PerceptionConfig(proposer_weights=str(weights), num_threads=num_threads)
+    if min_score is not None:
+        config.min_score = min_score
+    if bf16 is not None:
+        config.bf16 = bf16
+    perception = Perception(config)
     learned, baseline = RecallCounter(), RecallCounter()
     frames = 0
     for path in tqdm(paths, desc="evaluate", unit="world", disable=not progress):
@@ -101,9 +108,8 @@ def evaluate_proposals(
                     for j in keep]
             rgb = shard.rgb[i]
             start = time.perf_counter()
-            with torch.inference_mode():
-                maps = stride16_features(model, preprocess_rgb(rgb))
-                boxes, _ = net.propose(maps, (rgb.shape[1], rgb.shape[0]))
+            boxes, _ = perception.propose(perception.backbone_maps(rgb),
+                                          (rgb.shape[1], rgb.shape[0]))
             learned.add(boxes, gt, keys, 1000 * (time.perf_counter() - start))
             start = time.perf_counter()
             base_boxes, _ = propose_from_depth(shard.depth[i], shard.intrinsics,
@@ -116,6 +122,9 @@ def evaluate_proposals(
         "frames": frames,
         "iou_threshold": IOU_THRESHOLD,
         "scene_seed": seed,
+        "min_score": config.min_score,
+        "bf16": config.bf16,
+        "num_threads": config.num_threads,
         "learned_rpn": learned.summary(),
         "depth_segmentation_baseline": baseline.summary(),
     }

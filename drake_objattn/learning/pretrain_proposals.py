@@ -30,9 +30,9 @@ DEFAULT_DATA_DIR = ROOT / "results" / "proposal_data"
 @dataclasses.dataclass(frozen=True)
 class PretrainConfig:
     seed: int = 0
-    num_worlds: int = 80
+    num_worlds: int = 100
     frames_per_world: int = 25
-    epochs: int = 12
+    epochs: int = 16
     batch_size: int = 16
     lr: float = 1e-3
     num_threads: int = 2
@@ -93,13 +93,13 @@ def pretrain_proposals(
         save_proposal_net,
         train_proposal_head,
     )
-    from drake_objattn.world.random_scenes import SceneSetConfig
+    from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     torch.manual_seed(config.seed)
     t0 = time.perf_counter()
     scenes = SceneSetConfig(seed=config.seed, num_worlds=config.num_worlds,
                             frames_per_world=config.frames_per_world, task_objects=False)
-    shard_dir = Path(data_dir) / f"train_seed{config.seed}"
+    shard_dir = Path(data_dir) / f"train_{scene_set_key(scenes)}"
     paths = render_scene_set(shard_dir, scenes, progress=progress)
     rgbs, boxes, families = load_frames(paths)
     check_task_independent(families)

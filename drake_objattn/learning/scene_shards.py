@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +82,7 @@ def read_shard(path: Path) -> SceneShard:
                 camera_pose=data["camera_pose"],
                 intrinsics=data["intrinsics"],
             )
-    except (KeyError, ValueError, OSError, EOFError) as e:
+    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
         raise ValueError(f"scene shard {path} is unreadable: {e}") from None
 
 

@@ -26,16 +26,19 @@ class PerceptionConfig:
     proposer_weights: str = ""
     # Keep the top N proposals per frame (the paper used 30 at run time).
     top_n: int = 30
+    # Objectness below this is not an object (an empty table gives N = 0).
+    min_score: float = 0.05
     # f(o): EfficientNet-Lite0 stages pooled (16 = the 112-channel stride-16
     # map the proposer already computes; see vision/featurizer.py).
     feature_stages: list = dataclasses.field(default_factory=lambda: [16])
     # shared (pool the frame's map) or crop (one backbone pass per box).
     feature_mode: str = "shared"
-    # torch threads for the backbone.
-    num_threads: int = 2
-    # Run the backbone in bfloat16 with channels-last tensors (about 2x faster
-    # on CPUs with AMX/AVX512-BF16; features agree with fp32 to cos >= 0.998).
-    bf16: bool = False
+    # torch threads for the backbone (2 gave no gain over 1 with bf16 here).
+    num_threads: int = 1
+    # Run the backbone in bfloat16 with channels-last tensors: about 2x faster
+    # here (a CPU with AMX; bf16 alone, without channels-last, is slower);
+    # features agree with fp32 to cos >= 0.998 (benchmarks/perception.py).
+    bf16: bool = True
 
 
 class Perception:
@@ -55,8 +58,8 @@ class Perception:
         if config.bf16:
             self.backbone = self.backbone.to(memory_format=torch.channels_last)
         self.proposal_net = load_proposal_net(weights)
-        self.proposal_net.config = dataclasses.replace(self.proposal_net.config,
-                                                       top_n=config.top_n)
+        self.proposal_net.config = dataclasses.replace(
+            self.proposal_net.config, top_n=config.top_n, min_score=config.min_score)
         self.featurizer = ObjectFeaturizer(self.backbone, FeaturizerConfig(
             stages=tuple(config.feature_stages), mode=config.feature_mode,
             channels_last=config.bf16, bf16=config.bf16))

@@ -102,6 +102,8 @@ class ProposalConfig:
     top_n: int = 30
     min_size: float = 10.0
     max_size: float = 180.0
+    # Objectness below this is no object: an empty table gives N = 0.
+    min_score: float = 0.0
     positive_iou: float = 0.6
     negative_iou: float = 0.3
     batch_per_image: int = 128
@@ -151,10 +153,14 @@ class ProposalConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ProposalConfig:
-        """Inverse of :meth:`to_dict`; unknown or missing keys raise ``ValueError``."""
-        names = {f.name for f in dataclasses.fields(cls)}
+        """Inverse of :meth:`to_dict`; unknown keys, or missing keys that have no
+        default in this version (files older than a new field keep working),
+        raise ``ValueError``."""
+        fields = dataclasses.fields(cls)
+        names = {f.name for f in fields}
+        optional = {f.name for f in fields if f.name in ("min_score",)}
         unknown = sorted(set(data) - names)
-        missing = sorted(names - set(data))
+        missing = sorted(names - set(data) - optional)
         if unknown or missing:
             raise ValueError(
                 f"ProposalConfig dict has unknown keys {unknown!r} and missing keys {missing!r}"
@@ -302,6 +308,7 @@ class RegionProposalNet(nn.Module):
         bw = boxes[:, 2] - boxes[:, 0]
         bh = boxes[:, 3] - boxes[:, 1]
         ok = (bw >= c.min_size) & (bh >= c.min_size) & (bw <= c.max_size) & (bh <= c.max_size)
+        ok &= scores >= c.min_score
         # Filtered boxes get score -1 (below any sigmoid) instead of a boolean
         # gather over all h*w*A anchors; they are dropped after the top-k.
         scores = torch.where(ok, scores, torch.full_like(scores, -1.0))

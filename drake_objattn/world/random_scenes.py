@@ -19,14 +19,16 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from drake_objattn.scenario import (
+    HeldObjectConfig,
     LightingConfig,
     ObjectPlacement,
     Pr2Config,
     Scenario,
     TableConfig,
-    HeldObjectConfig,
 )
 
+#: Bump when the scene generator changes, so cached shards are not reused.
+SCENES_VERSION = 2
 #: Families that must never appear in the proposer's training scenes.
 TASK_FAMILIES = ("mug", "cup", "bottle", "fruit", "dustpan")
 #: Where frame objects go (x, y) in the world: the table area the head camera sees.
@@ -45,12 +47,24 @@ class SceneSetConfig:
     objects_min: int = 1
     objects_max: int = 12
     clutter_pool: int = 14
+    # Fraction of the clutter pool enlarged 1.6-2.6x.
+    large_fraction: float = 0.2
     # False: the proposer's training set (clutter only). True: evaluation
     # scenes that also hold task objects (mugs, cups, fruit, bottle, dustpan).
     task_objects: bool = False
     # Task objects per frame when task_objects is set.
     task_min: int = 1
     task_max: int = 4
+
+
+def scene_set_key(config: SceneSetConfig) -> str:
+    """A short name for a scene set: its seed plus a hash of its config and
+    the generator version (the shard cache directory)."""
+    import hashlib
+    import json
+
+    blob = json.dumps({"version": SCENES_VERSION, **dataclasses.asdict(config)}, sort_keys=True)
+    return f"seed{config.seed}_{hashlib.sha1(blob.encode()).hexdigest()[:8]}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,8 +105,13 @@ def world_scenario(config: SceneSetConfig, world_index: int, rng: np.random.Gene
     pr2 = Pr2Config(head_pan=defaults.head_pan + float(rng.uniform(-0.08, 0.08)),
                     head_tilt=defaults.head_tilt + float(rng.uniform(-0.06, 0.06)),
                     torso_lift=defaults.torso_lift + float(rng.uniform(-0.03, 0.03)))
+    # A few clutter objects are enlarged (up to ~30 cm) so that the prior
+    # also knows large objects; they are still not of any task family.
+    scales = [float(rng.uniform(1.6, 2.6)) if rng.random() < config.large_fraction else 1.0
+              for _ in range(config.clutter_pool)]
     objects = [ObjectPlacement(name=f"clutter{i}", kind="clutter", role="clutter",
-                               xy_yaw=[0.0, 0.0, 0.0]) for i in range(config.clutter_pool)]
+                               xy_yaw=[0.0, 0.0, 0.0], scale=scales[i])
+               for i in range(config.clutter_pool)]
     if config.task_objects:
         objects += _task_pool()
     # Build every pool object far apart under the table (they are moved per frame).

@@ -168,7 +168,7 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
                                       rgba=placement.mesh.rgba, mass=placement.mesh.mass)
             z = top - mesh.lowest_z
         else:
-            obj = _make_object(placement, rng)
+            obj = shapes.scale_object(_make_object(placement, rng), placement.scale)
             radius = _footprint_radius(obj)
             x, y, yaw = _place(placement, radius, placed, rng)
             body = add_procedural_body(plant, obj, instance_name=placement.name)

@@ -1374,3 +1374,33 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     density = U(150.0, 900.0)
     mass = float(np.clip(volume * density, 0.005, 1.0))
     return _build(name, "clutter", mesh, (*rgb, 1.0), texture, collision, mass, params=info)
+
+
+def scale_object(obj: ProceduralObject, scale: float) -> ProceduralObject:
+    """The same object `scale` times larger (uniformly): mesh, collision
+    primitives and frames scale by `scale`, mass by scale^3 (same density),
+    inertia by scale^5."""
+    if not (np.isfinite(scale) and 0.05 <= scale <= 20.0):
+        raise ValueError(f"scale={scale!r} must be in [0.05, 20]")
+    if scale == 1.0:
+        return obj
+    s = float(scale)
+
+    def scaled(p):
+        if isinstance(p, BoxPrimitive):
+            return replace(p, size=tuple(v * s for v in p.size), xyz=tuple(v * s for v in p.xyz))
+        if isinstance(p, CylinderPrimitive):
+            return replace(p, radius=p.radius * s, length=p.length * s,
+                           xyz=tuple(v * s for v in p.xyz))
+        return replace(p, radius=p.radius * s, xyz=tuple(v * s for v in p.xyz))
+
+    return replace(
+        obj,
+        visual=M.transform(obj.visual, scale=s),
+        collision=[scaled(p) for p in obj.collision],
+        mass=obj.mass * s**3,
+        com=tuple(v * s for v in obj.com),
+        inertia=tuple(v * s**5 for v in obj.inertia),
+        frames={k: tuple(v * s for v in xyz) for k, xyz in obj.frames.items()},
+        params={**obj.params, "scale": obj.params.get("scale", 1.0) * s},
+    )

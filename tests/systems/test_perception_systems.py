@@ -1,0 +1,129 @@
+"""RegionProposer and ObjectFeaturizer: port contracts, sample-and-hold, and
+behaviour on fixed rendered frames (the shipped proposer weights)."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import ImageRgba8U
+
+from drake_objattn.diagram import MakeObjAttnDiagram
+from drake_objattn.learning.eval_proposals import box_iou_np
+from drake_objattn.scenario import load_scenario
+from drake_objattn.simulate import render_now
+from drake_objattn.systems.object_featurizer import ObjectFeaturizer
+from drake_objattn.systems.perception import Perception
+from drake_objattn.systems.region_proposer import RegionProposer
+from drake_objattn.vision.hypotheses import ObjectHypotheses
+
+from conftest import DIAGRAMS
+
+W, H, PERIOD = 320, 240, 0.1
+
+
+@pytest.fixture(scope="module")
+def perception():
+    return Perception()
+
+
+@pytest.fixture(scope="module")
+def pour_frame():
+    station = MakeObjAttnDiagram(load_scenario(filename=DIAGRAMS / "pour.yaml"))
+    rgb, label = render_now(station, station.diagram.CreateDefaultContext())
+    ys, xs = np.nonzero(label == int(station.world.objects["mug"].body.index()))
+    return rgb, np.array([[xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]], np.float32)
+
+
+def _image(rgb):
+    image = ImageRgba8U(W, H)
+    image.mutable_data[..., :3] = rgb
+    image.mutable_data[..., 3] = 255
+    return image
+
+
+def _pipeline(perception, rgb):
+    """proposer -> featurizer with the rgb frame fixed on both inputs."""
+    builder = DiagramBuilder()
+    proposer = builder.AddNamedSystem("proposer", RegionProposer(
+        perception=perception, width=W, height=H, period=PERIOD))
+    featurizer = builder.AddNamedSystem("featurizer", ObjectFeaturizer(
+        perception=perception, width=W, height=H, period=PERIOD))
+    builder.Connect(proposer.get_object_hypotheses_output_port(),
+                    featurizer.get_object_hypotheses_input_port())
+    builder.Connect(proposer.get_backbone_maps_output_port(),
+                    featurizer.get_backbone_maps_input_port())
+    builder.ExportInput(proposer.get_rgb_image_input_port(), "rgb_for_proposer")
+    builder.ExportInput(featurizer.get_rgb_image_input_port(), "rgb_for_featurizer")
+    builder.ExportOutput(featurizer.get_object_hypotheses_output_port(), "object_hypotheses")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    for name in ("rgb_for_proposer", "rgb_for_featurizer"):
+        diagram.GetInputPort(name).FixValue(context, _image(rgb))
+    return diagram, simulator
+
+
+def test_region_proposer_contract(perception):
+    system = RegionProposer(perception=perception, width=W, height=H, period=PERIOD)
+    assert system.get_rgb_image_input_port().get_name() == "rgb_image"
+    assert system.get_object_hypotheses_output_port().get_name() == "object_hypotheses"
+    assert system.get_backbone_maps_output_port().get_name() == "backbone_maps"
+    assert not system.HasAnyDirectFeedthrough()
+    assert system.num_abstract_states() == 2
+    context = system.CreateDefaultContext()
+    initial = system.get_object_hypotheses_output_port().Eval(context)
+    assert isinstance(initial, ObjectHypotheses) and len(initial) == 0
+
+
+def test_object_featurizer_contract(perception):
+    system = ObjectFeaturizer(perception=perception, width=W, height=H, period=PERIOD)
+    names = [system.get_input_port(i).get_name() for i in range(system.num_input_ports())]
+    assert names == ["rgb_image", "object_hypotheses", "backbone_maps"]
+    assert not system.HasAnyDirectFeedthrough()
+    out = system.get_object_hypotheses_output_port().Eval(system.CreateDefaultContext())
+    assert out.features.shape == (0, perception.feature_dim)
+
+
+def test_pipeline_finds_the_mug_with_unit_features(perception, pour_frame):
+    rgb, mug_box = pour_frame
+    diagram, simulator = _pipeline(perception, rgb)
+    port = diagram.GetOutputPort("object_hypotheses")
+    simulator.AdvanceTo(0.5 * 1e-3)
+    assert len(port.Eval(simulator.get_context())) == 0  # nothing before the first tick
+    simulator.AdvanceTo(3e-3)  # camera tick 0, proposer at +1 ms, featurizer at +2 ms
+    hypotheses = port.Eval(simulator.get_context())
+    assert 1 <= len(hypotheses) <= 30
+    assert box_iou_np(mug_box, hypotheses.boxes).max() >= 0.5
+    np.testing.assert_allclose(np.linalg.norm(hypotheses.features, axis=1), 1.0, atol=1e-5)
+    assert hypotheses.features.shape[1] == perception.feature_dim
+    assert np.all(np.diff(hypotheses.scores) <= 0)
+
+
+def test_empty_table_gives_no_hypotheses(perception):
+    station = MakeObjAttnDiagram(load_scenario(text="held: {kind: none}"))
+    rgb, _ = render_now(station, station.diagram.CreateDefaultContext())
+    diagram, simulator = _pipeline(perception, rgb)
+    simulator.AdvanceTo(3e-3)
+    hypotheses = diagram.GetOutputPort("object_hypotheses").Eval(simulator.get_context())
+    assert len(hypotheses) == 0
+    assert hypotheses.features.shape == (0, perception.feature_dim)
+
+
+def test_wrong_image_size_is_named(perception):
+    system = RegionProposer(perception=perception, width=W, height=H, period=PERIOD)
+    simulator = Simulator(system)
+    system.get_rgb_image_input_port().FixValue(simulator.get_mutable_context(),
+                                               ImageRgba8U(64, 48))
+    with pytest.raises(Exception, match="64x48.*320x240"):
+        simulator.AdvanceTo(3e-3)
+
+
+def test_missing_or_corrupt_proposer_weights_are_named(tmp_path):
+    from drake_objattn.systems.perception import PerceptionConfig
+
+    with pytest.raises(FileNotFoundError, match="nowhere.pt"):
+        Perception(PerceptionConfig(proposer_weights=str(tmp_path / "nowhere.pt")))
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"\x80\x02not a torch file")
+    with pytest.raises(ValueError, match="corrupt.pt"):
+        Perception(PerceptionConfig(proposer_weights=str(corrupt)))
