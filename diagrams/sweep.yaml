@@ -1,5 +1,6 @@
-# Sweeping: the PR2 holds a small brush; an orange and a dustpan lie on the
-# table at random spots (the two objects of the two-vector attention task).
+# Sweeping: the PR2 holds a small brush; an orange and a dustpan (its opening
+# facing the robot) lie on the table at random spots: the two objects of the
+# two-vector attention task.
 random_seed: 3
 task: sweep
 held: {kind: sweeper}
@@ -8,8 +9,8 @@ objects:
     kind: fruit
     variant: orange
     role: target
-    region: {low: [0.60, -0.32, -180], high: [0.80, -0.08, 180]}
+    region: {low: [0.58, -0.28, -180], high: [0.66, -0.05, 180]}
   - name: dustpan
     kind: dustpan
     role: target
-    region: {low: [0.68, 0.00, -30], high: [0.88, 0.15, 30]}
+    region: {low: [0.80, -0.22, 160], high: [0.86, 0.02, 200]}

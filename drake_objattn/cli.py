@@ -22,6 +22,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "pour.yaml"
 
 
@@ -139,6 +141,98 @@ def cmd_show_proposals(args) -> int:
     return 0
 
 
+def cmd_collect_demos(args) -> int:
+    from drake_objattn.tasks.collect_demos import collect_demos
+
+    scenario = _load(args)
+    text = args.scenario_text if args.scenario_text is not None else args.scenario_file.read_text()
+    summary = collect_demos(scenario, num=args.num, out=args.out, scenario_text=text,
+                            with_rgb=args.rgb, progress=not args.quiet)
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
+def _parse_box(text: str):
+    try:
+        box = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise SystemExit(f"--box {text!r} must be x0,y0,x1,y1 (pixels)") from None
+    if len(box) != 4 or box[2] <= box[0] or box[3] <= box[1]:
+        raise SystemExit(f"--box {text!r} must be x0,y0,x1,y1 with x1 > x0 and y1 > y0")
+    return box
+
+
+def _init_features(args, vectors: int):
+    """{j: f} from --init_crop/--box or --init_object (first vectors first)."""
+    import cv2
+
+    from drake_objattn.learning.attention_pipeline import feature_of_box
+
+    features = {}
+    if args.init_crop is not None:
+        if args.box is None:
+            raise SystemExit("--init_crop needs --box x0,y0,x1,y1")
+        bgr = cv2.imread(str(args.init_crop), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise SystemExit(f"--init_crop {args.init_crop}: not a readable image")
+        features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box))
+    for name in args.init_object or []:
+        from drake_objattn.systems.perception import Perception
+        from drake_objattn.tasks.collect_demos import gt_boxes_from_label
+        from drake_objattn.tasks.eval_attention import scene_frame
+
+        perception = Perception()
+        rgb, label, station, _ = scene_frame(_load(args), perception)
+        if name not in station.world.objects:
+            raise SystemExit(f"--init_object {name!r} is not in the scenario "
+                             f"(objects: {sorted(station.world.objects)})")
+        box = gt_boxes_from_label(label, {name: station.world.objects[name]})[name]
+        if np.isnan(box).any():
+            raise SystemExit(f"--init_object {name!r} is not visible in the head camera")
+        features[len(features)] = feature_of_box(rgb, box, perception=perception)
+    if len(features) > vectors:
+        raise SystemExit(f"{len(features)} init crops/objects for --vectors {vectors}")
+    return features or None
+
+
+def cmd_train_attention(args) -> int:
+    from drake_objattn.learning.attention_pipeline import train_attention_from_demos
+
+    summary = train_attention_from_demos(
+        args.demos, out=args.out, vectors=args.vectors, seed=args.seed, steps=args.steps,
+        init=args.init, init_features=_init_features(args, args.vectors),
+        vector_names=args.names.split(",") if args.names else None, progress=not args.quiet)
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_eval_attention(args) -> int:
+    from drake_objattn.tasks.eval_attention import evaluate_attention
+
+    result = evaluate_attention(args.attention, _load(args), episodes=args.episodes,
+                                targets=args.targets.split(",") if args.targets else None,
+                                progress=not args.quiet)
+    print(json.dumps(result, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_show_attention(args) -> int:
+    from drake_objattn.overlays import show_attention
+
+    meshcat = None
+    if args.meshcat or args.record:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+    path = show_attention(_load(args), attention=args.attention, out=args.out, meshcat=meshcat)
+    print(f"attention: {path}")
+    if args.record:
+        from drake_objattn.atomic_io import atomic_write
+
+        print(f"meshcat overlay: {atomic_write(args.record, meshcat.StaticHtml())}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="objattn", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -207,6 +301,51 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="PNG path")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS)
     p.set_defaults(func=cmd_show_proposals)
+
+    p = sub.add_parser("collect-demos", help="record scripted demonstrations (HDF5, robomimic layout)")
+    _add_scenario_args(p)
+    p.add_argument("--num", type=int, default=10, help="number of demonstrations")
+    p.add_argument("--out", type=Path, required=True, help="HDF5 file, e.g. demos/pour_brown.hdf5")
+    p.add_argument("--rgb", action="store_true", help="also store the RGB frames (PNG)")
+    p.add_argument("--json", action="store_true", help="one-line JSON summary")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_collect_demos)
+
+    p = sub.add_parser("train-attention", help="learn the task-specific attention W from demos")
+    _add_scenario_args(p)
+    p.add_argument("--demos", type=Path, nargs="+", required=True, help="HDF5 demo file(s)")
+    p.add_argument("--out", type=Path, required=True, help="attention file, e.g. attention/pour_brown.pt")
+    p.add_argument("--vectors", type=int, default=1, help="M, one per object the task needs")
+    p.add_argument("--names", default=None, help="comma-separated names of the vectors")
+    p.add_argument("--seed", type=int, default=0, help="the one random seed")
+    p.add_argument("--steps", type=int, default=None, help="optimisation steps (default 3000)")
+    p.add_argument("--init", type=Path, default=None, help="finetune from this attention file")
+    p.add_argument("--init_crop", type=Path, default=None, help="image whose --box initialises w_0")
+    p.add_argument("--box", default=None, help="x0,y0,x1,y1 pixel box in --init_crop")
+    p.add_argument("--init_object", action="append", default=None,
+                   help="initialise the next vector from this object of the scenario's render")
+    p.add_argument("--json", action="store_true", help="one-line JSON summary")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train_attention)
+
+    p = sub.add_parser("eval-attention", help="argmax accuracy of an attention file per variant")
+    _add_scenario_args(p)
+    p.add_argument("--attention", type=Path, required=True)
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--targets", default=None,
+                   help="object names for the vectors (default: the scenario's targets in order)")
+    p.add_argument("--json", action="store_true", help="one-line JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_eval_attention)
+
+    p = sub.add_parser("show-attention",
+                       help="proposals (blue) and soft attention (red) on the head camera")
+    _add_scenario_args(p)
+    p.add_argument("--attention", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True, help="PNG path")
+    p.add_argument("--meshcat", action="store_true", help="also draw the overlay in Meshcat")
+    p.add_argument("--record", type=Path, default=None, help="save the Meshcat overlay as HTML")
+    p.set_defaults(func=cmd_show_attention)
     return parser
 
 

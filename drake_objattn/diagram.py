@@ -137,15 +137,29 @@ def arm_velocity_selector(plant: MultibodyPlant, arm_instance) -> np.ndarray:
     return B
 
 
-def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) -> ObjAttnStation:
-    """Builds plant + scene graph + head camera (+ Meshcat) for `scenario`."""
-    builder = DiagramBuilder()
+@dataclasses.dataclass(frozen=True)
+class WorldParts:
+    """Handles of the world's systems inside a DiagramBuilder (before Build)."""
+
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    world: World
+    camera: RgbdSensorDiscrete
+    camera_info: CameraInfo
+    actuation_input: object  # the input port taking the 7 arm torques
+    meshcat_visualizer: MeshcatVisualizer | None
+
+
+def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
+                    meshcat: Meshcat | None = None) -> WorldParts:
+    """Adds plant + scene graph + head camera (+ Meshcat) + counterbalance."""
     plant_config = MultibodyPlantConfig(time_step=scenario.plant_time_step,
                                         discrete_contact_approximation="lagged")
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
-    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(RenderEngineVtkParams(lights=make_lights(scenario.lighting))))
+    scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(
+        RenderEngineVtkParams(lights=make_lights(scenario.lighting))))
 
     world = add_world(plant, scenario)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(world.pr2.arm_instance)]
@@ -162,7 +176,6 @@ def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) ->
             MeshcatVisualizerParams(role=Role.kIllustration, prefix="visual"))
         visualizer.set_name("meshcat_visualizer")
 
-    actuation = plant.get_actuation_input_port(world.pr2.arm_instance)
     if needs_counterbalance(scenario):
         # The spring acts beside the motors, so its torque enters as an applied
         # generalized force: the plant's actuator effort limits do not clip it.
@@ -175,23 +188,71 @@ def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None) ->
         builder.Connect(counterbalance.get_torque_output_port(), to_generalized.get_input_port())
         builder.Connect(to_generalized.get_output_port(),
                         plant.get_applied_generalized_force_input_port())
-    builder.ExportInput(actuation, "pr2.actuation")
-    builder.ExportOutput(plant.get_state_output_port(world.pr2.arm_instance), "pr2.state")
+    return WorldParts(plant=plant, scene_graph=scene_graph, world=world, camera=camera,
+                      camera_info=info,
+                      actuation_input=plant.get_actuation_input_port(world.pr2.arm_instance),
+                      meshcat_visualizer=visualizer)
+
+
+def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
+                  period: float | None = None):
+    """RegionProposer + ObjectFeaturizer on the head camera, at the camera's
+    rate by default. Returns (proposer, featurizer)."""
+    from drake_objattn.systems.object_featurizer import ObjectFeaturizer
+    from drake_objattn.systems.region_proposer import RegionProposer
+
+    period = period or parts.camera.period()
+    width, height = parts.camera_info.width(), parts.camera_info.height()
+    rgb = parts.camera.color_image_output_port()
+    proposer = RegionProposer.AddToBuilder(builder=builder, perception=perception,
+                                           camera_port=rgb, width=width, height=height,
+                                           period=period)
+    featurizer = ObjectFeaturizer.AddToBuilder(builder=builder, perception=perception,
+                                               camera_port=rgb, proposer=proposer, width=width,
+                                               height=height, period=period)
+    return proposer, featurizer
+
+
+def export_world_ports(builder: DiagramBuilder, parts: WorldParts, *,
+                       export_actuation: bool = True) -> None:
+    """The stable port names listed in this module's docstring."""
+    plant, arm = parts.plant, parts.world.pr2.arm_instance
+    if export_actuation:
+        builder.ExportInput(parts.actuation_input, "pr2.actuation")
+    builder.ExportOutput(plant.get_state_output_port(arm), "pr2.state")
     builder.ExportOutput(plant.get_state_output_port(), "plant.state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "plant.body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
-    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    builder.ExportOutput(parts.scene_graph.get_query_output_port(), "query_object")
+    camera = parts.camera
     builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
     builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")
     builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")
     builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.body_pose")
 
+
+def make_station(diagram: Diagram, parts: WorldParts, scenario: Scenario) -> ObjAttnStation:
+    context = parts.plant.CreateDefaultContext()
+    frame = parts.world.pr2.frame(scenario.camera.frame)
+    X_WC = parts.plant.CalcRelativeTransform(context, parts.plant.world_frame(), frame)
+    return ObjAttnStation(diagram=diagram, plant=parts.plant, scene_graph=parts.scene_graph,
+                          world=parts.world, camera_info=parts.camera_info, X_WC=X_WC,
+                          meshcat_visualizer=parts.meshcat_visualizer, scenario=scenario)
+
+
+def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None,
+                       perception=None) -> ObjAttnStation:
+    """Builds plant + scene graph + head camera (+ Meshcat) for `scenario`.
+    With a `perception` (systems.perception.Perception), the RegionProposer
+    and ObjectFeaturizer run on the head camera and their hypotheses are
+    exported as ``perception.object_hypotheses``."""
+    builder = DiagramBuilder()
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
+    export_world_ports(builder, parts)
+    if perception is not None:
+        _, featurizer = AddPerception(builder, parts, perception)
+        builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
+                             "perception.object_hypotheses")
     diagram = builder.Build()
     diagram.set_name(f"objattn_{scenario.task}")
-
-    context = plant.CreateDefaultContext()
-    frame = world.pr2.frame(scenario.camera.frame)
-    X_WC = plant.CalcRelativeTransform(context, plant.world_frame(), frame)
-    return ObjAttnStation(diagram=diagram, plant=plant, scene_graph=scene_graph, world=world,
-                          camera_info=info, X_WC=X_WC, meshcat_visualizer=visualizer,
-                          scenario=scenario)
+    return make_station(diagram, parts, scenario)

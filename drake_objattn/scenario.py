@@ -71,6 +71,9 @@ class ObjectPlacement:
     kind: str = "mug"
     # The preset within the kind (see OBJECT_KINDS).
     variant: str = ""
+    # When not empty, the variant is drawn from these with the scenario seed
+    # (e.g. [orange, lemon, lime] for citrus demonstrations).
+    variant_choices: list[str] = field(default_factory=list)
     # Role in the task: target, distractor or clutter (used by later issues).
     role: str = "target"
     # Fixed (x, y, yaw_deg) on the table, used when `region` is not given.

@@ -55,6 +55,14 @@ def render_now(station, diagram_context) -> tuple[np.ndarray, np.ndarray]:
     return np.array(rgba.data[..., :3], copy=True), np.array(label.data[..., 0], copy=True)
 
 
+def render_depth(station, diagram_context=None) -> np.ndarray:
+    """(H, W) float32 depth [m] of the head camera at the default (or given) state."""
+    context = diagram_context or station.diagram.CreateDefaultContext()
+    sensor = station.diagram.GetSubsystemByName("camera").sensor()
+    image = sensor.depth_image_32F_output_port().Eval(sensor.GetMyContextFromRoot(context))
+    return np.array(image.data[..., 0], dtype=np.float32, copy=True)
+
+
 def simulate_scenario(
     scenario,
     *,

@@ -28,6 +28,9 @@ class PerceptionConfig:
     top_n: int = 30
     # Objectness below this is not an object (an empty table gives N = 0).
     min_score: float = 0.05
+    # Drop proposals that are parts of a better-scoring object box (a mug's
+    # handle): our clutter-trained proposer scores a handle like a torus.
+    suppress_parts: bool = True
     # f(o): EfficientNet-Lite0 stages pooled (16 = the 112-channel stride-16
     # map the proposer already computes; see vision/featurizer.py).
     feature_stages: list = dataclasses.field(default_factory=lambda: [16])
@@ -86,7 +89,13 @@ class Perception:
 
     def propose(self, maps: dict, image_size: tuple[int, int]):
         """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame."""
-        return self.proposal_net.propose(maps[16], image_size)
+        boxes, scores = self.proposal_net.propose(maps[16], image_size)
+        if self.config.suppress_parts:
+            from drake_objattn.vision.boxes import suppress_parts
+
+            keep = suppress_parts(boxes, scores)
+            boxes, scores = boxes[keep], scores[keep]
+        return boxes, scores
 
     def featurize(self, rgb: np.ndarray, boxes: np.ndarray, maps: dict) -> np.ndarray:
         """(N, D) unit rows f(o_i); shared mode reuses `maps` (same frame)."""

@@ -285,3 +285,33 @@ def validate_boxes(
             f"{name} contains a box outside the {width:g}x{height:g} (width x height) image "
             f"(tolerance {tolerance:g} px): {first_bad(bad)}"
         )
+
+
+def suppress_parts(boxes, scores, *, area_ratio: float = 2.0, margin: float = 0.1,
+                   inside: float = 0.6) -> np.ndarray:
+    """Indices of the boxes that are not parts of a better-scoring object box.
+
+    A box is a part when a higher-scoring box at least `area_ratio` times its
+    area, grown by `margin` of its own size on every side, holds its centre
+    and `inside` of its area (a mug's handle next to the mug's body). NMS does not remove these:
+    their IoU with the whole is small. Numpy in, numpy out; keeps the order.
+    """
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if len(b) == 0:
+        return np.zeros(0, np.int64)
+    area = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    size = b[:, 2:] - b[:, :2]
+    grown = np.hstack([b[:, :2] - margin * size, b[:, 2:] + margin * size])
+    keep = []
+    for i in range(len(b)):
+        lt = np.maximum(b[i, :2], grown[:, :2])
+        rb = np.minimum(b[i, 2:], grown[:, 2:])
+        covered = np.prod(np.clip(rb - lt, 0, None), axis=1) / max(area[i], 1e-9)
+        centre = (b[i, :2] + b[i, 2:]) / 2
+        holds_centre = np.all((grown[:, :2] <= centre) & (centre <= grown[:, 2:]), axis=1)
+        part_of = ((s > s[i]) & (area >= area_ratio * area[i]) & (covered >= inside)
+                   & holds_centre)
+        if not part_of.any():
+            keep.append(i)
+    return np.asarray(keep, np.int64)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import SpatialInertia, UnitInertia
+from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia, UnitInertia
 
 from drake_objattn.scenario import Scenario
 from drake_objattn.world import shapes
@@ -42,10 +42,14 @@ def payload_in_bottle(scenario: Scenario) -> tuple[float, np.ndarray]:
     return held.num_almonds * held.almond_mass, centres.mean(axis=0)
 
 
-def make_counterbalance_plant(scenario: Scenario) -> tuple[MultibodyPlant, Pr2Model]:
-    """A geometry-free plant of the PR2 with the held object and the payload
-    point mass, whose gravity torques are what the counterbalance cancels.
-    Bodies whose gravity is already off in the simulation stay off here."""
+def make_counterbalance_plant(scenario: Scenario, *, payload: bool = True
+                              ) -> tuple[MultibodyPlant, Pr2Model]:
+    """A geometry-free plant of the PR2 with the held object and (with
+    `payload`) the almonds' point mass, whose gravity torques are what the
+    counterbalance cancels. Bodies whose gravity is already off in the
+    simulation stay off here. Without the payload it is the arm model a
+    controller uses (the counterbalance already carries the almonds).
+    A held bottle gets a "bottle_mouth" frame."""
     plant = MultibodyPlant(time_step=0.0)
     pr2 = add_pr2(plant, scenario.pr2)
     tool = pr2.frame(TOOL_FRAME)
@@ -55,8 +59,11 @@ def make_counterbalance_plant(scenario: Scenario) -> tuple[MultibodyPlant, Pr2Mo
         X_TO = X_TOOL_BOTTLE if scenario.held.kind == "bottle" else X_TOOL_SWEEPER
         held = plant.AddRigidBody(obj.name, pr2.arm_instance, spatial_inertia_of(obj))
         plant.WeldFrames(tool, held.body_frame(), X_TO)
+        if scenario.held.kind == "bottle":
+            plant.AddFrame(FixedOffsetFrame("bottle_mouth", held.body_frame(),
+                                            RigidTransform(np.asarray(obj.mouth_xyz))))
         mass, p_BP = payload_in_bottle(scenario)
-        if mass > 0:
+        if mass > 0 and payload:
             payload_instance = plant.AddModelInstance("payload")
             payload = plant.AddRigidBody(
                 "payload", payload_instance,

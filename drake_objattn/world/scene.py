@@ -36,8 +36,10 @@ from drake_objattn.world.pr2 import TOOL_FRAME, Pr2Model, add_pr2
 #: when the gripper is level): the bottle's base 9 cm below the grasp point,
 #: its axis along T's z.
 X_TOOL_BOTTLE = RigidTransform([0.0, 0.0, -0.09])
-#: The sweeper's handle runs along T's x; its base (brush) ahead of the grasp.
-X_TOOL_SWEEPER = RigidTransform(RollPitchYaw(0.0, np.pi / 2, 0.0), [0.0, 0.0, 0.0])
+#: The brush is held by the end of its handle, upright (its frame parallel to
+#: T): the bristles hang 6.25 cm below the grasp point, the head 13 cm ahead
+#: of it, the bristle line along T's y, so moving T forward sweeps.
+X_TOOL_SWEEPER = RigidTransform([0.1332, 0.0, -0.0625])
 #: Minimum gap [m] between bounding circles of objects placed from regions.
 PLACEMENT_GAP = 0.01
 MAX_PLACEMENT_TRIES = 200
@@ -159,6 +161,9 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
 
     objects, placed = {}, []
     for placement in placements:
+        if placement.variant_choices:
+            placement = dataclasses.replace(
+                placement, variant=str(rng.choice(placement.variant_choices)))
         if placement.kind == "mesh":
             mesh = inspect_user_mesh(resolve_path(scenario, placement.mesh.path),
                                      placement.mesh.scale)

@@ -1,0 +1,93 @@
+"""TaskAttention: the task-specific attention W over the object hypotheses."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_objattn.vision.hypotheses import ObjectHypotheses
+
+
+class TaskAttention(LeafSystem):
+    """object_hypotheses -> nu (per attention vector: box + probability).
+
+    .. pydrake_system::
+
+        name: TaskAttention
+        input_ports:
+        - object_hypotheses
+        output_ports:
+        - nu
+        - probabilities
+
+    p(o_i | w_j) = softmax_i(w_j . f(o_i)) with W frozen (loaded outside, from
+    `objattn train-attention`). ``nu`` is (M * 5,): for each vector j the
+    attended box (x0, y0, x1, y1) normalised to [0, 1] (x by the image width,
+    y by its height) followed by its probability; the hard argmax box by
+    default (the policy's input), the soft box sum_i g(o_i) p(o_i|w_j) with
+    ``soft=True`` (its "probability" is then that of the argmax). With no
+    hypotheses nu is all zeros. ``probabilities`` is the full (M, N) array.
+    Sample-and-hold at ``period``, offset to run after the ObjectFeaturizer.
+    """
+
+    def __init__(self, *, model, width: int, height: int, period: float,
+                 offset: float = 3e-3, soft: bool = False):
+        super().__init__()
+        if period <= 0:
+            raise ValueError(f"period={period!r} must be > 0")
+        self._model = model
+        self._soft = bool(soft)
+        self._m = int(model.config.num_vectors)
+        self._size = (int(width), int(height))
+        self._hypotheses_port = self.DeclareAbstractInputPort(
+            "object_hypotheses", AbstractValue.Make(ObjectHypotheses.empty(self._size)))
+        self._nu_state = self.DeclareDiscreteState(5 * self._m)
+        self._probs_state = self.DeclareAbstractState(
+            AbstractValue.Make(np.zeros((self._m, 0), np.float32)))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+        self._nu_port = self.DeclareStateOutputPort("nu", self._nu_state)
+        self._probs_port = self.DeclareStateOutputPort("probabilities", self._probs_state)
+
+    @property
+    def num_vectors(self) -> int:
+        return self._m
+
+    def get_object_hypotheses_input_port(self):
+        return self._hypotheses_port
+
+    def get_nu_output_port(self):
+        return self._nu_port
+
+    def get_probabilities_output_port(self):
+        return self._probs_port
+
+    def attend(self, hypotheses: ObjectHypotheses) -> tuple[np.ndarray, np.ndarray]:
+        """(nu (M, 5), probs (M, N)) of one frame: the calculation of _update."""
+        import torch
+
+        if hypotheses.image_size != self._size:
+            raise ValueError(f"hypotheses are for a {hypotheses.image_size} image, "
+                             f"expected {self._size}")
+        boxes = hypotheses.normalized_boxes()
+        nu_hard, prob, _, probs = self._model.hard_attention(hypotheses.features, boxes)
+        nu = nu_hard[:, :4]
+        if self._soft and len(hypotheses):
+            with torch.no_grad():
+                soft = self._model.soft_boxes(
+                    torch.as_tensor(hypotheses.features)[None].to(self._model.W.dtype),
+                    torch.as_tensor(boxes)[None].to(self._model.W.dtype),
+                    torch.ones(1, len(hypotheses), dtype=torch.bool))[0]
+            nu = soft.numpy()[:, :4]
+        return np.hstack([nu, prob[:, None]]).astype(np.float32), probs
+
+    def _update(self, context, state):
+        nu, probs = self.attend(self._hypotheses_port.Eval(context))
+        state.get_mutable_discrete_state(self._nu_state).SetFromVector(nu.reshape(-1))
+        state.get_mutable_abstract_state(self._probs_state).set_value(probs)
+
+
+def nu_from_vector(vector, num_vectors: int) -> np.ndarray:
+    """(M, 5) view of the ``nu`` port's value."""
+    values = vector.value() if isinstance(vector, BasicVector) else np.asarray(vector)
+    return np.asarray(values, dtype=np.float32).reshape(num_vectors, 5)

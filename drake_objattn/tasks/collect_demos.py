@@ -1,0 +1,205 @@
+"""`objattn collect-demos`: scripted demonstrations recorded at 20 Hz.
+
+Each demonstration k builds the scenario with seed (random_seed, k), so the
+objects stand at new spots of their regions; the expert (tasks/experts.py)
+plans from the privileged poses; an inverse-dynamics controller makes the
+torque-controlled arm track the plan while the head camera, the
+RegionProposer and the ObjectFeaturizer run in the same diagram. At every
+control step (dt = 0.05 s) the recorder keeps the object hypotheses (boxes,
+scores, features), q, v, the tool frame's position and velocity, the torques,
+and, for evaluation only, each task object's ground-truth box from the label
+image.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+
+CONTROL_DT = 0.05
+#: Inverse-dynamics gains (acceleration units: kp [1/s^2], kd [1/s]).
+KP, KD = 120.0, 22.0
+MIN_GT_PIXELS = 20
+
+
+def episode_scenario(scenario, index: int):
+    """The scenario of demonstration `index`: the same file, its own seed."""
+    episode = copy.deepcopy(scenario)
+    episode.random_seed = int(np.random.default_rng([scenario.random_seed, index])
+                              .integers(2**31))
+    return episode
+
+
+def _task_objects(world, task: str) -> dict:
+    """name -> PlacedObject of the objects the expert acts on."""
+    targets = {n: o for n, o in world.objects.items() if o.role == "target"}
+    if task == "pour" and not any(o.kind == "mug" for o in targets.values()):
+        raise ValueError("a pour scenario needs an object of kind mug with role target")
+    if task == "sweep" and not ({"fruit", "dustpan"} <= {o.kind for o in targets.values()}):
+        raise ValueError("a sweep scenario needs a fruit and a dustpan with role target")
+    return targets
+
+
+def plan_for(scenario, world):
+    from drake_objattn.tasks.experts import plan_pour, plan_sweep
+    from drake_objattn.world import shapes
+
+    targets = _task_objects(world, scenario.task)
+    q0 = np.asarray(scenario.pr2.right_arm_q0, dtype=float)
+    if scenario.task == "pour":
+        mug = next(o for o in targets.values() if o.kind == "mug")
+        height = shapes.MUG_PRESETS[mug.variant].height * next(
+            p.scale for p in scenario.objects if p.name == mug.name)
+        return plan_pour(scenario, mug.X_WO, height, q0)
+    if scenario.task == "sweep":
+        fruit = next(o for o in targets.values() if o.kind == "fruit")
+        pan = next(o for o in targets.values() if o.kind == "dustpan")
+        return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
+                          world.table_top_z, q0)
+    raise ValueError(f"no expert for task {scenario.task!r} (pour or sweep)")
+
+
+@dataclasses.dataclass
+class ExpertRig:
+    """A built diagram: world + perception + expert controller."""
+
+    diagram: object
+    parts: object
+    featurizer: object
+    controller: object
+    plan: object
+
+
+def build_expert_rig(scenario, perception, *, meshcat=None) -> ExpertRig:
+    from pydrake.systems.controllers import InverseDynamicsController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+
+    from drake_objattn.diagram import AddObjAttnWorld, AddPerception, export_world_ports
+    from drake_objattn.world.counterbalance import make_counterbalance_plant
+
+    builder = DiagramBuilder()
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
+    export_world_ports(builder, parts, export_actuation=False)
+    _, featurizer = AddPerception(builder, parts, perception)
+    plan = plan_for(scenario, parts.world)
+    arm_model, _ = make_counterbalance_plant(scenario, payload=False)
+    controller = builder.AddNamedSystem("expert_controller", InverseDynamicsController(
+        arm_model, kp=np.full(7, KP), ki=np.zeros(7), kd=np.full(7, KD),
+        has_reference_acceleration=False))
+    reference = builder.AddNamedSystem(
+        "expert_reference", TrajectorySource(plan.trajectory, output_derivative_order=1))
+    arm_state = parts.plant.get_state_output_port(parts.world.pr2.arm_instance)
+    builder.Connect(arm_state, controller.get_input_port_estimated_state())
+    builder.Connect(reference.get_output_port(), controller.get_input_port_desired_state())
+    builder.Connect(controller.get_output_port_control(), parts.actuation_input)
+    builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
+                         "perception.object_hypotheses")
+    builder.ExportOutput(controller.get_output_port_control(), "pr2.actuation_command")
+    diagram = builder.Build()
+    diagram.set_name(f"expert_{scenario.task}")
+    return ExpertRig(diagram, parts, featurizer, controller, plan)
+
+
+def gt_boxes_from_label(label: np.ndarray, objects: dict) -> dict:
+    """name -> (4,) pixel xyxy box of the visible pixels (NaN if < 20 px)."""
+    out = {}
+    for name, obj in objects.items():
+        ys, xs = np.nonzero(label == int(obj.body.index()))
+        out[name] = (np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], np.float32)
+                     if xs.size >= MIN_GT_PIXELS else np.full(4, np.nan, np.float32))
+    return out
+
+
+def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None):
+    """Runs one demonstration and returns a DemoEpisode."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_objattn.learning.demos import DemoEpisode
+    from drake_objattn.tasks.experts import EPISODE_S
+    from drake_objattn.world.pr2 import TOOL_FRAME
+
+    rig = build_expert_rig(scenario, perception, meshcat=meshcat)
+    diagram, plant, world = rig.diagram, rig.parts.plant, rig.parts.world
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyContextFromRoot(context)
+    tool = world.pr2.frame(TOOL_FRAME)
+    objects = {n: o for n, o in world.objects.items() if o.role in ("target", "distractor")}
+    ports = {name: diagram.GetOutputPort(name) for name in (
+        "perception.object_hypotheses", "pr2.actuation_command", "camera.label_image",
+        "camera.rgb_image")}
+    steps = int(round(EPISODE_S / CONTROL_DT))
+    rows = {k: [] for k in ("hypotheses", "q", "v", "ee_pos", "ee_vel", "actions", "rgb")}
+    gt = {name: [] for name in objects}
+    simulator.Initialize()
+    for k in range(steps):
+        # Just after the control tick: the camera and perception of tick k
+        # (at +1, +2 ms) have run.
+        simulator.AdvanceTo(k * CONTROL_DT + 3e-3)
+        rows["hypotheses"].append(ports["perception.object_hypotheses"].Eval(context))
+        x = plant.GetPositionsAndVelocities(plant_context, world.pr2.arm_instance)
+        rows["q"].append(x[:7])
+        rows["v"].append(x[7:])
+        X_WT = plant.CalcRelativeTransform(plant_context, plant.world_frame(), tool)
+        V_WT = tool.CalcSpatialVelocityInWorld(plant_context)
+        rows["ee_pos"].append(X_WT.translation())
+        rows["ee_vel"].append(V_WT.translational())
+        rows["actions"].append(np.array(ports["pr2.actuation_command"].Eval(context)))
+        label = np.asarray(ports["camera.label_image"].Eval(context).data[..., 0])
+        for name, box in gt_boxes_from_label(label, objects).items():
+            gt[name].append(box)
+        if with_rgb:
+            rows["rgb"].append(np.array(ports["camera.rgb_image"].Eval(context).data[..., :3]))
+    ee = np.asarray(rows["ee_pos"])
+    displacement = np.vstack([ee[1:] - ee[:-1], np.zeros((1, 3))])
+    attrs = {
+        "task": scenario.task,
+        "objects": {n: {"kind": o.kind, "variant": o.variant, "role": o.role,
+                        "xyz": o.X_WO.translation().round(4).tolist()}
+                    for n, o in world.objects.items()},
+        "scenario_seed": int(scenario.random_seed),
+    }
+    return DemoEpisode(
+        hypotheses=rows["hypotheses"], q=np.asarray(rows["q"]), v=np.asarray(rows["v"]),
+        ee_pos=ee, ee_vel=np.asarray(rows["ee_vel"]), actions=np.asarray(rows["actions"]),
+        next_ee_displacement=displacement,
+        gt_boxes={n: np.asarray(b, np.float32) for n, b in gt.items()},
+        rgb=np.asarray(rows["rgb"], np.uint8) if with_rgb else None, attrs=attrs)
+
+
+def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=None,
+                  with_rgb: bool = False, progress: bool = True) -> dict:
+    """Records `num` demonstrations and writes them atomically to `out`."""
+    from tqdm import tqdm
+
+    from drake_objattn import __version__
+    from drake_objattn.learning.demos import write_demos
+    from drake_objattn.systems.perception import Perception
+    from drake_objattn.tasks.experts import PlanningError
+
+    if num <= 0:
+        raise ValueError(f"num={num!r} must be > 0")
+    perception = perception or Perception()
+    episodes, skipped = [], []
+    index = 0
+    bar = tqdm(total=num, desc=f"demos {scenario.task}", unit="demo", disable=not progress)
+    while len(episodes) < num:
+        if index >= 4 * num:
+            raise RuntimeError(f"only {len(episodes)} of {num} demonstrations were reachable "
+                               f"after {index} draws (skipped: {skipped[:5]})")
+        try:
+            episodes.append(record_episode(episode_scenario(scenario, index), perception,
+                                           with_rgb=with_rgb))
+            bar.update(1)
+        except PlanningError as e:
+            skipped.append(f"{index}: {e}")
+        index += 1
+    bar.close()
+    write_demos(out, episodes, scenario_text=scenario_text, seed=int(scenario.random_seed),
+                code_version=__version__, env_meta={"task": scenario.task,
+                                                    "control_dt": CONTROL_DT})
+    return {"demos": len(episodes), "skipped": skipped, "out": str(out),
+            "steps_per_demo": int(len(episodes[0].q))}

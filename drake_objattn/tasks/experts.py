@@ -1,0 +1,128 @@
+"""Scripted demonstrators (stand-ins for kinesthetic teaching).
+
+They use the privileged object poses. Each plans a few keyframes with Drake's
+InverseKinematics on the arm model (7 DOF, the held object attached), joins
+them by a cubic spline in joint space, and the arm tracks that reference with
+torques from an inverse-dynamics controller on the same arm model.
+
+* pour: the bottle moves above the target mug with its mouth over the mug's
+  opening, then tilts about the gripper's axis (wrist roll) to pour;
+* sweep: the brush goes down behind the orange (on the far side from the
+  dustpan), then pushes it along the line into the dustpan's opening.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_objattn.world.counterbalance import make_counterbalance_plant
+from drake_objattn.world.pr2 import TOOL_FRAME
+
+#: Episode length [s] (GPS's T = 100 steps at dt = 0.05).
+EPISODE_S = 5.0
+#: Pour: the mouth this high above the mug's rim before and while tilting.
+POUR_CLEARANCE = 0.07
+#: Pour: tilt of the bottle about the gripper's x axis [rad].
+POUR_TILT = 2.0
+#: Sweep: the brush's front edge in the tool frame (x ahead, z below).
+BRUSH_FRONT_X = 0.155
+BRUSH_BOTTOM_Z = -0.0625
+
+
+class PlanningError(RuntimeError):
+    """No joint configuration reaches a keyframe (the object is out of reach)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpertPlan:
+    times: np.ndarray  # (K,) keyframe times [s]
+    q_knots: np.ndarray  # (K, 7)
+    trajectory: PiecewisePolynomial  # q(t); .derivative() gives v(t)
+    targets: dict  # the keyframe targets, for inspection
+
+
+def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02,
+                 q_nominal=None, what: str = "") -> np.ndarray:
+    """q (7,) placing `frame` at p_W with orientation R_W (None: any)."""
+    ik = InverseKinematics(plant)
+    p_W = np.asarray(p_W, dtype=float)
+    ik.AddPositionConstraint(frame, np.zeros(3), plant.world_frame(), p_W - pos_tol,
+                             p_W + pos_tol)
+    if R_W is not None:
+        ik.AddOrientationConstraint(plant.world_frame(), R_W, frame, RotationMatrix(), rot_tol)
+    prog = ik.get_mutable_prog()
+    q = ik.q()
+    nominal = q_guess if q_nominal is None else q_nominal
+    prog.AddQuadraticErrorCost(0.05 * np.eye(7), nominal, q)
+    prog.SetInitialGuess(q, q_guess)
+    result = Solve(prog)
+    if not result.is_success():
+        raise PlanningError(f"inverse kinematics failed for {what} at {np.round(p_W, 3)}")
+    return result.GetSolution(q)
+
+
+def _spline(times, knots) -> PiecewisePolynomial:
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        times, np.asarray(knots).T, np.zeros(7), np.zeros(7))
+
+
+def level_tool(yaw: float = 0.0) -> RotationMatrix:
+    """The gripper level (tool z up), pointing along `yaw` in the world."""
+    return RotationMatrix(RollPitchYaw(0.0, 0.0, yaw))
+
+
+def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0) -> ExpertPlan:
+    """Keyframes: start, mouth above the mug (upright), mouth over the mug
+    tilted by POUR_TILT, hold."""
+    plant, pr2 = make_counterbalance_plant(scenario, payload=False)
+    mouth = plant.GetFrameByName("bottle_mouth")
+    tool = pr2.frame(TOOL_FRAME)
+    rim = mug_X_WO.translation() + [0.0, 0.0, mug_height]
+    above = rim + [0.0, 0.0, POUR_CLEARANCE + 0.05]
+    q_above = solve_arm_ik(plant, mouth, above, level_tool(), q0, what="pour approach")
+    # Tilting about the tool's x axis swings the mouth sideways: solve the
+    # tilted pose for the mouth over the rim directly.
+    R_tilt = level_tool() @ RotationMatrix(RollPitchYaw(-POUR_TILT, 0.0, 0.0))
+    q_pour = solve_arm_ik(plant, mouth, rim + [0.0, 0.0, POUR_CLEARANCE], R_tilt, q_above,
+                          rot_tol=0.05, what="pour tilt")
+    del tool
+    times = np.array([0.0, 2.0, 3.5, EPISODE_S])
+    knots = np.array([q0, q_above, q_pour, q_pour])
+    return ExpertPlan(times, knots, _spline(times, knots),
+                      {"mouth_above": above, "mouth_pour": rim + [0, 0, POUR_CLEARANCE]})
+
+
+def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0
+               ) -> ExpertPlan:
+    """Keyframes: start, brush raised behind the orange, brush down, push to
+    the dustpan's opening, lift."""
+    plant, pr2 = make_counterbalance_plant(scenario, payload=False)
+    tool = pr2.frame(TOOL_FRAME)
+    # The dustpan's opening edge faces its +x.
+    entry = dustpan_X_WO @ np.array([0.12, 0.0, 0.0])
+    orange = np.array([orange_xy[0], orange_xy[1]])
+    u = entry[:2] - orange
+    u /= max(np.linalg.norm(u), 1e-6)
+    yaw = float(np.arctan2(u[1], u[0]))
+    height = table_top - BRUSH_BOTTOM_Z + 0.004
+
+    def tool_at(front_xy, z):
+        return np.array([*(front_xy - BRUSH_FRONT_X * u), z])
+
+    start = orange - 0.07 * u
+    end = entry[:2] - 0.10 * u
+    R = level_tool(yaw)
+    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06), R, q0, what="sweep approach")
+    q_down = solve_arm_ik(plant, tool, tool_at(start, height), R, q_up, what="sweep start")
+    q_end = solve_arm_ik(plant, tool, tool_at(end, height), R, q_down, what="sweep end")
+    q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06), R, q_end, what="sweep lift")
+    times = np.array([0.0, 2.0, 2.7, 4.4, EPISODE_S])
+    knots = np.array([q0, q_up, q_down, q_end, q_lift])
+    return ExpertPlan(times, knots, _spline(times, knots),
+                      {"push_start": start, "push_end": end, "direction": u})
