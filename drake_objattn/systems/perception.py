@@ -28,6 +28,10 @@ class PerceptionConfig:
     top_n: int = 30
     # Objectness below this is not an object (an empty table gives N = 0).
     min_score: float = 0.05
+    # NMS IoU at run time: low enough that an object keeps one box, not a
+    # cluster of shifted copies for the attention to choose among; each kept
+    # box is refined by box voting over the boxes it suppressed.
+    nms_iou: float = 0.3
     # Drop proposals that are parts of a better-scoring object box (a mug's
     # handle): our clutter-trained proposer scores a handle like a torus.
     suppress_parts: bool = True
@@ -62,7 +66,7 @@ class Perception:
             self.backbone = self.backbone.to(memory_format=torch.channels_last)
         self.proposal_net = load_proposal_net(weights)
         self.proposal_net.config = dataclasses.replace(
-            self.proposal_net.config, top_n=config.top_n, min_score=config.min_score)
+            self.proposal_net.config, top_n=300, min_score=config.min_score, nms_iou=0.95)
         self.featurizer = ObjectFeaturizer(self.backbone, FeaturizerConfig(
             stages=tuple(config.feature_stages), mode=config.feature_mode,
             channels_last=config.bf16, bf16=config.bf16))
@@ -89,7 +93,11 @@ class Perception:
 
     def propose(self, maps: dict, image_size: tuple[int, int]):
         """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame."""
+        from drake_objattn.vision.boxes import nms_with_voting
+
         boxes, scores = self.proposal_net.propose(maps[16], image_size)
+        boxes, scores = nms_with_voting(boxes, scores, iou=self.config.nms_iou,
+                                        top_n=self.config.top_n)
         if self.config.suppress_parts:
             from drake_objattn.vision.boxes import suppress_parts
 

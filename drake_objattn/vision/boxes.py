@@ -315,3 +315,35 @@ def suppress_parts(boxes, scores, *, area_ratio: float = 2.0, margin: float = 0.
         if not part_of.any():
             keep.append(i)
     return np.asarray(keep, np.int64)
+
+
+def nms_with_voting(boxes, scores, *, iou: float, vote_iou: float = 0.5, top_n: int = 30
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy NMS at `iou` whose kept boxes are refined by box voting: each
+    becomes the score-weighted mean of all boxes overlapping it by at least
+    `vote_iou` (itself included), which localises an object better than any
+    single anchor's regression. Numpy; inputs sorted or not."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    order = np.argsort(-s, kind="stable")
+    b, s = b[order], s[order]
+    if len(b) == 0:
+        return np.zeros((0, 4), np.float32), np.zeros(0, np.float32)
+    area = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    lt = np.maximum(b[:, None, :2], b[None, :, :2])
+    rb = np.minimum(b[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    overlap = inter / (area[:, None] + area[None, :] - inter)
+    alive = np.ones(len(b), bool)
+    kept_boxes, kept_scores = [], []
+    for i in range(len(b)):
+        if not alive[i]:
+            continue
+        voters = overlap[i] >= vote_iou
+        w = s[voters][:, None]
+        kept_boxes.append((b[voters] * w).sum(axis=0) / w.sum())
+        kept_scores.append(s[i])
+        alive &= overlap[i] < iou
+        if len(kept_boxes) == top_n:
+            break
+    return np.asarray(kept_boxes, np.float32), np.asarray(kept_scores, np.float32)

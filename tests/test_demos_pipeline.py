@@ -1,0 +1,70 @@
+"""Scripted demonstrations end to end, and the attention commands on them."""
+
+import json
+
+import numpy as np
+import pytest
+
+from drake_objattn.cli import main
+from drake_objattn.learning.demos import read_demos
+from drake_objattn.scenario import load_scenario
+from drake_objattn.tasks.experts import PlanningError, plan_pour
+
+from conftest import DIAGRAMS
+
+
+@pytest.fixture(scope="module")
+def pour_demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demos") / "pour.hdf5"
+    assert main(["collect-demos", "--scenario_file", str(DIAGRAMS / "pour.yaml"), "--num", "1",
+                 "--out", str(out), "--quiet", "--json"]) == 0
+    return out
+
+
+def test_collected_demo_layout_and_motion(pour_demo):
+    demos = read_demos(pour_demo)
+    assert len(demos) == 1 and "pour.yaml" not in demos.scenario_text  # the text, not the name
+    assert "kind: mug" in demos.scenario_text
+    episode = demos.episodes[0]
+    assert episode.q.shape == (100, 7) and episode.actions.shape == (100, 7)
+    assert len(episode.hypotheses) == 100 and max(len(h) for h in episode.hypotheses) >= 1
+    np.testing.assert_allclose(episode.next_ee_displacement[:-1], np.diff(episode.ee_pos, axis=0))
+    # The tool moves from its start towards the mug (tens of centimetres).
+    assert np.linalg.norm(episode.ee_pos[40] - episode.ee_pos[0]) > 0.1
+    mug = episode.attrs["objects"]["mug"]
+    assert mug["variant"] == "brown"
+    assert np.isfinite(episode.gt_boxes["mug"][0]).all()
+
+
+def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
+    out = tmp_path / "att.pt"
+    assert main(["train-attention", "--scenario_file", str(DIAGRAMS / "pour.yaml"),
+                 "--init_object", "mug", "--demos", str(pour_demo), "--steps", "50",
+                 "--names", "mug", "--out", str(out), "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["frames"] == 100 and summary["vector_names"] == ["mug"]
+    assert main(["eval-attention", "--attention", str(out), "--scenario_file",
+                 str(DIAGRAMS / "pour.yaml"), "--episodes", "2", "--quiet", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["accuracy"]["mug:brown"] == 1.0  # the init crop is the brown mug
+    png = tmp_path / "att.png"
+    assert main(["show-attention", "--scenario_file", str(DIAGRAMS / "pour.yaml"),
+                 "--attention", str(out), "--out", str(png)]) == 0
+    assert png.stat().st_size > 1000
+
+
+def test_unreachable_mug_is_a_planning_error():
+    from pydrake.math import RigidTransform
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    with pytest.raises(PlanningError, match="pour"):
+        plan_pour(scenario, RigidTransform([3.0, -2.0, 0.66]), 0.095,
+                  np.asarray(scenario.pr2.right_arm_q0))
+
+
+def test_bad_demo_file_is_a_clear_cli_error(tmp_path, capsys):
+    bad = tmp_path / "bad.hdf5"
+    bad.write_bytes(b"not hdf5")
+    assert main(["train-attention", "--demos", str(bad), "--out", str(tmp_path / "a.pt"),
+                 "--quiet"]) == 2
+    assert "bad.hdf5" in capsys.readouterr().err
