@@ -72,7 +72,9 @@ def test_region_objects_do_not_overlap():
     assert len(objects) >= 6
     for i, a in enumerate(objects):
         for b in objects[i + 1:]:
-            gap = np.linalg.norm(a.X_WO.translation()[:2] - b.X_WO.translation()[:2])
+            centre = lambda o: np.array(o.footprint_in_world(  # noqa: E731
+                *o.X_WO.translation()[:2], o.X_WO.rotation().ToRollPitchYaw().yaw_angle()))
+            gap = np.linalg.norm(centre(a) - centre(b))
             assert gap >= a.radius + b.radius, (a.name, b.name)
 
 

@@ -183,10 +183,13 @@ class RandomSceneRenderer:
         placed, circles = {}, []
         for obj in chosen:
             for _ in range(50):
+                # Circles about the object origin (scene-set version 2; the
+                # shipped proposer was trained on these scenes).
                 x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
-                if all(np.hypot(x - cx, y - cy) > obj.radius + r + 0.005 for cx, cy, r in circles):
+                r_obj = obj.origin_radius
+                if all(np.hypot(x - cx, y - cy) > r_obj + r + 0.005 for cx, cy, r in circles):
                     placed[obj.name] = (float(x), float(y), float(rng.uniform(-np.pi, np.pi)))
-                    circles.append((x, y, obj.radius))
+                    circles.append((x, y, r_obj))
                     break
         return placed
 

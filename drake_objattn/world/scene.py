@@ -55,7 +55,13 @@ class PlacedObject:
     role: str
     body: RigidBody
     X_WO: RigidTransform  # initial pose of the object frame (base centre)
-    radius: float  # bounding circle in the table plane
+    radius: float  # radius of the footprint circle in the table plane
+    footprint_centre: tuple = (0.0, 0.0)  # that circle's centre in the object frame
+    origin_radius: float = 0.0  # radius of the circle about the object origin
+
+    def footprint_in_world(self, x: float, y: float, yaw: float) -> tuple[float, float]:
+        """World centre of the footprint circle with the object at (x, y, yaw)."""
+        return _world_centre(x, y, yaw, self.footprint_centre)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,21 +102,32 @@ def _make_object(placement: ObjectPlacement, rng: np.random.Generator):
     raise ValueError(f"object {placement.name!r}: unknown kind {kind!r}")
 
 
-def _footprint_radius(obj) -> float:
+def _footprint(obj) -> tuple[np.ndarray, float]:
+    """(centre (2,), radius) of the circle around the object's footprint, in
+    its own frame: centred on the bounding box, so long objects (the
+    dustpan) are not treated as discs around their origin."""
     lo, hi = obj.visual.bounds()
-    return float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
+    return (lo[:2] + hi[:2]) / 2, float(np.linalg.norm(hi[:2] - lo[:2]) / 2)
 
 
-def _place(placement: ObjectPlacement, radius: float, placed: list, rng) -> tuple:
-    """(x, y, yaw); region draws are rejected while they overlap placed objects."""
+def _place(placement: ObjectPlacement, footprint, placed: list, rng) -> tuple:
+    """(x, y, yaw); region draws are rejected while their footprint circle
+    overlaps one already placed (`placed` holds world (cx, cy, r))."""
+    centre, radius = footprint
     for _ in range(MAX_PLACEMENT_TRIES if placement.region is not None else 1):
         x, y, yaw = sample_xy_yaw(placement, rng)
-        if all(np.hypot(x - px, y - py) >= radius + pr + PLACEMENT_GAP for px, py, pr in placed):
+        cx, cy = _world_centre(x, y, yaw, centre)
+        if all(np.hypot(cx - px, cy - py) >= radius + pr + PLACEMENT_GAP for px, py, pr in placed):
             return x, y, yaw
     if placement.region is None:
         return x, y, yaw  # a fixed pose is the user's choice, overlap or not
     raise ValueError(f"object {placement.name!r}: no free spot in its region after "
                      f"{MAX_PLACEMENT_TRIES} draws (region too small for the objects)")
+
+
+def _world_centre(x, y, yaw, centre) -> tuple[float, float]:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return x + c * centre[0] - s * centre[1], y + s * centre[0] + c * centre[1]
 
 
 def add_table(plant: MultibodyPlant, scenario: Scenario, rng: np.random.Generator) -> float:
@@ -167,18 +184,22 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
         if placement.kind == "mesh":
             mesh = inspect_user_mesh(resolve_path(scenario, placement.mesh.path),
                                      placement.mesh.scale)
-            radius = mesh.half_extent_xy
-            x, y, yaw = _place(placement, radius, placed, rng)
+            footprint = (np.zeros(2), mesh.half_extent_xy)
+            origin_radius = mesh.half_extent_xy
+            x, y, yaw = _place(placement, footprint, placed, rng)
             body = add_user_mesh_body(plant, mesh, instance_name=placement.name,
                                       rgba=placement.mesh.rgba, mass=placement.mesh.mass)
             z = top - mesh.lowest_z
         else:
             obj = shapes.scale_object(_make_object(placement, rng), placement.scale)
-            radius = _footprint_radius(obj)
-            x, y, yaw = _place(placement, radius, placed, rng)
+            footprint = _footprint(obj)
+            lo, hi = obj.visual.bounds()
+            origin_radius = float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
+            x, y, yaw = _place(placement, footprint, placed, rng)
             body = add_procedural_body(plant, obj, instance_name=placement.name)
             z = top
-        placed.append((x, y, radius))
+        radius = footprint[1]
+        placed.append((*_world_centre(x, y, yaw, footprint[0]), radius))
         X_WO = RigidTransform(RollPitchYaw(0.0, 0.0, yaw), [x, y, z + 1e-4])
         if placement.welded:
             plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WO)
@@ -186,7 +207,9 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
             plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
         objects[placement.name] = PlacedObject(
             name=placement.name, kind=placement.kind, variant=placement.variant,
-            role=placement.role, body=body, X_WO=X_WO, radius=radius)
+            role=placement.role, body=body, X_WO=X_WO, radius=radius,
+            footprint_centre=tuple(float(v) for v in footprint[0]),
+            origin_radius=origin_radius)
 
     held_body, mouth_frame, almonds, offsets = _add_held_object(plant, scenario, pr2)
     return World(pr2=pr2, table_top_z=top, objects=objects, held_body=held_body,
