@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Reproduces the shipped attention files and prints the four attention
+# figures of issue 4 (about 6 minutes on 2 cores). Demonstrations go to demos/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+O=.venv/bin/objattn
+mkdir -p demos attention results
+$O collect-demos --scenario_file diagrams/pour.yaml --num 10 --out demos/pour_brown.hdf5 --quiet --json
+$O collect-demos --scenario_file diagrams/pour_distractor.yaml --num 6 --out demos/pour_distractor.hdf5 --quiet --json
+$O collect-demos --scenario_file diagrams/sweep.yaml --num 10 --out demos/sweep.hdf5 --quiet --json
+$O collect-demos --scenario_file diagrams/sweep_citrus.yaml --num 6 --out demos/sweep_citrus.hdf5 --quiet --json
+# 1. brown mug only
+$O train-attention --demos demos/pour_brown.hdf5 --vectors 1 --names mug --out attention/pour_brown.pt --quiet --json
+$O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/eval_mugs.yaml --episodes 50 --quiet --json
+# 2. pink distractor, before and after finetuning on 6 demos that show it
+$O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/pour_distractor.yaml --episodes 50 --quiet --json
+$O train-attention --init attention/pour_brown.pt --demos demos/pour_distractor.hdf5 --out attention/pour_brown_distractor.pt --quiet --json
+$O eval-attention --attention attention/pour_brown_distractor.pt --scenario_file diagrams/pour_distractor.yaml --episodes 50 --quiet --json
+# 4. two vectors (orange, dustpan), initialised from one crop each
+$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep.hdf5 --vectors 2 --names orange,dustpan --out attention/sweep_orange_dustpan.pt --quiet --json
+$O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/sweep.yaml --episodes 50 --quiet --json
+# 3. orange attention on lemons/limes (with an apple and a cup about), before and after citrus demos
+$O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
+$O train-attention --init attention/sweep_orange_dustpan.pt --demos demos/sweep_citrus.hdf5 --vectors 2 --names citrus,dustpan --out attention/sweep_citrus_dustpan.pt --quiet --json
+$O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
