@@ -43,7 +43,6 @@ Torch and numpy only (no pydrake).
 from __future__ import annotations
 
 import dataclasses
-import io
 import math
 import os
 from collections.abc import Mapping
@@ -54,7 +53,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from drake_objattn.atomic_io import atomic_write
+from drake_objattn.torch_io import check_plain, save_payload, torch_load
 
 PathLike = str | os.PathLike
 
@@ -393,28 +392,6 @@ class TaskAttentionModel(nn.Module):
 # Persistence
 # --------------------------------------------------------------------------
 
-_PLAIN = (str, int, float, bool, type(None))
-
-
-def check_plain(value: Any, where: str = "extra") -> None:
-    """``extra`` must survive ``torch.load(weights_only=True)``: plain
-    containers, scalars and tensors only (raises ``TypeError``)."""
-    if isinstance(value, _PLAIN) or isinstance(value, torch.Tensor):
-        return
-    if isinstance(value, (list, tuple)):
-        for i, v in enumerate(value):
-            check_plain(v, f"{where}[{i}]")
-        return
-    if isinstance(value, dict):
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise TypeError(f"{where} has a non-string key {k!r}")
-            check_plain(v, f"{where}[{k!r}]")
-        return
-    raise TypeError(f"{where} is a {type(value).__name__} ({value!r:.80}); only str/int/float/"
-                    "bool/None, lists, dicts with str keys and tensors are allowed")
-
-
 def save_attention(model: TaskAttentionModel, path: PathLike, *,
                    extra: dict[str, Any] | None = None) -> Path:
     """Write ``{"format", "config", "state_dict", "extra"}`` atomically with
@@ -424,31 +401,12 @@ def save_attention(model: TaskAttentionModel, path: PathLike, *,
     extra = {} if extra is None else extra
     if not isinstance(extra, dict):
         raise TypeError(f"extra must be a dict, got {type(extra).__name__}")
-    check_plain(extra)
-    payload = {
+    return save_payload({
         "format": FORMAT,
         "config": model.config.to_dict(),
         "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
         "extra": extra,
-    }
-    buf = io.BytesIO()
-    torch.save(payload, buf)
-    return atomic_write(path, buf.getvalue())
-
-
-def torch_load(path: PathLike, *, what: str) -> Any:
-    """``torch.load(weights_only=True)`` with FileNotFoundError / ValueError
-    messages naming ``path``."""
-    path_s = os.fspath(path)
-    if not os.path.exists(path_s):
-        raise FileNotFoundError(f"{what} file not found: {path_s!r}")
-    if not os.path.isfile(path_s):
-        raise ValueError(f"{what} path {path_s!r} is not a regular file")
-    try:
-        return torch.load(path_s, map_location="cpu", weights_only=True)
-    except Exception as exc:  # RuntimeError / UnpicklingError / EOFError / ...
-        raise ValueError(f"{what} file {path_s!r} could not be read (truncated or corrupt?): "
-                         f"{type(exc).__name__}: {exc}") from exc
+    }, path)
 
 
 def load_state_checked(model: nn.Module, state: Any, where: str) -> None:

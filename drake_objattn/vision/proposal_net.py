@@ -38,6 +38,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from drake_objattn.atomic_io import atomic_write
+from drake_objattn.torch_io import save_payload, torch_load
 from drake_objattn.vision.boxes import (
     box_iou,
     clip_boxes,
@@ -478,7 +479,7 @@ def load_training_checkpoint(path: PathLike) -> dict[str, Any]:
         FileNotFoundError: no file at ``path``.
         ValueError: unreadable / truncated file or wrong format tag / keys.
     """
-    obj = _torch_load(path, what="proposal training checkpoint")
+    obj = torch_load(path, what="proposal training checkpoint")
     if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT:
         tag = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
         raise ValueError(
@@ -617,66 +618,23 @@ def train_proposal_head(
 # Persistence
 # --------------------------------------------------------------------------
 
-_PLAIN = (str, int, float, bool, type(None))
-
-
-def _check_plain(value: Any, where: str) -> None:
-    """``extra`` must survive ``torch.load(weights_only=True)``: plain containers,
-    scalars and tensors only."""
-    if isinstance(value, _PLAIN) or isinstance(value, torch.Tensor):
-        return
-    if isinstance(value, (list, tuple)):
-        for i, v in enumerate(value):
-            _check_plain(v, f"{where}[{i}]")
-        return
-    if isinstance(value, dict):
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise TypeError(f"{where} has a non-string key {k!r}")
-            _check_plain(v, f"{where}[{k!r}]")
-        return
-    raise TypeError(
-        f"{where} is a {type(value).__name__} ({value!r:.80}); extra may only hold str/int/float/"
-        "bool/None, lists, dicts with str keys and tensors"
-    )
-
-
 def save_proposal_net(net: RegionProposalNet, path: PathLike, *, extra: dict[str, Any]) -> Path:
     """Write ``{"format", "config", "state_dict", "extra"}`` atomically with ``torch.save``.
 
     ``extra`` (e.g. training data description, history) must hold only plain
-    values (see :func:`_check_plain`) so the file loads with
+    values (see :func:`~drake_objattn.torch_io.check_plain`) so the file loads with
     ``weights_only=True``.  Returns the path written.
     """
     if not isinstance(net, RegionProposalNet):
         raise TypeError(f"net must be a RegionProposalNet, got {type(net).__name__}")
     if not isinstance(extra, dict):
         raise TypeError(f"extra must be a dict, got {type(extra).__name__}")
-    _check_plain(extra, "extra")
-    payload = {
+    return save_payload({
         "format": FORMAT,
         "config": net.config.to_dict(),
         "state_dict": {k: v.detach().clone() for k, v in net.head.state_dict().items()},
         "extra": extra,
-    }
-    buf = io.BytesIO()
-    torch.save(payload, buf)
-    return atomic_write(path, buf.getvalue())
-
-
-def _torch_load(path: PathLike, *, what: str) -> Any:
-    path_s = os.fspath(path)
-    if not os.path.exists(path_s):
-        raise FileNotFoundError(f"{what} file not found: {path_s!r}")
-    if not os.path.isfile(path_s):
-        raise ValueError(f"{what} path {path_s!r} is not a regular file")
-    try:
-        return torch.load(path_s, map_location="cpu", weights_only=True)
-    except Exception as exc:  # RuntimeError / UnpicklingError / EOFError / ...
-        raise ValueError(
-            f"{what} file {path_s!r} could not be read (truncated or corrupt?): "
-            f"{type(exc).__name__}: {exc}"
-        ) from exc
+    }, path)
 
 
 def load_proposal_net(path: PathLike) -> RegionProposalNet:
@@ -690,7 +648,7 @@ def load_proposal_net(path: PathLike) -> RegionProposalNet:
             names the path and the problem).
     """
     path_s = os.fspath(path)
-    obj = _torch_load(path_s, what="proposal net")
+    obj = torch_load(path_s, what="proposal net")
     if not isinstance(obj, dict):
         raise ValueError(f"proposal net file {path_s!r} holds a {type(obj).__name__}, not a dict")
     if obj.get("format") != FORMAT:
