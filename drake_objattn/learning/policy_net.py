@@ -1,0 +1,111 @@
+"""The global policy pi_theta of guided policy search (torch only).
+
+A 4x80 ReLU MLP from the observation o = (q, v, tool position, tool
+velocity, nu) to the 7 PR2 arm torques, nu being the hard-argmax boxes
+(x0, y0, x1, y1 in [0, 1]) of the frozen task-specific attention, one per
+attention vector. The no-vision baseline is the same network with nu left
+out (num_vectors = 0). Inputs and outputs are normalised with statistics
+stored in the model, so a saved policy is used exactly as trained.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+from torch import nn
+
+from drake_objattn.torch_io import save_payload, torch_load
+
+FORMAT = "drake_objattn.policy/1"
+ROBOT_FEATURES = 20  # q (7), v (7), tool position (3), tool velocity (3)
+BOX_DIM = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyConfig:
+    num_vectors: int = 1  # attention vectors feeding nu; 0 = no vision
+    hidden: tuple = (80, 80, 80, 80)
+    num_torques: int = 7
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        if self.num_vectors < 0 or self.num_torques < 1 or not self.hidden:
+            raise ValueError(f"bad PolicyConfig {self!r}")
+
+    @property
+    def obs_dim(self) -> int:
+        return ROBOT_FEATURES + BOX_DIM * self.num_vectors
+
+
+class PolicyNet(nn.Module):
+    """o -> u: the 4x80 MLP with stored normalisation."""
+
+    def __init__(self, config: PolicyConfig | None = None, *,
+                 generator: torch.Generator | None = None):
+        super().__init__()
+        self.config = config = config or PolicyConfig()
+        widths = [config.obs_dim, *config.hidden, config.num_torques]
+        layers = []
+        for i, (a, b) in enumerate(zip(widths[:-1], widths[1:])):
+            linear = nn.Linear(a, b)
+            with torch.no_grad():
+                bound = 1.0 / np.sqrt(a)
+                linear.weight.uniform_(-bound, bound, generator=generator)
+                linear.bias.uniform_(-bound, bound, generator=generator)
+            layers.append(linear)
+            if i < len(widths) - 2:
+                layers.append(nn.ReLU())
+        self.mlp = nn.Sequential(*layers)
+        self.register_buffer("obs_mean", torch.zeros(config.obs_dim))
+        self.register_buffer("obs_std", torch.ones(config.obs_dim))
+        self.register_buffer("act_scale", torch.ones(config.num_torques))
+        self.extra: dict = {}
+        self.eval()
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim) raw observations -> (B, 7) torques [N m]."""
+        return self.mlp((obs - self.obs_mean) / self.obs_std) * self.act_scale
+
+    def set_normalization(self, obs_mean, obs_std, act_scale) -> None:
+        with torch.no_grad():
+            self.obs_mean.copy_(torch.as_tensor(obs_mean, dtype=torch.float32))
+            self.obs_std.copy_(torch.clamp(torch.as_tensor(obs_std, dtype=torch.float32), min=1e-6))
+            self.act_scale.copy_(torch.as_tensor(act_scale, dtype=torch.float32))
+
+    @torch.no_grad()
+    def act(self, robot_features: np.ndarray, nu_boxes: np.ndarray) -> np.ndarray:
+        """One observation -> (7,) float64 torques."""
+        obs = observation(robot_features, nu_boxes, self.config)
+        return self(torch.as_tensor(obs, dtype=torch.float32)[None])[0].double().numpy()
+
+
+def observation(robot_features, nu_boxes, config: PolicyConfig) -> np.ndarray:
+    """o = (robot features (20,), nu boxes (M, 4) flattened), checked."""
+    features = np.asarray(robot_features, dtype=np.float64).reshape(-1)
+    if features.shape != (ROBOT_FEATURES,):
+        raise ValueError(f"robot features must have {ROBOT_FEATURES} entries, got {features.shape}")
+    boxes = np.asarray(nu_boxes, dtype=np.float64).reshape(-1)
+    if boxes.size != BOX_DIM * config.num_vectors:
+        raise ValueError(f"nu must hold {config.num_vectors} boxes of 4, got {boxes.size} numbers")
+    return np.concatenate([features, boxes])
+
+
+def save_policy(net: PolicyNet, path, *, extra: dict | None = None):
+    return save_payload({"format": FORMAT, "config": dataclasses.asdict(net.config),
+                         "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()},
+                         "extra": extra or {}}, path)
+
+
+def load_policy(path) -> PolicyNet:
+    payload = torch_load(path, what="policy")
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise ValueError(f"policy file {path!s} is not a {FORMAT} file")
+    try:
+        net = PolicyNet(PolicyConfig(**payload["config"]))
+        net.load_state_dict(payload["state_dict"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        raise ValueError(f"policy file {path!s} does not fit its config: {e}") from None
+    net.extra = payload.get("extra", {})
+    return net.eval()
