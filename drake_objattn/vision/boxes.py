@@ -244,36 +244,43 @@ def validate_boxes(
     *,
     tolerance: float = 1.0,
     name: str = "boxes",
-) -> None:
-    """Raise ``ValueError`` unless ``boxes`` is a valid ``(N, 4)`` set of in-image boxes.
+) -> np.ndarray:
+    """Checks that ``boxes`` is a valid ``(N, 4)`` set of in-image pixel xyxy
+    boxes and returns them as a float64 array (N = 0 is fine).
 
-    Checks, in order: shape ``(N, 4)`` (``N = 0`` is fine), all values finite,
-    ``x1 > x0`` and ``y1 > y0``, and ``-tolerance <= x0, y0`` and
-    ``x1 <= width + tolerance``, ``y1 <= height + tolerance``.  The message
-    names the problem and quotes the first offending box and its index.
+    Checks, in order: shape ``(N, 4)``, all values finite, ``x1 > x0`` and
+    ``y1 > y0``, and ``-tolerance <= x0, y0`` and ``x1 <= width + tolerance``,
+    ``y1 <= height + tolerance``. A ``ValueError`` names the problem and
+    quotes the first offending box and its index.
     """
     if width <= 0 or height <= 0:
         raise ValueError(f"image size must be positive, got width={width!r}, height={height!r}")
     if isinstance(boxes, torch.Tensor):
         arr = boxes.detach().cpu().numpy()
     else:
-        arr = np.asarray(boxes)
+        try:
+            arr = np.asarray(boxes)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be an (N, 4) array of numbers: {exc}") from None
+    if arr.size == 0 and (arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == 4)):
+        return np.zeros((0, 4), np.float64)
     if arr.ndim != 2 or arr.shape[1] != 4:
         raise ValueError(f"{name} must have shape (N, 4) pixel xyxy, got shape {arr.shape}")
     if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
         raise ValueError(f"{name} must be real numbers, got dtype {arr.dtype}")
     arr = arr.astype(np.float64, copy=False)
 
-    def first_bad(mask: np.ndarray) -> str:
+    def first_bad(mask: np.ndarray, what: str) -> str:
         i = int(np.flatnonzero(mask)[0])
-        return f"{name}[{i}] = {arr[i].tolist()!r} ({int(mask.sum())} of {len(arr)} boxes bad)"
+        return f"{name}[{i}] = {arr[i].tolist()!r} {what} ({int(mask.sum())} of {len(arr)} boxes bad)"
 
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
-        raise ValueError(f"{name} contains non-finite values: {first_bad(bad)}")
+        raise ValueError(f"{name} contains non-finite values: {first_bad(bad, 'is not finite')}")
     bad = (arr[:, 2] <= arr[:, 0]) | (arr[:, 3] <= arr[:, 1])
     if bad.any():
-        raise ValueError(f"{name} contains a degenerate box (x1 <= x0 or y1 <= y0): {first_bad(bad)}")
+        raise ValueError(f"{name} contains a degenerate box: "
+                         f"{first_bad(bad, 'is degenerate (needs x1 > x0 and y1 > y0)')}")
     bad = (
         (arr[:, 0] < -tolerance)
         | (arr[:, 1] < -tolerance)
@@ -281,10 +288,10 @@ def validate_boxes(
         | (arr[:, 3] > height + tolerance)
     )
     if bad.any():
-        raise ValueError(
-            f"{name} contains a box outside the {width:g}x{height:g} (width x height) image "
-            f"(tolerance {tolerance:g} px): {first_bad(bad)}"
-        )
+        where = f"{width:g}x{height:g} (width x height) image"
+        raise ValueError(f"{name} contains a box outside the {where}: "
+                         f"{first_bad(bad, f'is out of bounds of the {where}')}")
+    return arr
 
 
 def suppress_parts(boxes, scores, *, area_ratio: float = 2.0, margin: float = 0.1,

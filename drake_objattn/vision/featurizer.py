@@ -82,6 +82,7 @@ from drake_objattn.vision.backbone import (
     feature_stages,
     preprocess_rgb,
 )
+from drake_objattn.vision.boxes import validate_boxes as _validate_boxes
 
 __all__ = [
     "MODES",
@@ -178,39 +179,10 @@ def validate_rgb(rgb) -> tuple[int, int]:
 
 
 def validate_boxes(boxes, width: float, height: float, *, what: str = "boxes") -> np.ndarray:
-    """(N, 4) pixel xyxy boxes inside [0, width] x [0, height] -> float64 copy.
-
-    Raises ValueError naming the offending box index and value for non-finite,
-    degenerate (x2 <= x1 or y2 <= y1) or out-of-bounds boxes.
-    """
-    if isinstance(boxes, torch.Tensor):
-        boxes = boxes.detach().cpu().numpy()
-    try:
-        arr = np.asarray(boxes, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be an (N, 4) array of numbers: {exc}") from None
-    if arr.size == 0:
-        if arr.ndim == 2 and arr.shape[1] != 4:
-            raise ValueError(f"{what} must have shape (N, 4), got shape {arr.shape}")
-        return np.zeros((0, 4), np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 4:
-        raise ValueError(f"{what} must have shape (N, 4) (pixel x1, y1, x2, y2), "
-                         f"got shape {arr.shape}")
-    finite = np.all(np.isfinite(arr), axis=1)
-    if not finite.all():
-        i = int(np.flatnonzero(~finite)[0])
-        raise ValueError(f"{what}[{i}] = {arr[i].tolist()} is not finite")
-    degenerate = (arr[:, 2] <= arr[:, 0]) | (arr[:, 3] <= arr[:, 1])
-    if degenerate.any():
-        i = int(np.flatnonzero(degenerate)[0])
-        raise ValueError(f"{what}[{i}] = {arr[i].tolist()} is degenerate "
-                         "(needs x2 > x1 and y2 > y1)")
-    out = ((arr[:, 0] < -_BOUNDS_TOL) | (arr[:, 1] < -_BOUNDS_TOL)
-           | (arr[:, 2] > width + _BOUNDS_TOL) | (arr[:, 3] > height + _BOUNDS_TOL))
-    if out.any():
-        i = int(np.flatnonzero(out)[0])
-        raise ValueError(f"{what}[{i}] = {arr[i].tolist()} is out of bounds of the "
-                         f"{width:g}x{height:g} (width x height) image")
+    """(N, 4) pixel xyxy boxes inside [0, width] x [0, height] -> float64 copy
+    clipped to the image (float32 rounding may exceed it by 1e-3). Errors are
+    those of :func:`drake_objattn.vision.boxes.validate_boxes`."""
+    arr = _validate_boxes(boxes, width, height, tolerance=_BOUNDS_TOL, name=what)
     arr = arr.copy()
     arr[:, [0, 2]] = np.clip(arr[:, [0, 2]], 0.0, width)
     arr[:, [1, 3]] = np.clip(arr[:, [1, 3]], 0.0, height)
