@@ -1,4 +1,4 @@
-"""Semantic vectors f(o) of object proposals (torch only, no pydrake).
+"""Semantic vectors f(o) of object proposals (torch only, no Drake imports).
 
 Devin et al. 2018 take ImageNet-pretrained conv features (AlexNet conv5),
 spatially mean-pool them over each proposal box and L2-normalise.  We use
