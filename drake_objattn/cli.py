@@ -176,20 +176,21 @@ def _init_features(args, vectors: int):
         if bgr is None:
             raise SystemExit(f"--init_crop {args.init_crop}: not a readable image")
         features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box))
-    for name in args.init_object or []:
+    if args.init_object:
         from drake_objattn.systems.perception import Perception
         from drake_objattn.tasks.collect_demos import gt_boxes_from_label
         from drake_objattn.tasks.eval_attention import scene_frame
 
-        perception = Perception()
+        perception = Perception()  # loaded once for all --init_object names
         rgb, label, station, _ = scene_frame(_load(args), perception)
-        if name not in station.world.objects:
-            raise SystemExit(f"--init_object {name!r} is not in the scenario "
-                             f"(objects: {sorted(station.world.objects)})")
-        box = gt_boxes_from_label(label, {name: station.world.objects[name]})[name]
-        if np.isnan(box).any():
-            raise SystemExit(f"--init_object {name!r} is not visible in the head camera")
-        features[len(features)] = feature_of_box(rgb, box, perception=perception)
+        for name in args.init_object:
+            if name not in station.world.objects:
+                raise SystemExit(f"--init_object {name!r} is not in the scenario "
+                                 f"(objects: {sorted(station.world.objects)})")
+            box = gt_boxes_from_label(label, {name: station.world.objects[name]})[name]
+            if np.isnan(box).any():
+                raise SystemExit(f"--init_object {name!r} is not visible in the head camera")
+            features[len(features)] = feature_of_box(rgb, box, perception=perception)
     if len(features) > vectors:
         raise SystemExit(f"{len(features)} init crops/objects for --vectors {vectors}")
     return features or None

@@ -80,9 +80,8 @@ def level_tool(yaw: float = 0.0) -> RotationMatrix:
 def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0) -> ExpertPlan:
     """Keyframes: start, mouth above the mug (upright), mouth over the mug
     tilted by POUR_TILT, hold."""
-    plant, pr2 = make_counterbalance_plant(scenario, payload=False)
+    plant, _ = make_counterbalance_plant(scenario, payload=False)
     mouth = plant.GetFrameByName("bottle_mouth")
-    tool = pr2.frame(TOOL_FRAME)
     rim = mug_X_WO.translation() + [0.0, 0.0, mug_height]
     above = rim + [0.0, 0.0, POUR_CLEARANCE + 0.05]
     q_above = solve_arm_ik(plant, mouth, above, level_tool(), q0, what="pour approach")
@@ -91,7 +90,6 @@ def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0) -> Expe
     R_tilt = level_tool() @ RotationMatrix(RollPitchYaw(-POUR_TILT, 0.0, 0.0))
     q_pour = solve_arm_ik(plant, mouth, rim + [0.0, 0.0, POUR_CLEARANCE], R_tilt, q_above,
                           rot_tol=0.05, what="pour tilt")
-    del tool
     times = np.array([0.0, 2.0, 3.5, EPISODE_S])
     knots = np.array([q0, q_above, q_pour, q_pour])
     return ExpertPlan(times, knots, _spline(times, knots),
