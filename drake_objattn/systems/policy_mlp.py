@@ -54,6 +54,7 @@ class PolicyMlp(LeafSystem):
 
     def _update(self, context, state):
         features = self._features_port.Eval(context)
-        nu = np.asarray(self._nu_port.Eval(context)).reshape(self._m, 5)[:, :4]
+        nu = (np.asarray(self._nu_port.Eval(context)).reshape(self._m, 5)[:, :4] if self._m
+              else np.zeros((0, 4)))  # the no-vision policy's nu port is empty and may float
         torque = self._policy.act(features, nu)
         state.get_mutable_discrete_state(self._torque_state).SetFromVector(torque)

@@ -180,9 +180,14 @@ def _parse_link(name: str, row: dict) -> LinkFact:
     )
 
 
-@functools.lru_cache(maxsize=4)
 def load_pr2_facts(path: str | Path = DEFAULT_FACTS_FILE) -> Pr2Facts:
-    """Reads the facts table; a missing file or a malformed row names itself."""
+    """Reads the facts table (once per file: parsing it takes ~0.3 s); a
+    missing file or a malformed row names itself."""
+    return _load_pr2_facts(str(Path(path).resolve()))
+
+
+@functools.lru_cache(maxsize=4)
+def _load_pr2_facts(path: str) -> Pr2Facts:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"PR2 facts file not found: {path}")

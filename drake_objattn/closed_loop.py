@@ -1,0 +1,78 @@
+"""The closed loop of the paper as one Diagram:
+
+    head camera -> RegionProposer -> ObjectFeaturizer -> TaskAttention (W frozen)
+      -> PolicyMlp (4x80) -> TorqueOutput (limits, NaN guard) -> PR2 arm
+
+RobotFeatures gives the policy (q, v, tool position, tool velocity). The
+camera and perception run at the camera's rate (10 Hz), TaskAttention and the
+policy at the control rate (20 Hz), each a sample-and-hold system offset just
+after the stage it reads. Trained models are loaded by the caller.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from drake_objattn.diagram import (
+    AddObjAttnWorld,
+    AddPerception,
+    ObjAttnStation,
+    export_world_ports,
+    make_station,
+)
+from drake_objattn.systems.policy_mlp import CONTROL_PERIOD, PolicyMlp
+from drake_objattn.systems.robot_features import RobotFeatures
+from drake_objattn.systems.task_attention import TaskAttention
+from drake_objattn.systems.torque_output import TorqueOutput
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosedLoop:
+    station: ObjAttnStation
+    diagram: Diagram
+    attention: TaskAttention | None
+    policy: PolicyMlp
+    torque_output: TorqueOutput
+
+
+def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
+                          meshcat=None) -> ClosedLoop:
+    """The world with perception, attention and policy closing the loop.
+    With a no-vision policy (num_vectors = 0) the perception chain is left
+    out and the policy sees only the robot."""
+    builder = DiagramBuilder()
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
+    export_world_ports(builder, parts, export_actuation=False)
+    arm_state = parts.plant.get_state_output_port(parts.world.pr2.arm_instance)
+    features = RobotFeatures.AddToBuilder(builder=builder, scenario=scenario,
+                                          arm_state_port=arm_state)
+    mlp = builder.AddNamedSystem("policy", PolicyMlp(policy=policy, period=CONTROL_PERIOD))
+    builder.Connect(features.get_robot_features_output_port(),
+                    mlp.get_robot_features_input_port())
+    attention = None
+    if policy.config.num_vectors > 0:
+        if attention_model is None or attention_model.config.num_vectors != policy.config.num_vectors:
+            raise ValueError("the policy needs an attention model with "
+                             f"{policy.config.num_vectors} vectors")
+        _, featurizer = AddPerception(builder, parts, perception)
+        attention = builder.AddNamedSystem("task_attention", TaskAttention(
+            model=attention_model, width=parts.camera_info.width(),
+            height=parts.camera_info.height(), period=CONTROL_PERIOD))
+        builder.Connect(featurizer.get_object_hypotheses_output_port(),
+                        attention.get_object_hypotheses_input_port())
+        builder.Connect(attention.get_nu_output_port(), mlp.get_nu_input_port())
+        builder.ExportOutput(attention.get_nu_output_port(), "attention.nu")
+        builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
+                             "perception.object_hypotheses")
+    torque = TorqueOutput.AddToBuilder(builder=builder, effort_limits=parts.world.pr2.effort_limits)
+    builder.Connect(mlp.get_torque_command_output_port(), torque.get_torque_command_input_port())
+    builder.Connect(torque.get_actuation_output_port(), parts.actuation_input)
+    builder.ExportOutput(torque.get_terminated_output_port(), "policy.terminated")
+    builder.ExportOutput(torque.get_actuation_output_port(), "pr2.actuation_applied")
+    diagram = builder.Build()
+    diagram.set_name(f"objattn_closed_loop_{scenario.task}")
+    station = make_station(diagram, parts, scenario)
+    return ClosedLoop(station=station, diagram=diagram, attention=attention, policy=mlp,
+                      torque_output=torque)
