@@ -1,0 +1,53 @@
+"""Almond counts of the scripted pouring expert (the paper's success check).
+
+    python benchmarks/expert_pour.py --json [--episodes 4] [--tilt 2.0]
+
+Runs the demonstrator of tasks/experts.py (with perception in the loop, as
+`collect-demos` does) for 7 s per episode on diagrams/pour.yaml scenes and
+counts the almonds in the mug, spilled and still in the bottle.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "pour.yaml")
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--tilt", type=float, default=None, help="override POUR_TILT [rad]")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+
+    from pydrake.systems.analysis import Simulator
+
+    import drake_objattn.tasks.experts as experts
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.systems.perception import Perception
+    from drake_objattn.tasks.collect_demos import build_expert_rig, episode_scenario
+    from drake_objattn.tasks.pour_success import count_almonds
+
+    if args.tilt is not None:
+        experts.POUR_TILT = args.tilt
+    perception = Perception()
+    scenario = load_scenario(filename=args.scenario_file)
+    rows = []
+    for k in range(args.episodes):
+        episode = episode_scenario(scenario, k)
+        rig = build_expert_rig(episode, perception)
+        simulator = Simulator(rig.diagram)
+        simulator.AdvanceTo(7.0)
+        context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
+        rows.append(count_almonds(rig.parts.plant, context, rig.parts.world, mug_name="mug",
+                                  almond_radius=episode.held.almond_radius).as_dict())
+    result = {"benchmark": "expert_pour", "tilt": experts.POUR_TILT, "episodes": rows,
+              "success_rate": sum(r["success"] for r in rows) / len(rows)}
+    print(json.dumps(result, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()
