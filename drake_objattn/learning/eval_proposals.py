@@ -17,20 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from drake_objattn.learning.scene_shards import read_shard, render_scene_set
+from drake_objattn.vision.boxes import box_iou_np
 
 IOU_THRESHOLD = 0.5
-
-
-def box_iou_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pairwise IoU of (N, 4) and (M, 4) xyxy boxes."""
-    if len(a) == 0 or len(b) == 0:
-        return np.zeros((len(a), len(b)))
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=-1)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=-1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=-1)
-    return inter / (area_a[:, None] + area_b[None, :] - inter)
 
 
 class RecallCounter:

@@ -105,11 +105,12 @@ def build_expert_rig(scenario, perception, *, meshcat=None) -> ExpertRig:
 
 def gt_boxes_from_label(label: np.ndarray, objects: dict) -> dict:
     """name -> (4,) pixel xyxy box of the visible pixels (NaN if < 20 px)."""
+    from drake_objattn.vision.boxes import label_box
+
     out = {}
     for name, obj in objects.items():
-        ys, xs = np.nonzero(label == int(obj.body.index()))
-        out[name] = (np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], np.float32)
-                     if xs.size >= MIN_GT_PIXELS else np.full(4, np.nan, np.float32))
+        box = label_box(label, int(obj.body.index()), min_pixels=MIN_GT_PIXELS)
+        out[name] = box if box is not None else np.full(4, np.nan, np.float32)
     return out
 
 

@@ -21,7 +21,7 @@ IOU = 0.5
 
 
 def _iou(a, b) -> float:
-    from drake_objattn.learning.eval_proposals import box_iou_np
+    from drake_objattn.vision.boxes import box_iou_np
 
     return float(box_iou_np(np.asarray(a, float).reshape(1, 4), np.asarray(b, float).reshape(1, 4))[0, 0])
 

@@ -294,6 +294,31 @@ def validate_boxes(
     return arr
 
 
+def box_iou_np(a, b) -> np.ndarray:
+    """Pairwise IoU ``(N, M)`` of numpy ``(N, 4)`` and ``(M, 4)`` xyxy boxes
+    (the numpy twin of :func:`box_iou` for evaluation and post-processing)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros((len(a), len(b)))
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=-1)
+    area_a = np.prod(a[:, 2:] - a[:, :2], axis=-1)
+    area_b = np.prod(b[:, 2:] - b[:, :2], axis=-1)
+    return inter / (area_a[:, None] + area_b[None, :] - inter)
+
+
+def label_box(label: np.ndarray, value: int, *, min_pixels: int) -> np.ndarray | None:
+    """Pixel xyxy box (float32) of the pixels of `label` equal to `value`
+    (the visible part of one object in a label image), or None when fewer
+    than `min_pixels` are visible."""
+    ys, xs = np.nonzero(label == value)
+    if xs.size < min_pixels:
+        return None
+    return np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], np.float32)
+
+
 def suppress_parts(boxes, scores, *, area_ratio: float = 2.0, margin: float = 0.1,
                    inside: float = 0.6) -> np.ndarray:
     """Indices of the boxes that are not parts of a better-scoring object box.
@@ -336,11 +361,7 @@ def nms_with_voting(boxes, scores, *, iou: float, vote_iou: float = 0.5, top_n: 
     b, s = b[order], s[order]
     if len(b) == 0:
         return np.zeros((0, 4), np.float32), np.zeros(0, np.float32)
-    area = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    lt = np.maximum(b[:, None, :2], b[None, :, :2])
-    rb = np.minimum(b[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    overlap = inter / (area[:, None] + area[None, :] - inter)
+    overlap = box_iou_np(b, b)
     alive = np.ones(len(b), bool)
     kept_boxes, kept_scores = [], []
     for i in range(len(b)):

@@ -194,14 +194,15 @@ class RandomSceneRenderer:
         return placed
 
     def _frame(self, rgb, label) -> RenderedFrame:
+        from drake_objattn.vision.boxes import label_box
+
         boxes, families, variants, pixels = [], [], [], []
         values, counts = np.unique(label, return_counts=True)
         for value, count in zip(values, counts):
             obj = self._by_label.get(int(value))
             if obj is None or count < MIN_VISIBLE_PIXELS:
                 continue
-            ys, xs = np.nonzero(label == value)
-            boxes.append([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+            boxes.append(label_box(label, int(value), min_pixels=MIN_VISIBLE_PIXELS))
             families.append(self._families[obj.name])
             variants.append(obj.variant)
             pixels.append(int(count))
