@@ -27,9 +27,17 @@ from drake_objattn.world.pr2 import TOOL_FRAME
 #: Episode length [s] (GPS's T = 100 steps at dt = 0.05).
 EPISODE_S = 5.0
 #: Pour: the mouth this high above the mug's rim before and while tilting.
-POUR_CLEARANCE = 0.07
+POUR_CLEARANCE = 0.03
 #: Pour: tilt of the bottle about the gripper's x axis [rad].
-POUR_TILT = 2.0
+POUR_TILT = 2.6
+#: Pour: the mouth this far back from the mug's axis, against the pour [m].
+POUR_LEAD = 0.01
+#: Pour: the upright approach keyframe's mouth height above the rim and
+#: distance back from the mug's axis [m] (the bottle is 0.2 m tall).
+POUR_APPROACH_HEIGHT = 0.23
+POUR_APPROACH_LEAD = 0.06
+#: Pour: the intermediate keyframe's tilt [rad].
+POUR_MID_TILT = 1.2
 #: Sweep: the brush's front edge in the tool frame (x ahead, z below).
 BRUSH_FRONT_X = 0.155
 BRUSH_BOTTOM_Z = -0.0625
@@ -77,23 +85,49 @@ def level_tool(yaw: float = 0.0) -> RotationMatrix:
     return RotationMatrix(RollPitchYaw(0.0, 0.0, yaw))
 
 
+def pour_mouth_target(mug_X_WO: RigidTransform, mug_height: float, *, tilt: float = None,
+                      clearance: float = None, lead: float = None):
+    """(p_W (3,), R_WT): where the bottle mouth and the tool go to pour.
+
+    The mouth sits ``clearance`` above the mug's rim, ``lead`` back from the
+    mug's axis against the direction the tilted mouth points, so that the
+    almonds leaving it with a sideways speed land in the middle of the mug.
+    """
+    tilt = POUR_TILT if tilt is None else tilt
+    clearance = POUR_CLEARANCE if clearance is None else clearance
+    lead = POUR_LEAD if lead is None else lead
+    R_tilt = level_tool() @ RotationMatrix(RollPitchYaw(-tilt, 0.0, 0.0))
+    axis = R_tilt.matrix()[:, 2]
+    sideways = np.array([axis[0], axis[1], 0.0])
+    sideways /= max(np.linalg.norm(sideways), 1e-9)
+    rim = mug_X_WO.translation() + [0.0, 0.0, mug_height]
+    return rim + [0.0, 0.0, clearance] - lead * sideways, R_tilt
+
+
 def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0) -> ExpertPlan:
     """Keyframes: start, mouth above the mug (upright), mouth over the mug
     tilted by POUR_TILT, hold."""
     plant, _ = make_counterbalance_plant(scenario, payload=False)
     mouth = plant.GetFrameByName("bottle_mouth")
     rim = mug_X_WO.translation() + [0.0, 0.0, mug_height]
-    above = rim + [0.0, 0.0, POUR_CLEARANCE + 0.05]
+    # Upright, the bottle's bottom must clear the rim: approach high and to
+    # the side the bottle will tilt from.
+    above = pour_mouth_target(mug_X_WO, mug_height, clearance=POUR_APPROACH_HEIGHT,
+                              lead=POUR_APPROACH_LEAD)[0]
     q_above = solve_arm_ik(plant, mouth, above, level_tool(), q0, what="pour approach")
     # Tilting about the tool's x axis swings the mouth sideways: solve the
     # tilted pose for the mouth over the rim directly.
-    R_tilt = level_tool() @ RotationMatrix(RollPitchYaw(-POUR_TILT, 0.0, 0.0))
-    q_pour = solve_arm_ik(plant, mouth, rim + [0.0, 0.0, POUR_CLEARANCE], R_tilt, q_above,
-                          rot_tol=0.05, what="pour tilt")
-    times = np.array([0.0, 2.0, 3.5, EPISODE_S])
-    knots = np.array([q0, q_above, q_pour, q_pour])
+    # Tilt in stages, solving each pose for the mouth over the rim, so the
+    # mouth never swings down into the mug between keyframes.
+    q_mid = solve_arm_ik(plant, mouth, *pour_mouth_target(
+        mug_X_WO, mug_height, tilt=POUR_MID_TILT, clearance=POUR_CLEARANCE + 0.03),
+        q_above, rot_tol=0.05, what="pour mid tilt")
+    p_pour, R_tilt = pour_mouth_target(mug_X_WO, mug_height)
+    q_pour = solve_arm_ik(plant, mouth, p_pour, R_tilt, q_mid, rot_tol=0.05, what="pour tilt")
+    times = np.array([0.0, 2.0, 3.0, 4.0, EPISODE_S])
+    knots = np.array([q0, q_above, q_mid, q_pour, q_pour])
     return ExpertPlan(times, knots, _spline(times, knots),
-                      {"mouth_above": above, "mouth_pour": rim + [0, 0, POUR_CLEARANCE]})
+                      {"mouth_above": above, "mouth_pour": p_pour})
 
 
 def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0
