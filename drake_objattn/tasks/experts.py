@@ -124,7 +124,7 @@ def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0) -> Expe
         q_above, rot_tol=0.05, what="pour mid tilt")
     p_pour, R_tilt = pour_mouth_target(mug_X_WO, mug_height)
     q_pour = solve_arm_ik(plant, mouth, p_pour, R_tilt, q_mid, rot_tol=0.05, what="pour tilt")
-    times = np.array([0.0, 2.0, 3.0, 4.0, EPISODE_S])
+    times = np.array([0.0, 1.8, 2.6, 3.4, EPISODE_S])
     knots = np.array([q0, q_above, q_mid, q_pour, q_pour])
     return ExpertPlan(times, knots, _spline(times, knots),
                       {"mouth_above": above, "mouth_pour": p_pour})
