@@ -1,6 +1,6 @@
 """Almond counts of the scripted pouring expert (the paper's success check).
 
-    python benchmarks/expert_pour.py --json [--episodes 4] [--tilt 2.0]
+    python benchmarks/expert_pour.py --json [--episodes 4] [--style demo|gps]
 
 Runs the demonstrator of tasks/experts.py (with perception in the loop, as
 `collect-demos` does) for 7 s per episode on diagrams/pour.yaml scenes and
@@ -19,7 +19,8 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "pour.yaml")
     parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--tilt", type=float, default=None, help="override POUR_TILT [rad]")
+    parser.add_argument("--style", choices=("demo", "gps"), default="gps",
+                        help="DEMO_POUR (the attention demos) or GPS_POUR (the GPS nominal)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -31,20 +32,19 @@ def main() -> None:
     from drake_objattn.tasks.collect_demos import build_expert_rig, episode_scenario
     from drake_objattn.tasks.pour_success import count_almonds
 
-    if args.tilt is not None:
-        experts.POUR_TILT = args.tilt
+    style = experts.GPS_POUR if args.style == "gps" else experts.DEMO_POUR
     perception = Perception()
     scenario = load_scenario(filename=args.scenario_file)
     rows = []
     for k in range(args.episodes):
         episode = episode_scenario(scenario, k)
-        rig = build_expert_rig(episode, perception)
+        rig = build_expert_rig(episode, perception, pour_style=style)
         simulator = Simulator(rig.diagram)
         simulator.AdvanceTo(7.0)
         context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
         rows.append(count_almonds(rig.parts.plant, context, rig.parts.world, mug_name="mug",
                                   almond_radius=episode.held.almond_radius).as_dict())
-    result = {"benchmark": "expert_pour", "tilt": experts.POUR_TILT, "episodes": rows,
+    result = {"benchmark": "expert_pour", "style": args.style, "tilt": style.tilt, "episodes": rows,
               "success_rate": sum(r["success"] for r in rows) / len(rows)}
     print(json.dumps(result, indent=None if args.json else 2))
 

@@ -234,6 +234,47 @@ def cmd_show_attention(args) -> int:
     return 0
 
 
+def cmd_train_policy(args) -> int:
+    from drake_objattn.learning.mdgps import MdgpsConfig
+    from drake_objattn.tasks.train_policy import train_policy
+
+    if args.task != "pour":
+        raise SystemExit(f"objattn train-policy: --task {args.task!r} is not supported (pour)")
+    if (args.attention is None) != args.no_vision:
+        raise SystemExit("objattn train-policy: give --attention FILE, or --no_vision for the "
+                         "baseline without nu")
+    config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
+    summary = train_policy(_load(args), out=args.out, attention=args.attention,
+                           conditions=args.conditions, seed=args.seed, config=config,
+                           progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy
+
+    result = evaluate_policy(args.policy, _load(args), mugs=args.mugs.split(","),
+                             positions=args.positions, attention=args.attention,
+                             replay_dir=args.replay_dir, overlay=args.overlay,
+                             progress=not args.quiet)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    for row in result["rollouts"]:
+        print(f"pour, {row['mug']} mug at position {row['position']} "
+              f"(x {row['mug_xy_yaw'][0]:.3f}, y {row['mug_xy_yaw'][1]:.3f}): "
+              f"{'SUCCESS' if row['success'] else 'failure'}: {row['in_mug']} almonds in the "
+              f"mug, {row['spilled']} spilled, {row['in_bottle']} still in the bottle "
+              f"(real-time factor {row['realtime_factor']:.2f})"
+              + (f"; replay {row['replay']}" if "replay" in row else ""))
+    if result["overlay"]:
+        print(f"attention overlay: {result['overlay']}")
+    print("success: " + ", ".join(f"{mug} {rate:.0%}" for mug, rate in result["success"].items())
+          + f" over {result['positions']} position(s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="objattn", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -347,6 +388,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--meshcat", action="store_true", help="also draw the overlay in Meshcat")
     p.add_argument("--record", type=Path, default=None, help="save the Meshcat overlay as HTML")
     p.set_defaults(func=cmd_show_attention)
+    p = sub.add_parser("train-policy", help="guided policy search (MDGPS) for the torque policy")
+    _add_scenario_args(p)
+    p.add_argument("--task", default="pour")
+    p.add_argument("--attention", type=Path, default=None,
+                   help="frozen attention file whose hard-argmax box nu the policy sees")
+    p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--conditions", type=int, default=8, help="mug positions to train on")
+    p.add_argument("--iterations", type=int, default=12)
+    p.add_argument("--samples", type=int, default=5, help="rollouts per condition and iteration")
+    p.add_argument("--seed", type=int, default=None, help="default: the scenario's random_seed")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train_policy)
+
+    p = sub.add_parser("evaluate", help="pour success of a policy in the closed loop, per mug")
+    _add_scenario_args(p)
+    p.add_argument("--policy", type=Path, required=True)
+    p.add_argument("--attention", type=Path, default=None,
+                   help="default: the attention file the policy was trained with")
+    p.add_argument("--mugs", default="brown", help="comma-separated mug presets")
+    p.add_argument("--positions", type=int, default=8, help="held-out mug positions per mug")
+    p.add_argument("--replay_dir", type=Path, default=None,
+                   help="write a Meshcat replay of one rollout per mug here")
+    p.add_argument("--overlay", type=Path, default=None,
+                   help="write the first rollout's attention overlay (PNG) here")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_evaluate)
+
     return parser
 
 

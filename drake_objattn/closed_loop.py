@@ -59,7 +59,7 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         _, featurizer = AddPerception(builder, parts, perception)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),
-            height=parts.camera_info.height(), period=CONTROL_PERIOD))
+            height=parts.camera_info.height(), period=CONTROL_PERIOD, latch=True))
         builder.Connect(featurizer.get_object_hypotheses_output_port(),
                         attention.get_object_hypotheses_input_port())
         builder.Connect(attention.get_nu_output_port(), mlp.get_nu_input_port())

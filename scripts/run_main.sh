@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# The main job: set up, then simulate the pouring scene and write what the
-# PR2 saw (Meshcat HTML replay + head-camera image) into results/.
+# The main job: set up, then run the shipped, trained pipeline closed loop
+# (head camera -> proposals -> features -> frozen attention -> 4x80 policy ->
+# torques -> PR2) on the pouring scene with a mug it never saw (pink), and
+# write the Meshcat replay and the attention overlay into results/.
+# The policy was trained by `bash scripts/reproduce_policy.sh`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 mkdir -p results
-exec .venv/bin/objattn simulate --scenario_file diagrams/pour.yaml --duration 2 \
-  --record results/pour_replay.html --save_image results/pour_head_rgb.png "$@"
+exec .venv/bin/objattn evaluate --policy policies/pour.pt --mugs pink --positions 1 \
+  --replay_dir results --overlay results/pour_attention.png --quiet "$@"

@@ -110,3 +110,13 @@ class Perception:
         if self.config.feature_mode == "shared":
             return self.featurizer.features(rgb, boxes, feature_maps=maps)
         return self.featurizer.features(rgb, boxes)
+
+    def hypotheses(self, rgb: np.ndarray):
+        """ObjectHypotheses (boxes, scores, f(o_i)) of one (H, W, 3) uint8 frame:
+        the RegionProposer and ObjectFeaturizer of one camera tick."""
+        from drake_objattn.vision.hypotheses import ObjectHypotheses
+
+        maps = self.backbone_maps(rgb)
+        size = (rgb.shape[1], rgb.shape[0])
+        boxes, scores = self.propose(maps, size)
+        return ObjectHypotheses(boxes, scores, self.featurize(rgb, boxes, maps), size)

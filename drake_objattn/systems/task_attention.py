@@ -29,20 +29,30 @@ class TaskAttention(LeafSystem):
     ``soft=True`` (its "probability" is then that of the argmax). With no
     hypotheses nu is all zeros. ``probabilities`` is the full (M, N) array.
     Sample-and-hold at ``period``, offset to run after the ObjectFeaturizer.
+
+    ``latch=True`` (the closed loop's setting) holds the first nu computed
+    from a frame with hypotheses for the rest of the episode, while
+    ``probabilities`` keep following the frames. The scene is static but the
+    arm is not: on its way to the mug the forearm and the bottle hide the
+    mug from the head camera for much of the pour, and the argmax then lands
+    on the bottle or on a sliver of the handle. The policy is trained on the
+    first frame's nu of each condition, so this is what it sees here too.
     """
 
     def __init__(self, *, model, width: int, height: int, period: float,
-                 offset: float = 3e-3, soft: bool = False):
+                 offset: float = 3e-3, soft: bool = False, latch: bool = False):
         super().__init__()
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")
         self._model = model
         self._soft = bool(soft)
+        self._latch = bool(latch)
         self._m = int(model.config.num_vectors)
         self._size = (int(width), int(height))
         self._hypotheses_port = self.DeclareAbstractInputPort(
             "object_hypotheses", AbstractValue.Make(ObjectHypotheses.empty(self._size)))
         self._nu_state = self.DeclareDiscreteState(5 * self._m)
+        self._latched_state = self.DeclareDiscreteState(1)  # 1 once nu is latched
         self._probs_state = self.DeclareAbstractState(
             AbstractValue.Make(np.zeros((self._m, 0), np.float32)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
@@ -82,8 +92,13 @@ class TaskAttention(LeafSystem):
         return np.hstack([nu, prob[:, None]]).astype(np.float32), probs
 
     def _update(self, context, state):
-        nu, probs = self.attend(self._hypotheses_port.Eval(context))
-        state.get_mutable_discrete_state(self._nu_state).SetFromVector(nu.reshape(-1))
+        hypotheses = self._hypotheses_port.Eval(context)
+        nu, probs = self.attend(hypotheses)
+        latched = context.get_discrete_state(self._latched_state).GetAtIndex(0) > 0.5
+        if not (self._latch and latched):
+            state.get_mutable_discrete_state(self._nu_state).SetFromVector(nu.reshape(-1))
+            if self._latch and len(hypotheses):
+                state.get_mutable_discrete_state(self._latched_state).SetAtIndex(0, 1.0)
         state.get_mutable_abstract_state(self._probs_state).set_value(probs)
 
 

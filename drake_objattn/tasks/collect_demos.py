@@ -42,8 +42,10 @@ def _task_objects(world, task: str) -> dict:
     return targets
 
 
-def plan_for(scenario, world):
-    from drake_objattn.tasks.experts import plan_pour, plan_sweep
+def plan_for(scenario, world, *, pour_style=None):
+    """The expert's plan (pour: `pour_style`, default the demonstrations'
+    DEMO_POUR)."""
+    from drake_objattn.tasks.experts import DEMO_POUR, plan_pour, plan_sweep
     from drake_objattn.world import shapes
 
     targets = _task_objects(world, scenario.task)
@@ -52,7 +54,7 @@ def plan_for(scenario, world):
         mug = next(o for o in targets.values() if o.kind == "mug")
         height = shapes.MUG_PRESETS[mug.variant].height * next(
             p.scale for p in scenario.objects if p.name == mug.name)
-        return plan_pour(scenario, mug.X_WO, height, q0)
+        return plan_pour(scenario, mug.X_WO, height, q0, pour_style or DEMO_POUR)
     if scenario.task == "sweep":
         fruit = next(o for o in targets.values() if o.kind == "fruit")
         pan = next(o for o in targets.values() if o.kind == "dustpan")
@@ -72,7 +74,7 @@ class ExpertRig:
     plan: object
 
 
-def build_expert_rig(scenario, perception, *, meshcat=None) -> ExpertRig:
+def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None) -> ExpertRig:
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -84,7 +86,7 @@ def build_expert_rig(scenario, perception, *, meshcat=None) -> ExpertRig:
     parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
     export_world_ports(builder, parts, export_actuation=False)
     _, featurizer = AddPerception(builder, parts, perception)
-    plan = plan_for(scenario, parts.world)
+    plan = plan_for(scenario, parts.world, pour_style=pour_style)
     arm_model, _ = make_counterbalance_plant(scenario, payload=False)
     controller = builder.AddNamedSystem("expert_controller", InverseDynamicsController(
         arm_model, kp=np.full(7, KP), ki=np.zeros(7), kd=np.full(7, KD),

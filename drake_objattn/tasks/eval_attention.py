@@ -30,15 +30,10 @@ def scene_frame(scenario, perception):
     """(rgb, label, station, hypotheses) of the scenario's first frame."""
     from drake_objattn.diagram import MakeObjAttnDiagram
     from drake_objattn.simulate import render_now
-    from drake_objattn.vision.hypotheses import ObjectHypotheses
 
     station = MakeObjAttnDiagram(scenario)
     rgb, label = render_now(station, station.diagram.CreateDefaultContext())
-    maps = perception.backbone_maps(rgb)
-    size = (rgb.shape[1], rgb.shape[0])
-    boxes, scores = perception.propose(maps, size)
-    features = perception.featurize(rgb, boxes, maps)
-    return rgb, label, station, ObjectHypotheses(boxes, scores, features, size)
+    return rgb, label, station, perception.hypotheses(rgb)
 
 
 def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=None,

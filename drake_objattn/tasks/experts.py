@@ -26,21 +26,50 @@ from drake_objattn.world.pr2 import TOOL_FRAME
 
 #: Episode length [s] (GPS's T = 100 steps at dt = 0.05).
 EPISODE_S = 5.0
-#: Pour: the mouth this high above the mug's rim before and while tilting.
-POUR_CLEARANCE = 0.03
-#: Pour: tilt of the bottle about the gripper's x axis [rad].
-POUR_TILT = 2.6
-#: Pour: the mouth this far back from the mug's axis, against the pour [m].
-POUR_LEAD = 0.01
-#: Pour: the upright approach keyframe's mouth height above the rim and
-#: distance back from the mug's axis [m] (the bottle is 0.2 m tall).
-POUR_APPROACH_HEIGHT = 0.23
-POUR_APPROACH_LEAD = 0.06
-#: Pour: the intermediate keyframe's tilt [rad].
-POUR_MID_TILT = 1.2
 #: Sweep: the brush's front edge in the tool frame (x ahead, z below).
 BRUSH_FRONT_X = 0.155
 BRUSH_BOTTOM_Z = -0.0625
+
+
+@dataclasses.dataclass(frozen=True)
+class PourStyle:
+    """How the pour expert moves (all lengths in m, angles in rad, times in s).
+
+    The mouth goes `approach_height` above the rim, `approach_lead` back from
+    the mug's axis, upright; then through each of `mid_tilts` with the mouth
+    `clearance + mid_raise` above the rim; then to `tilt` (about the
+    gripper's x axis) with the mouth `clearance` above the rim and `lead`
+    back from the axis, against the pour; it holds there to the end.
+    """
+
+    tilt: float
+    clearance: float
+    lead: float
+    approach_height: float
+    approach_lead: float
+    mid_tilts: tuple
+    times: tuple
+    mid_raise: float = 0.03
+
+
+#: The demonstrations of the attention issue (the shipped attention/*.pt
+#: were trained on them): upright straight above the mug, tilt 2 rad. The
+#: bottle's bottom reaches the rim there and can nudge the mug, and at 2 rad
+#: the almonds mostly stay in the bottle (benchmarks/expert_pour.py); it
+#: stays as it was so `scripts/reproduce_attention.sh` reproduces those files.
+DEMO_POUR = PourStyle(tilt=2.0, clearance=0.07, lead=0.0, approach_height=0.07 + 0.05,
+                      approach_lead=0.0, mid_tilts=(), times=(0.0, 2.0, 3.5, EPISODE_S))
+#: The pour that pours (guided policy search's nominal): the upright bottle's
+#: bottom clears the rim (it is 0.2 m tall); it tilts through 1.2 and 1.9 rad
+#: with the mouth 15 cm over the rim, so neither the lying bottle nor the
+#: fingers touch the mug, to 2.6 rad, full at 3.6 s, with the mouth 4 cm
+#: over the rim. 24 of 24 held-out mug positions succeed with the
+#: inverse-dynamics expert (benchmarks/expert_pour.py); with the mouth 6 cm
+#: over the rim at a single mid tilt, 0 of 8 did: the bottle and the left
+#: finger pushed the mug 5 cm.
+GPS_POUR = PourStyle(tilt=2.6, clearance=0.04, lead=0.01, approach_height=0.23,
+                     approach_lead=0.06, mid_tilts=(1.2, 1.9), mid_raise=0.11,
+                     times=(0.0, 1.8, 2.4, 3.0, 3.6, EPISODE_S))
 
 
 class PlanningError(RuntimeError):
@@ -85,17 +114,14 @@ def level_tool(yaw: float = 0.0) -> RotationMatrix:
     return RotationMatrix(RollPitchYaw(0.0, 0.0, yaw))
 
 
-def pour_mouth_target(mug_X_WO: RigidTransform, mug_height: float, *, tilt: float = None,
-                      clearance: float = None, lead: float = None):
+def pour_mouth_target(mug_X_WO: RigidTransform, mug_height: float, *, tilt: float,
+                      clearance: float, lead: float):
     """(p_W (3,), R_WT): where the bottle mouth and the tool go to pour.
 
     The mouth sits ``clearance`` above the mug's rim, ``lead`` back from the
     mug's axis against the direction the tilted mouth points, so that the
     almonds leaving it with a sideways speed land in the middle of the mug.
     """
-    tilt = POUR_TILT if tilt is None else tilt
-    clearance = POUR_CLEARANCE if clearance is None else clearance
-    lead = POUR_LEAD if lead is None else lead
     R_tilt = level_tool() @ RotationMatrix(RollPitchYaw(-tilt, 0.0, 0.0))
     axis = R_tilt.matrix()[:, 2]
     sideways = np.array([axis[0], axis[1], 0.0])
@@ -104,28 +130,30 @@ def pour_mouth_target(mug_X_WO: RigidTransform, mug_height: float, *, tilt: floa
     return rim + [0.0, 0.0, clearance] - lead * sideways, R_tilt
 
 
-def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0) -> ExpertPlan:
-    """Keyframes: start, mouth above the mug (upright), mouth over the mug
-    tilted by POUR_TILT, hold."""
+def plan_pour(scenario, mug_X_WO: RigidTransform, mug_height: float, q0,
+              style: PourStyle = DEMO_POUR) -> ExpertPlan:
+    """Keyframes of `style` (see PourStyle), joined by a cubic spline."""
     plant, _ = make_counterbalance_plant(scenario, payload=False)
     mouth = plant.GetFrameByName("bottle_mouth")
-    rim = mug_X_WO.translation() + [0.0, 0.0, mug_height]
-    # Upright, the bottle's bottom must clear the rim: approach high and to
-    # the side the bottle will tilt from.
-    above = pour_mouth_target(mug_X_WO, mug_height, clearance=POUR_APPROACH_HEIGHT,
-                              lead=POUR_APPROACH_LEAD)[0]
+    above = pour_mouth_target(mug_X_WO, mug_height, tilt=0.0, clearance=style.approach_height,
+                              lead=style.approach_lead)[0]
     q_above = solve_arm_ik(plant, mouth, above, level_tool(), q0, what="pour approach")
+    knots = [q0, q_above]
+    for mid_tilt in style.mid_tilts:
+        knots.append(solve_arm_ik(plant, mouth, *pour_mouth_target(
+            mug_X_WO, mug_height, tilt=mid_tilt, clearance=style.clearance + style.mid_raise,
+            lead=style.lead), knots[-1], rot_tol=0.05, what="pour mid tilt"))
     # Tilting about the tool's x axis swings the mouth sideways: solve the
     # tilted pose for the mouth over the rim directly.
-    # Tilt in stages, solving each pose for the mouth over the rim, so the
-    # mouth never swings down into the mug between keyframes.
-    q_mid = solve_arm_ik(plant, mouth, *pour_mouth_target(
-        mug_X_WO, mug_height, tilt=POUR_MID_TILT, clearance=POUR_CLEARANCE + 0.03),
-        q_above, rot_tol=0.05, what="pour mid tilt")
-    p_pour, R_tilt = pour_mouth_target(mug_X_WO, mug_height)
-    q_pour = solve_arm_ik(plant, mouth, p_pour, R_tilt, q_mid, rot_tol=0.05, what="pour tilt")
-    times = np.array([0.0, 1.8, 2.6, 3.4, EPISODE_S])
-    knots = np.array([q0, q_above, q_mid, q_pour, q_pour])
+    p_pour, R_tilt = pour_mouth_target(mug_X_WO, mug_height, tilt=style.tilt,
+                                       clearance=style.clearance, lead=style.lead)
+    q_pour = solve_arm_ik(plant, mouth, p_pour, R_tilt, knots[-1], rot_tol=0.05,
+                          what="pour tilt")
+    knots += [q_pour, q_pour]
+    times = np.array(style.times)
+    if len(times) != len(knots):
+        raise ValueError(f"pour style has {len(times)} times for {len(knots)} keyframes")
+    knots = np.array(knots)
     return ExpertPlan(times, knots, _spline(times, knots),
                       {"mouth_above": above, "mouth_pour": p_pour})
 

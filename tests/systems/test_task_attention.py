@@ -78,3 +78,38 @@ def test_wrong_image_size_is_named(frame):
     other = ObjectHypotheses(frame.boxes, frame.scores, frame.features, (640, 480))
     with pytest.raises(Exception, match="640, 480"):
         _run(system, other)
+
+
+def test_latch_holds_the_first_nu_while_probabilities_follow(frame):
+    system = TaskAttention(model=_model(frame.features[1]), width=W, height=H, period=0.05,
+                           latch=True)
+    simulator = Simulator(system)
+    context = simulator.get_mutable_context()
+    port = system.get_object_hypotheses_input_port()
+    port.FixValue(context, frame)
+    simulator.AdvanceTo(0.01)
+    first = nu_from_vector(system.get_nu_output_port().Eval(context), 1).copy()
+    # The next frame makes box 2 the argmax: nu stays, the probabilities move.
+    moved = ObjectHypotheses(frame.boxes, frame.scores, frame.features[[0, 2, 1]], (W, H))
+    port.FixValue(context, moved)
+    simulator.AdvanceTo(0.06)
+    np.testing.assert_array_equal(nu_from_vector(system.get_nu_output_port().Eval(context), 1),
+                                  first)
+    probs = system.get_probabilities_output_port().Eval(context)
+    assert int(np.argmax(probs[0])) == 2
+    np.testing.assert_allclose(first[0, :4], frame.normalized_boxes()[1], atol=1e-6)
+
+
+def test_latch_waits_for_a_frame_with_hypotheses(frame):
+    system = TaskAttention(model=_model(frame.features[1]), width=W, height=H, period=0.05,
+                           latch=True)
+    simulator = Simulator(system)
+    context = simulator.get_mutable_context()
+    port = system.get_object_hypotheses_input_port()
+    port.FixValue(context, ObjectHypotheses.empty((W, H), frame.feature_dim))
+    simulator.AdvanceTo(0.01)
+    assert np.all(nu_from_vector(system.get_nu_output_port().Eval(context), 1) == 0)
+    port.FixValue(context, frame)
+    simulator.AdvanceTo(0.06)
+    np.testing.assert_allclose(nu_from_vector(system.get_nu_output_port().Eval(context), 1)[0, :4],
+                               frame.normalized_boxes()[1], atol=1e-6)

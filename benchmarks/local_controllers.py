@@ -1,0 +1,73 @@
+"""Pour success of GPS's initial local controllers in the full simulation.
+
+    python benchmarks/local_controllers.py --json [--conditions 8]
+
+For each training condition (tasks/pour_gps.py): the TVLQR controller from
+the KinematicTrajectoryOptimization nominal runs as a LinearGaussianController
+(zero noise) on the PR2 in the full world (bottle with 8 almonds, mug,
+table), and the almonds are counted after the 5 s horizon. This is what the
+global policy is taught to do; it checks that controllers designed on the
+arm-only model pour in the world with contacts and almonds.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "pour.yaml")
+    parser.add_argument("--conditions", type=int, default=8)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_objattn.diagram import AddObjAttnWorld
+    from drake_objattn.learning.mdgps import MdgpsConfig
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.systems.linear_gaussian_controller import LinearGaussianController
+    from drake_objattn.tasks import pour_gps
+    from drake_objattn.tasks.pour_success import count_almonds
+
+    scenario = load_scenario(filename=args.scenario_file)
+    problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions, progress=False)
+    rows = []
+    for i, cond in enumerate(problem.conditions):
+        policy = problem.initial_controller(i, init_var=MdgpsConfig().init_var)
+        world = pour_gps.condition_scenario(cond.scenario, cond.xy_yaw,
+                                            num_almonds=scenario.held.num_almonds)
+        builder = DiagramBuilder()
+        parts = AddObjAttnWorld(builder, world)
+        controller = LinearGaussianController.AddToBuilder(
+            builder=builder, num_states=14, num_inputs=7, horizon=problem.T, dt=problem.dt,
+            effort_limits=parts.world.pr2.effort_limits)
+        builder.Connect(parts.plant.get_state_output_port(parts.world.pr2.arm_instance),
+                        controller.get_state_input_port())
+        builder.Connect(controller.get_action_output_port(), parts.actuation_input)
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        context = simulator.get_mutable_context()
+        controller.set_controller(controller.GetMyMutableContextFromRoot(context),
+                                  policy.K, policy.k)
+        start = time.perf_counter()
+        simulator.Initialize()
+        simulator.AdvanceTo(problem.T * problem.dt)
+        counts = count_almonds(parts.plant, parts.plant.GetMyContextFromRoot(context),
+                               parts.world, mug_name="mug",
+                               almond_radius=world.held.almond_radius)
+        rows.append({"condition": i, **counts.as_dict(),
+                     "wall_s": round(time.perf_counter() - start, 2)})
+    result = {"benchmark": "local_controllers", "conditions": rows,
+              "success_rate": sum(r["success"] for r in rows) / len(rows)}
+    print(json.dumps(result, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()

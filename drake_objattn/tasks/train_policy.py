@@ -1,0 +1,112 @@
+"""`objattn train-policy`: MDGPS for the pour policy, resumable and seeded.
+
+The run's state (network, local controllers, step sizes, data set, random
+generators) is written atomically after every iteration next to the output
+(`<out>.gps_state.pt`); running the same command again continues from it. A
+state made with other options is refused with a message naming the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def state_path(out) -> Path:
+    out = Path(out)
+    return out.with_name(out.name + ".gps_state.pt")
+
+
+def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
+                 config=None, perception=None, progress: bool = True, log=print) -> dict:
+    """Runs MDGPS to `config.iterations` and writes the policy to `out`.
+
+    `attention=None` trains the no-vision baseline (nu left out)."""
+    import torch
+    from tqdm import tqdm
+
+    from drake_objattn.learning.attention_model import load_attention
+    from drake_objattn.learning.mdgps import Mdgps, MdgpsConfig
+    from drake_objattn.learning.policy_net import PolicyConfig, PolicyNet, save_policy
+    from drake_objattn.systems.perception import Perception
+    from drake_objattn.tasks.pour_gps import PourGpsProblem
+    from drake_objattn.torch_io import save_payload, torch_load
+
+    if scenario.task != "pour":
+        raise ValueError(f"train-policy supports --task pour, the scenario is {scenario.task!r}")
+    config = config or MdgpsConfig()
+    seed = int(scenario.random_seed if seed is None else seed)
+    torch.set_num_threads(1)  # measured faster than 2 for these small batches
+    start = time.perf_counter()
+    attention_model = load_attention(attention) if attention is not None else None
+    if attention_model is not None:
+        perception = perception or Perception()
+    problem = PourGpsProblem(scenario, num_conditions=conditions, perception=perception,
+                             attention_model=attention_model, progress=progress)
+    num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
+    net = PolicyNet(PolicyConfig(num_vectors=num_vectors),
+                    generator=torch.Generator().manual_seed(seed))
+    gps = Mdgps(problem, net, config, seed=seed)
+    saved = state_path(out)
+    meta = {"conditions": problem.describe(), "attention": None if attention is None else str(attention),
+            "num_vectors": num_vectors}
+    if saved.exists():
+        state = torch_load(saved, what="GPS state")
+        if state.get("meta", {}).get("conditions") != meta["conditions"]:
+            raise ValueError(f"{saved}: the saved GPS state is for other conditions; delete it "
+                             "or use the same scenario and --conditions")
+        gps.load_state_dict(state)
+        log(f"resuming {saved} at iteration {gps.iteration}")
+    setup_s = time.perf_counter() - start
+    bar = tqdm(total=config.iterations, initial=gps.iteration, desc="MDGPS", unit="it",
+               disable=not progress)
+    while gps.iteration < config.iterations:
+        row = gps.run_iteration()
+        save_payload({**gps.state_dict(), "meta": meta}, saved)
+        bar.update(1)
+        bar.set_postfix(cost=f"{row['cost']:.0f}", kl=f"{row.get('kl', 0):.0f}",
+                        mult=f"{row.get('step_multiplier', 1):.2f}")
+        if not progress:
+            log(json.dumps({"iteration": row["iteration"], "cost": round(row["cost"], 2),
+                            "kl": round(row.get("kl", 0.0), 2),
+                            "step_multiplier": round(row.get("step_multiplier", 1.0), 3)}))
+    bar.close()
+    wall = time.perf_counter() - start
+    errors = policy_mouth_errors(problem, net)
+    summary = {
+        "out": str(out), "seed": seed, "iterations": gps.iteration,
+        "conditions": meta["conditions"], "no_vision": attention_model is None,
+        "attention": meta["attention"], "config": dataclasses.asdict(config),
+        "wall_s": round(wall, 1), "setup_s": round(setup_s, 1),
+        "kto_seconds_max": round(max(c.nominal.solve_seconds for c in problem.conditions), 4),
+        "history": [{k: v for k, v in row.items() if k != "conditions"} for row in gps.history],
+        "policy_mouth_error_mm": errors,
+    }
+    save_policy(net, out, extra={"gps": {k: summary[k] for k in (
+        "seed", "iterations", "conditions", "no_vision", "attention", "config", "wall_s",
+        "policy_mouth_error_mm")}, "scenario_seed": int(scenario.random_seed)})
+    return summary
+
+
+def policy_mouth_errors(problem, net) -> dict:
+    """The noise-free policy on the arm-only plant, per condition: the
+    bottle mouth's distance [mm] from its planned pour point at the end of
+    the tilt (3.4 s) and at the end (5 s)."""
+    import torch
+
+    def act(o):
+        with torch.no_grad():
+            return net(torch.as_tensor(o, dtype=torch.float32)[None])[0].double().numpy()
+
+    rows = []
+    for i, cond in enumerate(problem.conditions):
+        X, _ = problem.sample_policy(i, act)
+        err = cond.cost.mouth_error(X) * 1000
+        rows.append({"condition": i, "at_3.4s": round(float(err[68]), 1),
+                     "at_5s": round(float(err[-1]), 1)})
+    final = np.array([r["at_5s"] for r in rows])
+    return {"per_condition": rows, "median_at_5s": round(float(np.median(final)), 1)}

@@ -1,0 +1,84 @@
+"""`objattn train-policy` / `objattn evaluate` end to end, tiny: one mug
+position, no vision, two MDGPS iterations, one closed-loop rollout."""
+
+import dataclasses
+import json
+
+import pytest
+import torch
+
+from conftest import DIAGRAMS
+from drake_objattn.cli import main
+from drake_objattn.learning.mdgps import MdgpsConfig
+from drake_objattn.learning.policy_net import load_policy
+from drake_objattn.scenario import load_scenario
+from drake_objattn.tasks.train_policy import state_path, train_policy
+
+TINY = MdgpsConfig(iterations=2, samples=2, first_train_steps=100, train_steps=50)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("policy") / "pour_novision.pt"
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    logs = []
+    summary = train_policy(scenario, out=out, conditions=1, config=TINY, progress=False,
+                           log=logs.append)
+    return out, scenario, summary, logs
+
+
+def test_train_policy_writes_a_policy_and_its_resumable_state(trained):
+    out, _, summary, logs = trained
+    assert out.exists() and state_path(out).exists()
+    assert summary["iterations"] == 2 and summary["no_vision"]
+    assert [row["iteration"] for row in summary["history"]] == [0, 1]
+    assert "kl" in summary["history"][1] and "kl" not in summary["history"][0]
+    assert len(logs) == 2 and json.loads(logs[0])["iteration"] == 0
+    policy = load_policy(out)
+    assert policy.config.num_vectors == 0
+    assert policy.extra["gps"]["iterations"] == 2
+
+
+def test_resume_continues_and_equals_a_straight_run(trained, tmp_path):
+    out, scenario, _, _ = trained
+    three = dataclasses.replace(TINY, iterations=3)
+    resumed = tmp_path / "resumed.pt"
+    resumed.write_bytes(out.read_bytes())
+    state_path(resumed).write_bytes(state_path(out).read_bytes())
+    logs = []
+    train_policy(scenario, out=resumed, conditions=1, config=three, progress=False,
+                 log=logs.append)
+    assert logs[0].startswith("resuming") and "iteration 2" in logs[0]
+    straight = tmp_path / "straight.pt"
+    train_policy(scenario, out=straight, conditions=1, config=three, progress=False,
+                 log=lambda m: None)
+    a, b = load_policy(resumed).state_dict(), load_policy(straight).state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_state_for_other_conditions_is_refused(trained, tmp_path):
+    out, scenario, _, _ = trained
+    other = tmp_path / "other.pt"
+    state_path(other).write_bytes(state_path(out).read_bytes())
+    with pytest.raises(ValueError, match="other conditions"):
+        train_policy(scenario, out=other, conditions=2, config=TINY, progress=False)
+
+
+def test_evaluate_counts_almonds_in_the_closed_loop(trained, capsys, tmp_path):
+    out, _, _, _ = trained
+    code = main(["evaluate", "--policy", str(out), "--mugs", "brown", "--positions", "1",
+                 "--replay_dir", str(tmp_path), "--json", "--quiet"])
+    assert code == 0
+    result = json.loads(capsys.readouterr().out)
+    row = result["rollouts"][0]
+    assert row["in_mug"] + row["spilled"] + row["in_bottle"] == 8
+    assert row["simulated_s"] == pytest.approx(5.0)
+    assert result["success"]["brown"] in (0.0, 1.0) and result["no_vision"]
+    assert (tmp_path / "pour_brown.html").stat().st_size > 10_000
+
+
+def test_train_policy_cli_needs_attention_or_no_vision(tmp_path):
+    with pytest.raises(SystemExit, match="--attention FILE, or --no_vision"):
+        main(["train-policy", "--out", str(tmp_path / "p.pt")])
+    with pytest.raises(SystemExit, match="not supported"):
+        main(["train-policy", "--task", "sweep", "--no_vision", "--out", str(tmp_path / "p.pt")])
