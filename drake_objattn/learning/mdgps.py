@@ -24,11 +24,12 @@ One iteration (Montgomery & Levine 2016; the reference code's
 6. S-step: train pi_theta on (o, K_t x + k_t) of all samples, weighted by the
    new controllers' precision Sigma_t^{-1} (policy_training). Each sample
    state also enters displaced by the samples' own spread (a few copies, the
-   observation moved by do/dx), labelled with the controller's action there:
-   with 5 low-noise samples the states barely differ, the network otherwise
-   learns the actions but not the feedback, and the next C-step, pulled to
-   that open-loop linearisation, loses the mug (measured: the cost went from
-   56 to 48000 in one step).
+   observation moved by do/dx), labelled with the controller's action there,
+   so the network sees the controllers' feedback K_t and not only their
+   actions along five nearly identical rollouts. Measured on 4 conditions
+   after 10 iterations: the policy's mouth error at 5 s was 31-113 mm
+   without the displaced copies, 8-51 mm with 4 of them. The labelled data
+   of every iteration is kept (DAgger-style aggregation).
 
 Iteration 0 has no C-step: its samples come from the trajectory-optimisation
 controllers and only teach the network (the reference's "init policy from

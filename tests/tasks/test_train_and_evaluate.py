@@ -82,3 +82,18 @@ def test_train_policy_cli_needs_attention_or_no_vision(tmp_path):
         main(["train-policy", "--out", str(tmp_path / "p.pt")])
     with pytest.raises(SystemExit, match="not supported"):
         main(["train-policy", "--task", "sweep", "--no_vision", "--out", str(tmp_path / "p.pt")])
+
+
+def test_shipped_policy_pours_into_the_unseen_pink_mug(capsys, tmp_path):
+    """The main job (scripts/run_main.sh): the shipped vision policy and
+    attention, closed loop with the real perception, pink mug, held-out
+    position 0; writes the replay and the attention overlay."""
+    overlay = tmp_path / "att.png"
+    code = main(["evaluate", "--policy", str(DIAGRAMS.parent / "policies" / "pour.pt"),
+                 "--mugs", "pink", "--positions", "1", "--replay_dir", str(tmp_path),
+                 "--overlay", str(overlay), "--quiet"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "pour, pink mug at position 0" in out and "success: pink" in out
+    assert "SUCCESS" in out, out
+    assert overlay.stat().st_size > 1000 and (tmp_path / "pour_pink.html").exists()
