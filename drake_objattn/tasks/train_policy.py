@@ -68,6 +68,10 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         row = gps.run_iteration()
         save_payload({**gps.state_dict(), "meta": meta}, saved)
         bar.update(1)
+        for cond in row["conditions"]:
+            if cond.get("eta_raised"):
+                log(f"iteration {row['iteration']}, condition {cond['condition']}: "
+                    + "; ".join(m for m in cond["lqr_messages"] if "raised eta" in m)[-300:])
         bar.set_postfix(cost=f"{row['cost']:.0f}", kl=f"{row.get('kl', 0):.0f}",
                         mult=f"{row.get('step_multiplier', 1):.2f}")
         if not progress:
