@@ -254,9 +254,10 @@ def cmd_train_policy(args) -> int:
 def cmd_evaluate(args) -> int:
     from drake_objattn.tasks.evaluate_policy import evaluate_policy
 
+    replay_dir = None if str(args.replay_dir).lower() == "none" else Path(args.replay_dir)
     result = evaluate_policy(args.policy, _load(args), mugs=args.mugs.split(","),
                              positions=args.positions, attention=args.attention,
-                             replay_dir=args.replay_dir, overlay=args.overlay,
+                             replay_dir=replay_dir, overlay=args.overlay,
                              progress=not args.quiet)
     if args.json:
         print(json.dumps(result))
@@ -410,8 +411,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default: the attention file the policy was trained with")
     p.add_argument("--mugs", default="brown", help="comma-separated mug presets")
     p.add_argument("--positions", type=int, default=8, help="held-out mug positions per mug")
-    p.add_argument("--replay_dir", type=Path, default=None,
-                   help="write a Meshcat replay of one rollout per mug here")
+    p.add_argument("--replay_dir", default="results/eval",
+                   help="write a Meshcat replay of one rollout per mug here "
+                        "(default results/eval; 'none' for no replays)")
     p.add_argument("--overlay", type=Path, default=None,
                    help="write the first rollout's attention overlay (PNG) here")
     p.add_argument("--json", action="store_true")

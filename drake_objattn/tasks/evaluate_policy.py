@@ -75,6 +75,14 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.pour_gps import condition_positions, condition_scenario
 
+    from drake_objattn.world import shapes
+
+    unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]
+    if unknown or not mugs:
+        raise ValueError(f"unknown mug(s) {unknown or mugs!r}; choose from "
+                         f"{', '.join(shapes.MUG_PRESETS)}")
+    if int(positions) != positions or positions < 1:
+        raise ValueError(f"--positions {positions!r} must be a positive integer")
     policy = load_policy(policy_path)
     gps = policy.extra.get("gps", {})
     attention_model = None

@@ -97,3 +97,17 @@ def test_shipped_policy_pours_into_the_unseen_pink_mug(capsys, tmp_path):
     assert "pour, pink mug at position 0" in out and "success: pink" in out
     assert "SUCCESS" in out, out
     assert overlay.stat().st_size > 1000 and (tmp_path / "pour_pink.html").exists()
+
+
+def test_evaluate_rejects_bad_inputs_before_simulating(tmp_path, capsys):
+    shipped = str(DIAGRAMS.parent / "policies" / "pour_novision.pt")
+    assert main(["evaluate", "--policy", shipped, "--mugs", "brown,teal", "--quiet"]) == 2
+    assert "unknown mug(s) ['teal']; choose from brown" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", shipped, "--positions", "0", "--quiet"]) == 2
+    assert "--positions 0 must be a positive integer" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", str(tmp_path / "nope.pt"), "--quiet"]) == 2
+    assert "policy file not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a policy")
+    assert main(["evaluate", "--policy", str(bad), "--quiet"]) == 2
+    assert "could not be read" in capsys.readouterr().err
