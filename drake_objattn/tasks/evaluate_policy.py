@@ -74,7 +74,6 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     from drake_objattn.learning.policy_net import load_policy
     from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.pour_gps import condition_positions, condition_scenario
-
     from drake_objattn.world import shapes
 
     unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]
