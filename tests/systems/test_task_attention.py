@@ -80,12 +80,17 @@ def test_wrong_image_size_is_named(frame):
         _run(system, other)
 
 
-def test_latch_holds_the_first_nu_while_probabilities_follow(frame):
+def _latched(frame):
+    """(system, simulator, context, hypotheses port) of a latching TaskAttention."""
     system = TaskAttention(model=_model(frame.features[1]), width=W, height=H, period=0.05,
                            latch=True)
     simulator = Simulator(system)
     context = simulator.get_mutable_context()
-    port = system.get_object_hypotheses_input_port()
+    return system, simulator, context, system.get_object_hypotheses_input_port()
+
+
+def test_latch_holds_the_first_nu_while_probabilities_follow(frame):
+    system, simulator, context, port = _latched(frame)
     port.FixValue(context, frame)
     simulator.AdvanceTo(0.01)
     first = nu_from_vector(system.get_nu_output_port().Eval(context), 1).copy()
@@ -101,11 +106,7 @@ def test_latch_holds_the_first_nu_while_probabilities_follow(frame):
 
 
 def test_latch_waits_for_a_frame_with_hypotheses(frame):
-    system = TaskAttention(model=_model(frame.features[1]), width=W, height=H, period=0.05,
-                           latch=True)
-    simulator = Simulator(system)
-    context = simulator.get_mutable_context()
-    port = system.get_object_hypotheses_input_port()
+    system, simulator, context, port = _latched(frame)
     port.FixValue(context, ObjectHypotheses.empty((W, H), frame.feature_dim))
     simulator.AdvanceTo(0.01)
     assert np.all(nu_from_vector(system.get_nu_output_port().Eval(context), 1) == 0)
