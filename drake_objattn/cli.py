@@ -258,7 +258,7 @@ def cmd_evaluate(args) -> int:
     result = evaluate_policy(args.policy, _load(args), mugs=args.mugs.split(","),
                              positions=args.positions, attention=args.attention,
                              replay_dir=replay_dir, overlay=args.overlay,
-                             progress=not args.quiet)
+                             progress=not args.quiet, workers=args.workers)
     if args.json:
         print(json.dumps(result))
         return 0
@@ -416,6 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default results/eval; 'none' for no replays)")
     p.add_argument("--overlay", type=Path, default=None,
                    help="write the first rollout's attention overlay (PNG) here")
+    p.add_argument("--workers", type=int, default=1,
+                   help="rollouts in this many processes (2 on this machine's 2 cores)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_evaluate)

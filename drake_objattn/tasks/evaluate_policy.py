@@ -12,6 +12,7 @@ training condition. After the 5 s horizon the almonds are counted
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -59,20 +60,80 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class RolloutJob:
+    """One evaluation rollout, self-contained so that any worker can run it."""
+
+    policy: str
+    attention: str | None
+    scenario: object  # the episode's Scenario (mug fixed)
+    mug: str
+    position: int
+    mug_xy_yaw: tuple
+    replay: str | None = None  # write a Meshcat replay here
+    overlay: str | None = None  # write the first frame's attention overlay here
+
+
+_MODELS: dict = {}
+
+
+def _models(policy_path, attention_path):
+    """(policy, attention model, perception), loaded once per process."""
+    from drake_objattn.learning.attention_model import load_attention
+    from drake_objattn.learning.policy_net import load_policy
+    from drake_objattn.systems.perception import Perception
+
+    key = (policy_path, attention_path)
+    if key not in _MODELS:
+        policy = load_policy(policy_path)
+        if attention_path is None:
+            _MODELS[key] = (policy, None, None)
+        else:
+            _MODELS[key] = (policy, load_attention(attention_path), Perception())
+    return _MODELS[key]
+
+
+def run_rollout_job(job: RolloutJob) -> dict:
+    """A RolloutJob -> its result row (see `rollout`)."""
+    import torch
+
+    from drake_objattn.atomic_io import atomic_write
+
+    torch.set_num_threads(1)
+    policy, attention_model, perception = _models(job.policy, job.attention)
+    meshcat = None
+    if job.replay is not None:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+    if job.overlay is not None and attention_model is not None:
+        from drake_objattn.overlays import show_attention
+
+        show_attention(job.scenario, attention=job.attention, out=Path(job.overlay),
+                       meshcat=meshcat)
+    row = {"mug": job.mug, "position": job.position,
+           "mug_xy_yaw": [round(v, 4) for v in job.mug_xy_yaw],
+           **rollout(job.scenario, policy=policy, attention_model=attention_model,
+                     perception=perception, meshcat=meshcat)}
+    if meshcat is not None:
+        row["replay"] = str(atomic_write(job.replay, meshcat.StaticHtml()))
+    return row
+
+
 def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
-                    perception=None) -> dict:
+                    workers: int = 1) -> dict:
     """Success per mug preset over `positions` held-out mug positions.
 
     `replay_dir`: a Meshcat HTML replay of the first rollout of each mug.
     `overlay`: a PNG of the first rollout's first frame with the proposals
-    (blue) and the attention (red); it is also drawn into that replay."""
+    (blue) and the attention (red); it is also drawn into that replay.
+    `workers`: rollouts run in that many processes (executor.map_jobs); the
+    rows do not depend on it."""
     from tqdm import tqdm
 
-    from drake_objattn.atomic_io import atomic_write
-    from drake_objattn.learning.attention_model import load_attention
+    from drake_objattn.executor import map_jobs
     from drake_objattn.learning.policy_net import load_policy
-    from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.pour_gps import condition_positions, condition_scenario
     from drake_objattn.world import shapes
 
@@ -82,44 +143,33 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
                          f"{', '.join(shapes.MUG_PRESETS)}")
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
-    policy = load_policy(policy_path)
-    gps = policy.extra.get("gps", {})
-    attention_model = None
-    if policy.config.num_vectors > 0:
-        attention = attention if attention is not None else gps.get("attention")
-        if attention is None:
-            raise ValueError(f"{policy_path}: the policy needs an attention file; pass --attention")
-        attention_model = load_attention(attention)
-        perception = perception or Perception()
     if scenario.task != "pour":
         raise ValueError(f"evaluate supports pour scenarios, got task {scenario.task!r}")
+    policy = load_policy(policy_path)
+    if policy.config.num_vectors > 0:
+        attention = attention if attention is not None else policy.extra.get("gps", {}).get(
+            "attention")
+        if attention is None:
+            raise ValueError(f"{policy_path}: the policy needs an attention file; pass --attention")
+        from drake_objattn.learning.attention_model import load_attention
+
+        load_attention(attention)  # fail here, not in a worker
+    else:
+        attention = None
     spots = condition_positions(scenario, positions, seed_offset=EVAL_POSITION_OFFSET)
-    per_mug, rows = {}, []
-    bar = tqdm(total=len(mugs) * len(spots), desc="evaluate", unit="rollout", disable=not progress)
-    for mug in mugs:
-        wins = 0
-        for k, spot in enumerate(spots):
-            meshcat = None
-            if replay_dir is not None and k == 0:
-                from pydrake.geometry import Meshcat
-
-                meshcat = Meshcat()
-            episode = condition_scenario(scenario, spot, mug_variant=mug)
-            if overlay is not None and not rows and attention_model is not None:
-                from drake_objattn.overlays import show_attention
-
-                show_attention(episode, attention=attention, out=overlay, meshcat=meshcat)
-            row = {"mug": mug, "position": k, "mug_xy_yaw": [round(v, 4) for v in spot],
-                   **rollout(episode, policy=policy, attention_model=attention_model,
-                             perception=perception, meshcat=meshcat)}
-            if meshcat is not None:
-                path = Path(replay_dir) / f"pour_{mug}.html"
-                row["replay"] = str(atomic_write(path, meshcat.StaticHtml()))
-            wins += row["success"]
-            rows.append(row)
-            bar.update(1)
-        per_mug[mug] = round(wins / len(spots), 4)
+    jobs = [RolloutJob(
+        policy=str(policy_path), attention=None if attention is None else str(attention),
+        scenario=condition_scenario(scenario, spot, mug_variant=mug), mug=mug, position=k,
+        mug_xy_yaw=tuple(spot),
+        replay=(str(Path(replay_dir) / f"pour_{mug}.html")
+                if replay_dir is not None and k == 0 else None),
+        overlay=str(overlay) if overlay is not None and m == 0 and k == 0 else None)
+        for m, mug in enumerate(mugs) for k, spot in enumerate(spots)]
+    bar = tqdm(total=len(jobs), desc="evaluate", unit="rollout", disable=not progress)
+    rows = map_jobs(run_rollout_job, jobs, workers=workers, on_done=lambda _: bar.update(1))
     bar.close()
+    per_mug = {mug: round(float(np.mean([r["success"] for r in rows if r["mug"] == mug])), 4)
+               for mug in mugs}
     return {
         "benchmark": "evaluate_policy", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0, "attention": None if attention is None
@@ -127,6 +177,7 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),
         "almonds_in_mug_mean": round(float(np.mean([r["in_mug"] for r in rows])), 2),
         "realtime_factor_mean": round(float(np.mean([r["realtime_factor"] for r in rows])), 3),
-        "overlay": None if overlay is None or attention_model is None else str(overlay),
+        "overlay": None if overlay is None or attention is None else str(overlay),
+        "workers": int(workers),
         "rollouts": rows,
     }

@@ -111,3 +111,16 @@ def test_evaluate_rejects_bad_inputs_before_simulating(tmp_path, capsys):
     bad.write_bytes(b"not a policy")
     assert main(["evaluate", "--policy", str(bad), "--quiet"]) == 2
     assert "could not be read" in capsys.readouterr().err
+
+
+def test_evaluate_rows_do_not_depend_on_the_number_of_workers(trained):
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy
+
+    out, scenario, _, _ = trained
+    kwargs = dict(mugs=["brown"], positions=2, progress=False)
+    one = evaluate_policy(out, scenario, workers=1, **kwargs)
+    two = evaluate_policy(out, scenario, workers=2, **kwargs)
+    keys = ("mug", "position", "in_mug", "spilled", "in_bottle", "simulated_s")
+    assert [[r[k] for k in keys] for r in one["rollouts"]] == \
+        [[r[k] for k in keys] for r in two["rollouts"]]
+    assert two["workers"] == 2
