@@ -37,8 +37,8 @@ def main() -> None:
     problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions, progress=False)
     perception, attention = Perception(), load_attention(args.attention)
     rows = []
-    for cond in problem.conditions:
-        nu = pour_gps.render_nu(cond.scenario, cond.nominal.x, perception, attention)[::2, 0]
+    for cond, station in zip(problem.conditions, problem.stations):
+        nu = pour_gps.render_nu(station, cond.nominal.x, perception, attention)[::2, 0]
         iou = box_iou_np(nu[:1], nu)[0]
         rows.append({"condition": cond.index, "frames": len(nu),
                      "moved_fraction": round(float(np.mean(iou < 0.5)), 3),

@@ -151,14 +151,18 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
             "attention")
         if attention is None:
             raise ValueError(f"{policy_path}: the policy needs an attention file; pass --attention")
-        from drake_objattn.learning.attention_model import load_attention
-
-        load_attention(attention)  # fail here, not in a worker
+        attention = str(attention)
     else:
         attention = None
+    if workers == 1:
+        _models(str(policy_path), attention)  # loaded once, here, and reused by the jobs
+    elif attention is not None:
+        from drake_objattn.learning.attention_model import load_attention
+
+        load_attention(attention)  # a bad file fails here, not in a worker
     spots = condition_positions(scenario, positions, seed_offset=EVAL_POSITION_OFFSET)
     jobs = [RolloutJob(
-        policy=str(policy_path), attention=None if attention is None else str(attention),
+        policy=str(policy_path), attention=attention,
         scenario=condition_scenario(scenario, spot, mug_variant=mug), mug=mug, position=k,
         mug_xy_yaw=tuple(spot),
         replay=(str(Path(replay_dir) / f"pour_{mug}.html")

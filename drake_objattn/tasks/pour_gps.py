@@ -409,17 +409,15 @@ class ArmSampler:
 # nu along the nominal: real camera + perception + frozen attention
 # ---------------------------------------------------------------------------
 
-def render_nu(scenario, X: np.ndarray, perception, attention_model, *,
+def render_nu(station, X: np.ndarray, perception, attention_model, *,
               steps_per_frame: int = CONTROL_STEPS_PER_FRAME, return_frames: bool = False):
     """(T, M, 4) hard-argmax attention boxes (normalised xyxy) with the arm at
     X[t, :7], one camera frame every `steps_per_frame` control steps, held
-    in between (the sample-and-hold of the closed loop)."""
-    from drake_objattn.diagram import MakeObjAttnDiagram
+    in between (the sample-and-hold of the closed loop). `station` is the
+    condition's MakeObjAttnDiagram."""
     from drake_objattn.simulate import render_now
     from drake_objattn.systems.task_attention import TaskAttention
 
-    station = MakeObjAttnDiagram(condition_scenario(scenario, _target_mug(scenario).xy_yaw,
-                                                    num_almonds=0))
     context = station.diagram.CreateDefaultContext()
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     arm = station.world.pr2.arm_instance
@@ -468,7 +466,7 @@ class PourGpsProblem:
                  weights: PourCostWeights | None = None, progress: bool = True):
         from tqdm import tqdm
 
-        from drake_objattn.diagram import AddObjAttnWorld
+        from drake_objattn.diagram import MakeObjAttnDiagram
         from drake_objattn.tasks.collect_demos import plan_for
         from drake_objattn.tasks.experts import GPS_POUR
         from drake_objattn.world.arm_dynamics import ArmStepModel
@@ -484,18 +482,19 @@ class PourGpsProblem:
         self.sampler = ArmSampler(scenario, horizon=horizon, dt=dt)
         self.x0 = np.concatenate([np.asarray(scenario.pr2.right_arm_q0, float), np.zeros(7)])
         self.conditions: list[PourCondition] = []
+        self.stations = []  # each condition's world diagram (no almonds)
         positions = condition_positions(scenario, num_conditions, seed_offset=seed_offset)
         for i, xy_yaw in enumerate(tqdm(positions, desc="conditions", disable=not progress)):
             cond = condition_scenario(scenario, xy_yaw, num_almonds=0)
-            from pydrake.systems.framework import DiagramBuilder
-
-            parts = AddObjAttnWorld(DiagramBuilder(), cond)
-            plan = plan_for(cond, parts.world, pour_style=GPS_POUR)
+            station = MakeObjAttnDiagram(cond)  # the world: mug pose, and nu's frame
+            plan = plan_for(cond, station.world, pour_style=GPS_POUR)
             nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon, dt=dt)
             cost = PourCost(self.kinematics, nominal, weights, dt=dt)
             # The first frame's nu, held (TaskAttention(latch=True) in the closed loop).
-            nu = (np.repeat(render_nu(cond, self.x0[None], perception, attention_model), self.T, 0)
+            nu = (np.repeat(render_nu(station, self.x0[None], perception, attention_model),
+                            self.T, 0)
                   if attention_model is not None else np.zeros((self.T, 0, 4), np.float32))
+            self.stations.append(station)
             self.conditions.append(PourCondition(i, xy_yaw, cond, nominal, cost, nu))
 
     @property
