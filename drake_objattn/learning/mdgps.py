@@ -59,6 +59,7 @@ from drake_objattn.learning.lqr import (
     forward_pass,
     kl_constrained_lqr,
 )
+from drake_objattn.learning.noise import smoothed_noise
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,13 +129,6 @@ def _finite(name: str, array, iteration: int, condition: int) -> None:
                                  f"condition {condition}")
 
 
-def _smoothed_standard_noise(rng, T, m, sigma):
-    from drake_objattn.learning.noise import smoothed_noise
-
-    return smoothed_noise(rng, T, m, std=1.0, smoothing_sigma=sigma)
-
-
-
 class Mdgps:
     """The loop; `state_dict`/`load_state_dict` make it resumable."""
 
@@ -170,7 +164,7 @@ class Mdgps:
                 return self.net(torch.as_tensor(o, dtype=torch.float32)[None])[0].double().numpy()
 
         for _ in range(cfg.samples):
-            z = _smoothed_standard_noise(self.rng, p.T, p.dU, cfg.noise_smoothing)
+            z = smoothed_noise(self.rng, p.T, p.dU, smoothing_sigma=cfg.noise_smoothing)
             if self.on_policy():
                 X, U = self.problem.sample_policy(i, act, z * np.sqrt(policy_var) * cfg.policy_noise)
             else:
