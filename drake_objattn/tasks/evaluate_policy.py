@@ -93,6 +93,17 @@ def _models(policy_path, attention_path):
     return _MODELS[key]
 
 
+def _beside_policy(path, policy_path) -> Path:
+    """A relative attention path recorded at training time (relative to the
+    project root, e.g. attention/pour_brown.pt) also works from another
+    directory: tried as given, then from the policy file's project root."""
+    path = Path(path)
+    if path.is_absolute() or path.exists():
+        return path
+    candidate = Path(policy_path).resolve().parent.parent / path
+    return candidate if candidate.exists() else path
+
+
 def run_rollout_job(job: RolloutJob) -> dict:
     """A RolloutJob -> its result row (see `rollout`)."""
     import torch
@@ -151,7 +162,7 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
             "attention")
         if attention is None:
             raise ValueError(f"{policy_path}: the policy needs an attention file; pass --attention")
-        attention = str(attention)
+        attention = str(_beside_policy(attention, policy_path))
     else:
         attention = None
     if workers == 1:
