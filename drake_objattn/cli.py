@@ -247,6 +247,11 @@ def cmd_train_policy(args) -> int:
     summary = train_policy(_load(args), out=args.out, attention=args.attention,
                            conditions=args.conditions, seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))
+    if args.plot:
+        from drake_objattn.plots import plot_gps_history
+
+        summary["plot"] = str(plot_gps_history(summary["history"], args.plot,
+                                               title=f"MDGPS, {args.out}"))
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -259,6 +264,10 @@ def cmd_evaluate(args) -> int:
                              positions=args.positions, attention=args.attention,
                              replay_dir=replay_dir, overlay=args.overlay,
                              progress=not args.quiet, workers=args.workers)
+    if args.plot:
+        from drake_objattn.plots import plot_success
+
+        result["plot"] = str(plot_success(result, args.plot))
     if args.json:
         print(json.dumps(result))
         return 0
@@ -271,6 +280,8 @@ def cmd_evaluate(args) -> int:
               + (f"; replay {row['replay']}" if "replay" in row else ""))
     if result["overlay"]:
         print(f"attention overlay: {result['overlay']}")
+    if result.get("plot"):
+        print(f"success plot: {result['plot']}")
     print("success: " + ", ".join(f"{mug} {rate:.0%}" for mug, rate in result["success"].items())
           + f" over {result['positions']} position(s)")
     return 0
@@ -399,6 +410,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--conditions", type=int, default=8, help="mug positions to train on")
     p.add_argument("--iterations", type=int, default=12)
     p.add_argument("--samples", type=int, default=5, help="rollouts per condition and iteration")
+    p.add_argument("--plot", type=Path, default=None,
+                   help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--seed", type=int, default=None, help="default: the scenario's random_seed")
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
@@ -416,6 +429,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default results/eval; 'none' for no replays)")
     p.add_argument("--overlay", type=Path, default=None,
                    help="write the first rollout's attention overlay (PNG) here")
+    p.add_argument("--plot", type=Path, default=None,
+                   help="write the success per mug as a bar chart (PNG) here")
     p.add_argument("--workers", type=int, default=1,
                    help="rollouts in this many processes (2 on this machine's 2 cores)")
     p.add_argument("--json", action="store_true")

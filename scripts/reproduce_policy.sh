@@ -9,8 +9,8 @@ bash scripts/setup.sh
 O=.venv/bin/objattn
 mkdir -p policies results
 rm -f policies/pour.pt.gps_state.pt policies/pour_novision.pt.gps_state.pt
-$O train-policy --task pour --attention attention/pour_brown.pt --out policies/pour.pt --quiet --json
-$O train-policy --task pour --no_vision --out policies/pour_novision.pt --quiet --json
+$O train-policy --task pour --attention attention/pour_brown.pt --out policies/pour.pt --plot results/gps_pour.png --quiet --json
+$O train-policy --task pour --no_vision --out policies/pour_novision.pt --plot results/gps_pour_novision.png --quiet --json
 .venv/bin/python benchmarks/local_controllers.py --json
-$O evaluate --policy policies/pour.pt --mugs brown,pink,white,blue,black_and_white,tall_green,short_red --positions 8 --replay_dir results/eval --workers 2 --quiet --json
-$O evaluate --policy policies/pour_novision.pt --mugs brown --positions 8 --workers 2 --quiet --json
+$O evaluate --policy policies/pour.pt --mugs brown,pink,white,blue,black_and_white,tall_green,short_red --positions 8 --replay_dir results/eval --workers 2 --plot results/success_pour.png --quiet --json
+$O evaluate --policy policies/pour_novision.pt --mugs brown --positions 8 --workers 2 --plot results/success_pour_novision.png --quiet --json

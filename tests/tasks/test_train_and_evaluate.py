@@ -124,3 +124,15 @@ def test_evaluate_rows_do_not_depend_on_the_number_of_workers(trained):
     assert [[r[k] for k in keys] for r in one["rollouts"]] == \
         [[r[k] for k in keys] for r in two["rollouts"]]
     assert two["workers"] == 2
+
+
+def test_plots_of_the_gps_history_and_the_success(trained, tmp_path):
+    from drake_objattn.html_snapshot import image_is_blank, load_rgb
+    from drake_objattn.plots import plot_gps_history, plot_success
+
+    _, _, summary, _ = trained
+    history = plot_gps_history(summary["history"], tmp_path / "gps.png")
+    result = {"success": {"brown": 1.0, "pink": 0.5}, "no_vision": False, "positions": 8}
+    bars = plot_success(result, tmp_path / "success.png")
+    for path in (history, bars):
+        assert not image_is_blank(load_rgb(path)), path
