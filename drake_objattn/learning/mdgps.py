@@ -154,19 +154,13 @@ class Mdgps:
     def sample_condition(self, i: int, policy_var=None):
         """(X (N, T, n), U (N, T, m)) of N noisy rollouts of controller i, or
         of the global policy (noise std sqrt(policy_var)) when on policy."""
-        import torch
-
         p, cfg = self.conditions[i].controller, self.config
         Xs, Us = [], []
-
-        def act(o):
-            with torch.no_grad():
-                return self.net(torch.as_tensor(o, dtype=torch.float32)[None])[0].double().numpy()
-
         for _ in range(cfg.samples):
             z = smoothed_noise(self.rng, p.T, p.dU, smoothing_sigma=cfg.noise_smoothing)
             if self.on_policy():
-                X, U = self.problem.sample_policy(i, act, z * np.sqrt(policy_var) * cfg.policy_noise)
+                noise = z * np.sqrt(policy_var) * cfg.policy_noise
+                X, U = self.problem.sample_policy(i, self.net.act_on_observation, noise)
             else:
                 X, U = self.problem.sample(i, p, np.einsum("tij,tj->ti", p.chol_cov, z))
             Xs.append(X)
@@ -188,12 +182,16 @@ class Mdgps:
         dyn_cov = 0.5 * (dyn_cov + np.swapaxes(dyn_cov, 1, 2)) + self.config.min_dyn_cov * np.eye(n)
         return F, f, dyn_cov
 
-    def policy_linearization(self, i: int, X, policy_var: np.ndarray) -> LinearGaussianPolicy:
-        """p_bar_i: the global policy linearised at the samples (autograd)."""
+    def policy_linearization(self, i: int, X, policy_var: np.ndarray, observed=None
+                             ) -> LinearGaussianPolicy:
+        """p_bar_i: the global policy linearised at the samples (autograd).
+        `observed`: the samples' (o, do/dx), if already computed."""
         import torch
 
         N, T, n = X.shape
-        obs_list, Ds = zip(*(self.problem.observations(i, X[s]) for s in range(N)))
+        if observed is None:
+            observed = [self.problem.observations(i, X[s]) for s in range(N)]
+        obs_list, Ds = zip(*observed)
         obs_t = torch.as_tensor(np.concatenate(obs_list), dtype=torch.float32)
         D = np.concatenate(Ds)  # (N T, d_o, n)
         self.net.eval()
@@ -221,12 +219,13 @@ class Mdgps:
 
         it, cfg, T = self.iteration, self.config, self.problem.T
         start = time.perf_counter()
-        samples = []
+        samples, observed = [], []  # observed[i][s] = (o, do/dx) of sample s
         pol_var = self.policy_variance()
         for i in range(self.problem.num_conditions):
             X, U = self.sample_condition(i, pol_var)
             _finite("samples", X, it, i)
             samples.append((X, U))
+            observed.append([self.problem.observations(i, X[s]) for s in range(len(X))])
             if progress:
                 progress()
         t_sample = time.perf_counter() - start
@@ -244,7 +243,7 @@ class Mdgps:
                 for name, arr in (("dynamics", F), ("dynamics", f), ("dyn_cov", dyn_cov),
                                   ("cost", C), ("cost", c)):
                     _finite(name, arr, it, i)
-                p_bar = self.policy_linearization(i, X, pol_var)
+                p_bar = self.policy_linearization(i, X, pol_var, observed[i])
                 _finite("policy linearisation", p_bar.K, it, i)
                 if cs.prev_F is not None:
                     # Step adjustment. Off policy: the old and new controllers
@@ -296,7 +295,7 @@ class Mdgps:
             spread = np.maximum(X.std(axis=0), np.concatenate([
                 np.full(n // 2, cfg.augment_min_q), np.full(n - n // 2, cfg.augment_min_v)]))
             for s in range(len(X)):
-                obs_t, D = self.problem.observations(i, X[s])
+                obs_t, D = observed[i][s]
                 # The sample itself, then `augment` copies of it displaced by
                 # the samples' spread: the controller's action there teaches
                 # the network the feedback K_t (o(x + d) ~ o(x) + do/dx d).

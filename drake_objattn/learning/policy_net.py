@@ -74,10 +74,13 @@ class PolicyNet(nn.Module):
             self.obs_std.copy_(torch.clamp(torch.as_tensor(obs_std, dtype=torch.float32), min=1e-6))
             self.act_scale.copy_(torch.as_tensor(act_scale, dtype=torch.float32))
 
-    @torch.no_grad()
     def act(self, robot_features: np.ndarray, nu_boxes: np.ndarray) -> np.ndarray:
-        """One observation -> (7,) float64 torques."""
-        obs = observation(robot_features, nu_boxes, self.config)
+        """One observation, given as its parts -> (7,) float64 torques."""
+        return self.act_on_observation(observation(robot_features, nu_boxes, self.config))
+
+    @torch.no_grad()
+    def act_on_observation(self, obs: np.ndarray) -> np.ndarray:
+        """One raw observation o (obs_dim,) -> (7,) float64 torques."""
         return self(torch.as_tensor(obs, dtype=torch.float32)[None])[0].double().numpy()
 
 

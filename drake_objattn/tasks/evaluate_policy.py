@@ -77,15 +77,16 @@ class RolloutJob:
 _MODELS: dict = {}
 
 
-def _models(policy_path, attention_path):
-    """(policy, attention model, perception), loaded once per process."""
+def _models(policy_path, attention_path, policy=None):
+    """(policy, attention model, perception), loaded once per process
+    (`policy`: the already loaded policy file, to reuse)."""
     from drake_objattn.learning.attention_model import load_attention
     from drake_objattn.learning.policy_net import load_policy
     from drake_objattn.systems.perception import Perception
 
     key = (policy_path, attention_path)
     if key not in _MODELS:
-        policy = load_policy(policy_path)
+        policy = policy if policy is not None else load_policy(policy_path)
         if attention_path is None:
             _MODELS[key] = (policy, None, None)
         else:
@@ -166,7 +167,7 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     else:
         attention = None
     if workers == 1:
-        _models(str(policy_path), attention)  # loaded once, here, and reused by the jobs
+        _models(str(policy_path), attention, policy)  # loaded once, here; the jobs reuse it
     elif attention is not None:
         from drake_objattn.learning.attention_model import load_attention
 

@@ -100,15 +100,9 @@ def policy_mouth_errors(problem, net) -> dict:
     """The noise-free policy on the arm-only plant, per condition: the
     bottle mouth's distance [mm] from its planned pour point at the end of
     the tilt (3.4 s) and at the end (5 s)."""
-    import torch
-
-    def act(o):
-        with torch.no_grad():
-            return net(torch.as_tensor(o, dtype=torch.float32)[None])[0].double().numpy()
-
     rows = []
     for i, cond in enumerate(problem.conditions):
-        X, _ = problem.sample_policy(i, act)
+        X, _ = problem.sample_policy(i, net.act_on_observation)
         err = cond.cost.mouth_error(X) * 1000
         rows.append({"condition": i, "at_3.4s": round(float(err[68]), 1),
                      "at_5s": round(float(err[-1]), 1)})

@@ -90,10 +90,7 @@ CONFIG = MdgpsConfig(iterations=4, samples=3, first_train_steps=400, train_steps
 
 
 def _policy_cost(problem, net):
-    def act(o):
-        with torch.no_grad():
-            return net(torch.as_tensor(o, dtype=torch.float32)[None])[0].double().numpy()
-    return sum(problem.cost(i, *problem.sample_policy(i, act)).sum()
+    return sum(problem.cost(i, *problem.sample_policy(i, net.act_on_observation)).sum()
                for i in range(problem.num_conditions))
 
 
