@@ -34,9 +34,9 @@ def main() -> None:
     import torch
     from pydrake.systems.analysis import Simulator
 
+    from drake_objattn.attention.model import load_attention
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
-    from drake_objattn.learning.attention_model import load_attention
-    from drake_objattn.learning.policy_net import PolicyConfig, PolicyNet, load_policy
+    from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, load_policy
     from drake_objattn.scenario import load_scenario
     from drake_objattn.systems.perception import Perception
 

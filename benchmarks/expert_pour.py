@@ -2,7 +2,7 @@
 
     python benchmarks/expert_pour.py --json [--episodes 4] [--style demo|gps]
 
-Runs the demonstrator of tasks/experts.py (with perception in the loop, as
+Runs the demonstrator of tasks/pour/expert.py (with perception in the loop, as
 `collect-demos` does) for 7 s per episode on diagrams/pour.yaml scenes and
 counts the almonds in the mug, spilled and still in the bottle.
 """
@@ -26,11 +26,11 @@ def main() -> None:
 
     from pydrake.systems.analysis import Simulator
 
-    import drake_objattn.tasks.experts as experts
+    import drake_objattn.tasks.pour.expert as experts
     from drake_objattn.scenario import load_scenario
     from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.collect_demos import build_expert_rig, episode_scenario
-    from drake_objattn.tasks.pour_success import count_almonds
+    from drake_objattn.tasks.pour.success import count_almonds
 
     style = experts.GPS_POUR if args.style == "gps" else experts.DEMO_POUR
     perception = Perception()

@@ -115,7 +115,7 @@ def combine(per_stage: dict, option: tuple) -> np.ndarray:
 def backbone_ms(model, option, reps: int = 15) -> float:
     import torch
 
-    from drake_objattn.vision.backbone import feature_stages, preprocess_rgb
+    from drake_objattn.perception.backbone import feature_stages, preprocess_rgb
     x = preprocess_rgb(np.random.default_rng(0).integers(0, 256, (240, 320, 3), np.uint8))
     times = []
     with torch.inference_mode():
@@ -136,8 +136,8 @@ def main() -> None:
     args = parser.parse_args()
     os.environ.setdefault("DRAKE_OBJATTN_CACHE", "/tmp/objattn_cache")
 
-    from drake_objattn.vision.backbone import load_efficientnet_lite0
-    from drake_objattn.vision.featurizer import FeaturizerConfig, ObjectFeaturizer
+    from drake_objattn.perception.backbone import load_efficientnet_lite0
+    from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
 
     log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     model = load_efficientnet_lite0(num_threads=args.threads)
@@ -150,7 +150,7 @@ def main() -> None:
             return FeaturizerConfig(stages=(k,), mode="crop", crop_size=int(m[5:]))
         return FeaturizerConfig(stages=(k,), mode=m)
 
-    featurizers = {(m, k): ObjectFeaturizer(model, config(m, k)) for m in MODES for k in stages}
+    featurizers = {(m, k): FeatureExtractor(model, config(m, k)) for m in MODES for k in stages}
     per = {(m, k): [] for m in MODES for k in stages}
     labels, groups, sides, skipped = [], [], [], []
     t0 = time.perf_counter()

@@ -2,7 +2,7 @@
 
     python benchmarks/local_controllers.py --json [--conditions 8]
 
-For each training condition (tasks/pour_gps.py): the TVLQR controller from
+For each training condition (tasks/pour/gps.py): the TVLQR controller from
 the KinematicTrajectoryOptimization nominal runs as a LinearGaussianController
 (zero noise) on the PR2 in the full world (bottle with 8 almonds, mug,
 table), and the almonds are counted after the 5 s horizon. This is what the
@@ -30,11 +30,11 @@ def main() -> None:
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_objattn.diagram import AddObjAttnWorld
-    from drake_objattn.learning.mdgps import MdgpsConfig
+    from drake_objattn.gps.mdgps import MdgpsConfig
     from drake_objattn.scenario import load_scenario
     from drake_objattn.systems.linear_gaussian_controller import LinearGaussianController
-    from drake_objattn.tasks import pour_gps
-    from drake_objattn.tasks.pour_success import count_almonds
+    from drake_objattn.tasks.pour import gps as pour_gps
+    from drake_objattn.tasks.pour.success import count_almonds
 
     scenario = load_scenario(filename=args.scenario_file)
     problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions, progress=False)

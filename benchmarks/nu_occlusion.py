@@ -3,7 +3,7 @@
     python benchmarks/nu_occlusion.py --json [--conditions 4]
 
 Renders the head camera every 0.1 s along each condition's nominal arm motion
-(tasks/pour_gps.py), runs the real perception and the frozen attention, and
+(tasks/pour/gps.py), runs the real perception and the frozen attention, and
 reports the fraction of frames whose hard-argmax box overlaps the first
 frame's box by IoU < 0.5 (the arm and the bottle hide the mug). This is why
 the closed loop latches nu on the first frame (TaskAttention(latch=True)).
@@ -27,11 +27,11 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
-    from drake_objattn.learning.attention_model import load_attention
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.perception.boxes import box_iou_np
     from drake_objattn.scenario import load_scenario
     from drake_objattn.systems.perception import Perception
-    from drake_objattn.tasks import pour_gps
-    from drake_objattn.vision.boxes import box_iou_np
+    from drake_objattn.tasks.pour import gps as pour_gps
 
     scenario = load_scenario(filename=args.scenario_file)
     problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions, progress=False)

@@ -71,9 +71,9 @@ def median_ms(fn, reps: int, warmup: int = 3) -> float:
 
 def load_proposer(path):
     try:
-        from drake_objattn.vision import proposal_net as pn
+        from drake_objattn.perception import proposal_net as pn
     except ImportError as exc:
-        return None, f"drake_objattn.vision.proposal_net not importable: {exc}"
+        return None, f"drake_objattn.perception.proposal_net not importable: {exc}"
     if path is not None:
         return pn.load_proposal_net(path), f"trained head {path}"
     import torch
@@ -86,8 +86,8 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
     import cv2
     import torch
 
-    from drake_objattn.vision.backbone import feature_stages, preprocess_rgb
-    from drake_objattn.vision.featurizer import FeaturizerConfig, ObjectFeaturizer
+    from drake_objattn.perception.backbone import feature_stages, preprocess_rgb
+    from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
 
     torch.set_num_threads(threads)
     model = model.to(memory_format=torch.channels_last if channels_last
@@ -137,9 +137,9 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
         row["propose_ms"] = None
 
     kw = dict(stages=stages, channels_last=channels_last, bf16=bf16)
-    shared_own = ObjectFeaturizer(model, FeaturizerConfig(mode="shared", input_scale=input_scale,
+    shared_own = FeatureExtractor(model, FeaturizerConfig(mode="shared", input_scale=input_scale,
                                                           **kw))
-    crop = ObjectFeaturizer(model, FeaturizerConfig(mode="crop", **kw))
+    crop = FeatureExtractor(model, FeaturizerConfig(mode="crop", **kw))
     # The proposer's maps: the stride-16 map of this frame (at full scale only).
     if input_scale == 1.0:
         given = {16: f16}
@@ -177,8 +177,8 @@ def main() -> None:
 
     import torch
 
-    from drake_objattn.vision.backbone import load_efficientnet_lite0
-    from drake_objattn.vision.featurizer import FeaturizerConfig
+    from drake_objattn.perception.backbone import load_efficientnet_lite0
+    from drake_objattn.perception.featurizer import FeaturizerConfig
 
     log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     model = load_efficientnet_lite0()

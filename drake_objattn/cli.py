@@ -111,7 +111,7 @@ def cmd_draw_diagram(args) -> int:
 
 
 def cmd_pretrain_proposals(args) -> int:
-    from drake_objattn.learning.pretrain_proposals import PretrainConfig, pretrain_proposals
+    from drake_objattn.perception.pretrain_proposals import PretrainConfig, pretrain_proposals
 
     config = PretrainConfig(seed=args.seed, num_worlds=args.num_worlds,
                             frames_per_world=args.frames_per_world, epochs=args.epochs,
@@ -123,7 +123,7 @@ def cmd_pretrain_proposals(args) -> int:
 
 
 def cmd_eval_proposals(args) -> int:
-    from drake_objattn.learning.eval_proposals import evaluate_proposals
+    from drake_objattn.perception.eval_proposals import evaluate_proposals
 
     result = evaluate_proposals(weights=args.weights, data_dir=args.data_dir, seed=args.seed,
                                 num_worlds=args.num_worlds,
@@ -166,7 +166,7 @@ def _init_features(args, vectors: int):
     """{j: f} from --init_crop/--box or --init_object (first vectors first)."""
     import cv2
 
-    from drake_objattn.learning.attention_pipeline import feature_of_box
+    from drake_objattn.attention.pipeline import feature_of_box
 
     features = {}
     if args.init_crop is not None:
@@ -177,9 +177,9 @@ def _init_features(args, vectors: int):
             raise SystemExit(f"--init_crop {args.init_crop}: not a readable image")
         features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box))
     if args.init_object:
+        from drake_objattn.attention.evaluate import scene_frame
         from drake_objattn.systems.perception import Perception
         from drake_objattn.tasks.collect_demos import gt_boxes_from_label
-        from drake_objattn.tasks.eval_attention import scene_frame
 
         perception = Perception()  # loaded once for all --init_object names
         rgb, label, station, _ = scene_frame(_load(args), perception)
@@ -197,7 +197,7 @@ def _init_features(args, vectors: int):
 
 
 def cmd_train_attention(args) -> int:
-    from drake_objattn.learning.attention_pipeline import train_attention_from_demos
+    from drake_objattn.attention.pipeline import train_attention_from_demos
 
     summary = train_attention_from_demos(
         args.demos, out=args.out, vectors=args.vectors, seed=args.seed, steps=args.steps,
@@ -208,7 +208,7 @@ def cmd_train_attention(args) -> int:
 
 
 def cmd_eval_attention(args) -> int:
-    from drake_objattn.tasks.eval_attention import evaluate_attention
+    from drake_objattn.attention.evaluate import evaluate_attention
 
     result = evaluate_attention(args.attention, _load(args), episodes=args.episodes,
                                 targets=args.targets.split(",") if args.targets else None,
@@ -235,7 +235,7 @@ def cmd_show_attention(args) -> int:
 
 
 def cmd_train_policy(args) -> int:
-    from drake_objattn.learning.mdgps import MdgpsConfig
+    from drake_objattn.gps.mdgps import MdgpsConfig
     from drake_objattn.tasks.train_policy import train_policy
 
     if args.task != "pour":
@@ -315,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="SVG path, e.g. diagrams/pour.svg")
     p.set_defaults(func=cmd_draw_diagram)
 
-    from drake_objattn.learning.pretrain_proposals import (
+    from drake_objattn.perception.pretrain_proposals import (
         DEFAULT_DATA_DIR,
         DEFAULT_WEIGHTS,
         PretrainConfig,

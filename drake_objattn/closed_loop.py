@@ -22,10 +22,11 @@ from drake_objattn.diagram import (
     export_world_ports,
     make_station,
 )
-from drake_objattn.systems.policy_mlp import CONTROL_PERIOD, PolicyMlp
+from drake_objattn.systems.policy_mlp import PolicyMlp
 from drake_objattn.systems.robot_features import RobotFeatures
 from drake_objattn.systems.task_attention import TaskAttention
 from drake_objattn.systems.torque_output import TorqueOutput
+from drake_objattn.timing import CONTROL_DT
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,7 +49,7 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
     arm_state = parts.plant.get_state_output_port(parts.world.pr2.arm_instance)
     features = RobotFeatures.AddToBuilder(builder=builder, scenario=scenario,
                                           arm_state_port=arm_state)
-    mlp = builder.AddNamedSystem("policy", PolicyMlp(policy=policy, period=CONTROL_PERIOD))
+    mlp = builder.AddNamedSystem("policy", PolicyMlp(policy=policy, period=CONTROL_DT))
     builder.Connect(features.get_robot_features_output_port(),
                     mlp.get_robot_features_input_port())
     attention = None
@@ -59,7 +60,7 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         _, featurizer = AddPerception(builder, parts, perception)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),
-            height=parts.camera_info.height(), period=CONTROL_PERIOD, latch=True))
+            height=parts.camera_info.height(), period=CONTROL_DT, latch=True))
         builder.Connect(featurizer.get_object_hypotheses_output_port(),
                         attention.get_object_hypotheses_input_port())
         builder.Connect(attention.get_nu_output_port(), mlp.get_nu_input_port())

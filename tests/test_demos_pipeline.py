@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from drake_objattn.cli import main
-from drake_objattn.learning.demos import read_demos
+from drake_objattn.attention.demos import read_demos
 from drake_objattn.scenario import load_scenario
-from drake_objattn.tasks.experts import PlanningError, plan_pour
+from drake_objattn.tasks.planning import PlanningError
+from drake_objattn.tasks.pour.expert import plan_pour
 
 from conftest import DIAGRAMS
 

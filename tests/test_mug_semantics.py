@@ -7,7 +7,7 @@ import pytest
 from drake_objattn.diagram import MakeObjAttnDiagram
 from drake_objattn.scenario import load_scenario
 from drake_objattn.simulate import render_now
-from drake_objattn.vision.backbone import classify, load_efficientnet_lite0
+from drake_objattn.perception.backbone import classify, load_efficientnet_lite0
 
 from conftest import DIAGRAMS
 

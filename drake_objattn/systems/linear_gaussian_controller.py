@@ -8,7 +8,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from drake_objattn.learning.noise import smoothed_noise  # noqa: F401  (re-exported)
+from drake_objattn.gps.noise import smoothed_noise  # noqa: F401  (re-exported)
+from drake_objattn.timing import CONTROL_DT
 
 
 def _frozen(array) -> np.ndarray:
@@ -84,7 +85,7 @@ class LinearGaussianController(LeafSystem):
     then ``Simulator.Initialize`` and ``AdvanceTo(T * dt)`` (T updates).
     """
 
-    def __init__(self, *, num_states: int, num_inputs: int, horizon: int, dt: float = 0.05,
+    def __init__(self, *, num_states: int, num_inputs: int, horizon: int, dt: float = CONTROL_DT,
                  effort_limits=None):
         super().__init__()
         for label, value in (("num_states", num_states), ("num_inputs", num_inputs),
@@ -115,7 +116,7 @@ class LinearGaussianController(LeafSystem):
 
     @staticmethod
     def AddToBuilder(*, builder, num_states: int, num_inputs: int, horizon: int,
-                     dt: float = 0.05, effort_limits=None, name="controller"):
+                     dt: float = CONTROL_DT, effort_limits=None, name="controller"):
         """Adds a LinearGaussianController named `name` to `builder` and returns it."""
         return builder.AddNamedSystem(name, LinearGaussianController(
             num_states=num_states, num_inputs=num_inputs, horizon=horizon, dt=dt,

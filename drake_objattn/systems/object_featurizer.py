@@ -6,8 +6,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
+from drake_objattn.perception.hypotheses import ObjectHypotheses
 from drake_objattn.systems.region_proposer import BackboneMaps, rgb_from_image
-from drake_objattn.vision.hypotheses import ObjectHypotheses
 
 
 class ObjectFeaturizer(LeafSystem):

@@ -36,7 +36,7 @@ class PerceptionConfig:
     # handle): our clutter-trained proposer scores a handle like a torus.
     suppress_parts: bool = True
     # f(o): EfficientNet-Lite0 stages pooled (16 = the 112-channel stride-16
-    # map the proposer already computes; see vision/featurizer.py).
+    # map the proposer already computes; see perception/featurizer.py).
     feature_stages: list = dataclasses.field(default_factory=lambda: [16])
     # shared (pool the frame's map) or crop (one backbone pass per box).
     feature_mode: str = "shared"
@@ -54,9 +54,9 @@ class Perception:
     def __init__(self, config: PerceptionConfig | None = None):
         import torch
 
-        from drake_objattn.vision.backbone import load_efficientnet_lite0
-        from drake_objattn.vision.featurizer import FeaturizerConfig, ObjectFeaturizer
-        from drake_objattn.vision.proposal_net import load_proposal_net
+        from drake_objattn.perception.backbone import load_efficientnet_lite0
+        from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
+        from drake_objattn.perception.proposal_net import load_proposal_net
 
         self.config = config = config or PerceptionConfig()
         weights = Path(config.proposer_weights or DEFAULT_PROPOSER_WEIGHTS)
@@ -67,7 +67,7 @@ class Perception:
         self.proposal_net = load_proposal_net(weights)
         self.proposal_net.config = dataclasses.replace(
             self.proposal_net.config, top_n=300, min_score=config.min_score, nms_iou=0.95)
-        self.featurizer = ObjectFeaturizer(self.backbone, FeaturizerConfig(
+        self.featurizer = FeatureExtractor(self.backbone, FeaturizerConfig(
             stages=tuple(config.feature_stages), mode=config.feature_mode,
             channels_last=config.bf16, bf16=config.bf16))
 
@@ -82,8 +82,8 @@ class Perception:
 
     def backbone_maps(self, rgb: np.ndarray) -> dict:
         """{16: (1, 112, h, w)} float32 map of one (H, W, 3) uint8 frame."""
-        from drake_objattn.vision.backbone import preprocess_rgb
-        from drake_objattn.vision.proposal_net import stride16_features
+        from drake_objattn.perception.backbone import preprocess_rgb
+        from drake_objattn.perception.proposal_net import stride16_features
 
         x = preprocess_rgb(rgb)
         if self.config.bf16:
@@ -93,13 +93,13 @@ class Perception:
 
     def propose(self, maps: dict, image_size: tuple[int, int]):
         """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame."""
-        from drake_objattn.vision.boxes import nms_with_voting
+        from drake_objattn.perception.boxes import nms_with_voting
 
         boxes, scores = self.proposal_net.propose(maps[16], image_size)
         boxes, scores = nms_with_voting(boxes, scores, iou=self.config.nms_iou,
                                         top_n=self.config.top_n)
         if self.config.suppress_parts:
-            from drake_objattn.vision.boxes import suppress_parts
+            from drake_objattn.perception.boxes import suppress_parts
 
             keep = suppress_parts(boxes, scores)
             boxes, scores = boxes[keep], scores[keep]
@@ -114,7 +114,7 @@ class Perception:
     def hypotheses(self, rgb: np.ndarray):
         """ObjectHypotheses (boxes, scores, f(o_i)) of one (H, W, 3) uint8 frame:
         the RegionProposer and ObjectFeaturizer of one camera tick."""
-        from drake_objattn.vision.hypotheses import ObjectHypotheses
+        from drake_objattn.perception.hypotheses import ObjectHypotheses
 
         maps = self.backbone_maps(rgb)
         size = (rgb.shape[1], rgb.shape[0])

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-#: Control period of GPS (dt = 0.05 s, 20 Hz).
-CONTROL_PERIOD = 0.05
+from drake_objattn.timing import CONTROL_DT
 
 
 class PolicyMlp(LeafSystem):
@@ -31,7 +30,7 @@ class PolicyMlp(LeafSystem):
     every output evaluation).
     """
 
-    def __init__(self, *, policy, period: float = CONTROL_PERIOD, offset: float = 4e-3):
+    def __init__(self, *, policy, period: float = CONTROL_DT, offset: float = 4e-3):
         super().__init__()
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")

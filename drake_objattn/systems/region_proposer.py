@@ -7,7 +7,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-from drake_objattn.vision.hypotheses import ObjectHypotheses
+from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 
 class BackboneMaps:

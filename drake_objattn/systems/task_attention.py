@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_objattn.vision.hypotheses import ObjectHypotheses
+from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 
 class TaskAttention(LeafSystem):

@@ -1,7 +1,7 @@
 """`objattn collect-demos`: scripted demonstrations recorded at 20 Hz.
 
 Each demonstration k builds the scenario with seed (random_seed, k), so the
-objects stand at new spots of their regions; the expert (tasks/experts.py)
+objects stand at new spots of their regions; the expert (tasks/pour/expert.py, tasks/sweep/expert.py)
 plans from the privileged poses; an inverse-dynamics controller makes the
 torque-controlled arm track the plan while the head camera, the
 RegionProposer and the ObjectFeaturizer run in the same diagram. At every
@@ -18,7 +18,8 @@ import dataclasses
 
 import numpy as np
 
-CONTROL_DT = 0.05
+from drake_objattn.timing import CONTROL_DT
+
 #: Inverse-dynamics gains (acceleration units: kp [1/s^2], kd [1/s]).
 KP, KD = 120.0, 22.0
 MIN_GT_PIXELS = 20
@@ -45,7 +46,8 @@ def _task_objects(world, task: str) -> dict:
 def plan_for(scenario, world, *, pour_style=None):
     """The expert's plan (pour: `pour_style`, default the demonstrations'
     DEMO_POUR)."""
-    from drake_objattn.tasks.experts import DEMO_POUR, plan_pour, plan_sweep
+    from drake_objattn.tasks.pour.expert import DEMO_POUR, plan_pour
+    from drake_objattn.tasks.sweep.expert import plan_sweep
     from drake_objattn.world import shapes
 
     targets = _task_objects(world, scenario.task)
@@ -107,7 +109,7 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None) -> 
 
 def gt_boxes_from_label(label: np.ndarray, objects: dict) -> dict:
     """name -> (4,) pixel xyxy box of the visible pixels (NaN if < 20 px)."""
-    from drake_objattn.vision.boxes import label_box
+    from drake_objattn.perception.boxes import label_box
 
     out = {}
     for name, obj in objects.items():
@@ -120,8 +122,8 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
     """Runs one demonstration and returns a DemoEpisode."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_objattn.learning.demos import DemoEpisode
-    from drake_objattn.tasks.experts import EPISODE_S
+    from drake_objattn.attention.demos import DemoEpisode
+    from drake_objattn.timing import EPISODE_S
     from drake_objattn.world.pr2 import TOOL_FRAME
 
     rig = build_expert_rig(scenario, perception, meshcat=meshcat)
@@ -179,9 +181,9 @@ def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=Non
     from tqdm import tqdm
 
     from drake_objattn import __version__
-    from drake_objattn.learning.demos import write_demos
+    from drake_objattn.attention.demos import write_demos
     from drake_objattn.systems.perception import Perception
-    from drake_objattn.tasks.experts import PlanningError
+    from drake_objattn.tasks.planning import PlanningError
 
     if num <= 0:
         raise ValueError(f"num={num!r} must be > 0")

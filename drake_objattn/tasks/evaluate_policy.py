@@ -7,7 +7,7 @@ and the PR2 with the bottle and its 8 simulated almonds. The mug stands at
 held-out positions: the same grid over the pouring region as training, but
 drawn with another seed (EVAL_POSITION_OFFSET), so no position repeats a
 training condition. After the 5 s horizon the almonds are counted
-(tasks/pour_success.py): success = more almonds in the mug than spilled.
+(tasks/pour/success.py): success = more almonds in the mug than spilled.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
-    from drake_objattn.tasks.pour_gps import CONTROL_DT, HORIZON
-    from drake_objattn.tasks.pour_success import count_almonds
+    from drake_objattn.tasks.pour.success import count_almonds
+    from drake_objattn.timing import CONTROL_DT, HORIZON
 
     duration = HORIZON * CONTROL_DT if duration is None else float(duration)
     loop = MakeClosedLoopDiagram(scenario, perception=perception,
@@ -80,8 +80,8 @@ _MODELS: dict = {}
 def _models(policy_path, attention_path, policy=None):
     """(policy, attention model, perception), loaded once per process
     (`policy`: the already loaded policy file, to reuse)."""
-    from drake_objattn.learning.attention_model import load_attention
-    from drake_objattn.learning.policy_net import load_policy
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.systems.perception import Perception
 
     key = (policy_path, attention_path)
@@ -145,8 +145,8 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     from tqdm import tqdm
 
     from drake_objattn.executor import map_jobs
-    from drake_objattn.learning.policy_net import load_policy
-    from drake_objattn.tasks.pour_gps import condition_positions, condition_scenario
+    from drake_objattn.gps.policy_net import load_policy
+    from drake_objattn.tasks.pour.gps import condition_positions, condition_scenario
     from drake_objattn.world import shapes
 
     unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]
@@ -169,7 +169,7 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     if workers == 1:
         _models(str(policy_path), attention, policy)  # loaded once, here; the jobs reuse it
     elif attention is not None:
-        from drake_objattn.learning.attention_model import load_attention
+        from drake_objattn.attention.model import load_attention
 
         load_attention(attention)  # a bad file fails here, not in a worker
     spots = condition_positions(scenario, positions, seed_offset=EVAL_POSITION_OFFSET)

@@ -29,11 +29,11 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     import torch
     from tqdm import tqdm
 
-    from drake_objattn.learning.attention_model import load_attention
-    from drake_objattn.learning.mdgps import Mdgps, MdgpsConfig
-    from drake_objattn.learning.policy_net import PolicyConfig, PolicyNet, save_policy
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
+    from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, save_policy
     from drake_objattn.systems.perception import Perception
-    from drake_objattn.tasks.pour_gps import PourGpsProblem
+    from drake_objattn.tasks.pour.gps import PourGpsProblem
     from drake_objattn.torch_io import save_payload, torch_load
 
     if scenario.task != "pour":

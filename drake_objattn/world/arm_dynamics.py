@@ -25,6 +25,7 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_objattn.scenario import Scenario
+from drake_objattn.timing import CONTROL_DT
 
 
 def make_arm_step_plant(scenario: Scenario, *, time_step: float | None = None) -> MultibodyPlant:
@@ -51,7 +52,7 @@ class ArmStepModel:
     """x_{t+1} = step(x_t, u_t) of the arm over one control period, and its
     linearisation. x = (q, v) (14,), u = torques (7,) held over the step."""
 
-    def __init__(self, scenario: Scenario, *, control_dt: float = 0.05):
+    def __init__(self, scenario: Scenario, *, control_dt: float = CONTROL_DT):
         from pydrake.systems.analysis import Simulator
 
         self.dt = float(control_dt)

@@ -194,7 +194,7 @@ class RandomSceneRenderer:
         return placed
 
     def _frame(self, rgb, label) -> RenderedFrame:
-        from drake_objattn.vision.boxes import label_box
+        from drake_objattn.perception.boxes import label_box
 
         boxes, families, variants, pixels = [], [], [], []
         values, counts = np.unique(label, return_counts=True)

@@ -8,13 +8,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageRgba8U
 
 from drake_objattn.diagram import MakeObjAttnDiagram
-from drake_objattn.learning.eval_proposals import box_iou_np
+from drake_objattn.perception.eval_proposals import box_iou_np
 from drake_objattn.scenario import load_scenario
 from drake_objattn.simulate import render_now
 from drake_objattn.systems.object_featurizer import ObjectFeaturizer
 from drake_objattn.systems.perception import Perception
 from drake_objattn.systems.region_proposer import RegionProposer
-from drake_objattn.vision.hypotheses import ObjectHypotheses
+from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 from conftest import DIAGRAMS
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 from pydrake.systems.analysis import Simulator
 
-from drake_objattn.learning.policy_net import PolicyConfig, PolicyNet, load_policy, save_policy
+from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, load_policy, save_policy
 from drake_objattn.scenario import load_scenario
 from drake_objattn.systems.policy_mlp import PolicyMlp
 from drake_objattn.systems.robot_features import RobotFeatures

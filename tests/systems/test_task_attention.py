@@ -5,9 +5,9 @@ import pytest
 import torch
 from pydrake.systems.analysis import Simulator
 
-from drake_objattn.learning.attention_model import AttentionConfig, TaskAttentionModel
+from drake_objattn.attention.model import AttentionConfig, TaskAttentionModel
 from drake_objattn.systems.task_attention import TaskAttention, nu_from_vector
-from drake_objattn.vision.hypotheses import ObjectHypotheses
+from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 W, H = 320, 240
 

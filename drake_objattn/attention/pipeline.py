@@ -1,0 +1,105 @@
+"""`objattn train-attention`: W from a few demonstrations (torch + h5py only).
+
+Each control step of each demonstration is one training frame: the object
+hypotheses (boxes g(o_i), features f(o_i)), the robot state s = (q, v, tool
+position, tool velocity) and the target, the tool's next displacement. The
+attention model predicts the target from s and the soft boxes nu_j; the
+entropy term makes p(o|w_j) peaky (attention/model.py).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def robot_state(episode) -> np.ndarray:
+    """(T, 20): q, v, tool position, tool velocity."""
+    return np.hstack([episode.q, episode.v, episode.ee_pos, episode.ee_vel])
+
+
+def dataset_from_demos(paths) -> tuple:
+    """(AttentionDataset, list of DemoSet) of all frames of the demo files."""
+    from drake_objattn.attention.demos import read_demos
+    from drake_objattn.attention.training import AttentionDataset
+
+    frames, sets = [], []
+    for path in paths:
+        demos = read_demos(path, load_rgb=False)
+        sets.append(demos)
+        for episode in demos.episodes:
+            state = robot_state(episode)
+            for t, hypotheses in enumerate(episode.hypotheses):
+                frames.append((hypotheses, state[t], episode.next_ee_displacement[t]))
+    return AttentionDataset.from_frames(frames, feature_dim=112), sets
+
+
+def feature_of_box(rgb: np.ndarray, box, *, perception=None) -> np.ndarray:
+    """f(o) of one box of an RGB image (the init-from-one-crop feature), in
+    the same shared mode and stage the running system uses."""
+    from drake_objattn.systems.perception import Perception
+
+    perception = perception or Perception()
+    box = np.asarray(box, dtype=np.float32).reshape(1, 4)
+    maps = perception.backbone_maps(rgb)
+    return perception.featurize(rgb, box, maps)[0]
+
+
+def train_attention_from_demos(
+    demo_paths,
+    *,
+    out: Path,
+    vectors: int = 1,
+    seed: int = 0,
+    steps: int | None = None,
+    init: Path | None = None,
+    init_features: dict | None = None,
+    vector_names: list[str] | None = None,
+    num_threads: int = 1,
+    progress: bool = True,
+) -> dict:
+    """Trains (or finetunes, with `init`) and saves the attention file. One
+    torch thread by default: the model is tiny, and a second thread only
+    waits on the other core (measured 4.5x slower with 2 under load)."""
+    import torch
+
+    torch.set_num_threads(num_threads)
+    from drake_objattn.attention.model import (
+        AttentionConfig,
+        load_attention,
+        save_attention,
+    )
+    from drake_objattn.attention.training import train_attention
+
+    start = time.perf_counter()
+    dataset, sets = dataset_from_demos(demo_paths)
+    init_model = load_attention(init) if init is not None else None
+    if init_model is not None and init_model.config.num_vectors != vectors:
+        raise ValueError(f"--init {init} has {init_model.config.num_vectors} vectors, "
+                         f"--vectors is {vectors}")
+    config = None if init_model is not None else AttentionConfig(
+        num_vectors=vectors, feature_dim=dataset.feature_dim, state_dim=20, target_dim=3)
+    checkpoint = Path(str(out) + ".checkpoint")
+    model, history = train_attention(
+        dataset, config, seed=seed, steps=steps, init_model=init_model,
+        init_vectors=init_features, progress=progress, checkpoint_path=checkpoint, resume=True)
+    names = vector_names or (init_model.extra.get("vector_names") if init_model else None) \
+        or [f"vector{j}" for j in range(vectors)]
+    summary = {
+        "demos": [str(p) for p in demo_paths],
+        "episodes": int(sum(len(s.episodes) for s in sets)),
+        "frames": len(dataset),
+        "vectors": vectors,
+        "vector_names": list(names),
+        "seed": seed,
+        "finetuned_from": str(init) if init else None,
+        "train_s": round(time.perf_counter() - start, 1),
+        "final": history[-1] if history else None,
+        "w_norms": [float(v) for v in model.W.detach().norm(dim=1)],
+    }
+    save_attention(model, out, extra={"trained_by": "objattn train-attention", **summary})
+    checkpoint.unlink(missing_ok=True)
+    summary["out"] = str(out)
+    return summary

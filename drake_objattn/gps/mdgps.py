@@ -1,0 +1,407 @@
+"""Mirror-descent guided policy search (MDGPS), the algorithm (numpy + torch).
+
+The problem (tasks/pour/gps.PourGpsProblem) supplies, per condition i:
+``x0``, ``initial_controller(i, init_var)``, ``sample(i, policy, noise) ->
+(X (T, n), U (T, m))``, ``linearize(i, X, U) -> (F, f)``, ``expand_cost(i,
+X, U) -> (C, c)``, ``cost(i, X, U) -> (T,)`` and ``observations(i, X) ->
+(O (T, d_o), dO/dx (T, d_o, n))``. No Drake here.
+
+One iteration (Montgomery & Levine 2016; the reference code's
+``AlgorithmMDGPS.iteration``):
+
+1. sample N rollouts per condition from its local controller p_i(u|x)
+   (pre-drawn time-smoothed noise);
+2. local dynamics F_t, f_t: the problem's exact linearisation at the sample
+   mean; dyn_cov_t: the samples' residual covariance about it (floored);
+3. linearise the global policy pi_theta(o(x)) at every sample with autograd
+   (d pi/d o, times d o/d x), averaged over the samples per step:
+   p_bar_i(u|x) = N(K_bar x + k_bar, Sigma_pi), with Sigma_pi = the inverse of
+   the controllers' mean precision (diagonal, floored);
+4. step size: from the predicted and actual cost improvement of the last
+   step (lqr.adapt_step_multiplier, clipped to [0.5, 3]);
+5. C-step: KL-constrained LQR, KL(p_i || p_bar_i) <= epsilon = kl_step *
+   multiplier * T (lqr.kl_constrained_lqr: eta raised when Q_uu is not PD);
+6. S-step: train pi_theta on (o, K_t x + k_t) of all samples, weighted by the
+   new controllers' precision Sigma_t^{-1} (policy_training). Each sample
+   state also enters displaced by the samples' own spread (a few copies, the
+   observation moved by do/dx), labelled with the controller's action there,
+   so the network sees the controllers' feedback K_t and not only their
+   actions along five nearly identical rollouts. Measured on 4 conditions
+   after 10 iterations: the policy's mouth error at 5 s was 31-113 mm
+   without the displaced copies, 8-51 mm with 4 of them. The labelled data
+   of every iteration is kept (DAgger-style aggregation).
+
+Iteration 0 has no C-step: its samples come from the trajectory-optimisation
+controllers and only teach the network (the reference's "init policy from
+the initial controllers"). After it the samples come from the global policy
+itself (the reference's ``sample_on_policy``, Montgomery & Levine's
+on-policy MDGPS): the C-step's controller, KL-bounded around the policy's
+linearisation, labels the states the policy actually visits. Sampling the
+local controllers instead (``sample_on_policy=False``) was measured first:
+the network fitted their samples (loss 0.03) yet drifted 10-70 mm off them
+in its own rollouts, and the C-steps, pulled to it, raised the controllers'
+cost from 89 to 360 in five iterations. A NaN anywhere stops the run with a
+FloatingPointError naming the iteration and condition; covariances are
+floored at ``min_cov``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from drake_objattn.gps.lqr import (
+    LinearGaussianPolicy,
+    adapt_step_multiplier,
+    expected_cost,
+    forward_pass,
+    kl_constrained_lqr,
+)
+from drake_objattn.gps.noise import smoothed_noise
+
+
+@dataclasses.dataclass(frozen=True)
+class MdgpsConfig:
+    """Defaults as in the reference code (FACTS.md) where they worked here:
+    5 samples, 12 iterations, step multiplier in [0.5, 3], Adam 1e-3 with
+    weight decay 5e-3, batch 256. Changed after measuring (4 conditions,
+    pour): kl_step 2 (1 moved the on-policy controllers too little, 5 and 20
+    oscillated), 1000 training steps per iteration on the aggregated data
+    set, on-policy noise at 0.1 sqrt(Sigma_pi)."""
+
+    iterations: int = 12
+    samples: int = 5
+    kl_step: float = 2.0
+    min_step_multiplier: float = 0.5
+    max_step_multiplier: float = 3.0
+    init_var: float = 0.2  # initial controller covariance [(N m)^2], largest joint
+    noise_smoothing: float = 1.0  # steps (gaussian filter sigma)
+    min_cov: float = 1e-6
+    min_dyn_cov: float = 1e-8
+    min_policy_var: float = 1e-4
+    augment: int = 4  # displaced copies of every sample state for the S-step
+    augment_min_q: float = 0.01  # [rad] floor of the displacement's spread
+    augment_min_v: float = 0.05  # [rad/s]
+    isotropic_weight: float = 1.0  # plain squared-error term of the S-step
+    sample_on_policy: bool = True  # after iteration 0, sample the global policy
+    policy_noise: float = 0.1  # on-policy noise std, in units of sqrt(Sigma_pi)
+    aggregate: bool = True  # the S-step trains on every iteration's labels so far
+    train_steps: int = 1000
+    first_train_steps: int = 3000
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    weight_decay: float = 5e-3
+
+    def __post_init__(self):
+        for name in ("iterations", "samples", "train_steps", "first_train_steps", "batch_size"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise ValueError(f"MdgpsConfig.{name}={value!r} must be a positive integer")
+        for name in ("kl_step", "init_var", "min_cov", "learning_rate"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"MdgpsConfig.{name}={getattr(self, name)!r} must be > 0")
+        if not 0 < self.min_step_multiplier <= self.max_step_multiplier:
+            raise ValueError("need 0 < min_step_multiplier <= max_step_multiplier")
+
+
+@dataclasses.dataclass
+class ConditionState:
+    """What MDGPS keeps per condition between iterations."""
+
+    controller: LinearGaussianPolicy
+    step_multiplier: float = 1.0
+    # The last C-step's model, to judge the next step (None before the first).
+    prev_F: np.ndarray | None = None
+    prev_f: np.ndarray | None = None
+    prev_dyn_cov: np.ndarray | None = None
+    prev_C: np.ndarray | None = None
+    prev_c: np.ndarray | None = None
+    prev_controller: LinearGaussianPolicy | None = None
+    predicted_cost: float | None = None  # E[cost] of `controller` under the prev model
+    prev_sample_cost: float | None = None  # mean sample cost of the last iteration
+
+
+def _finite(name: str, array, iteration: int, condition: int) -> None:
+    if not np.all(np.isfinite(array)):
+        raise FloatingPointError(f"NaN or inf in {name} at MDGPS iteration {iteration}, "
+                                 f"condition {condition}")
+
+
+class Mdgps:
+    """The loop; `state_dict`/`load_state_dict` make it resumable."""
+
+    def __init__(self, problem, policy_net, config: MdgpsConfig, *, seed: int):
+        import torch
+
+        self.problem, self.net, self.config = problem, policy_net, config
+        self.seed = int(seed)
+        self.rng = np.random.default_rng([self.seed, 1])
+        self.torch_gen = torch.Generator().manual_seed(self.seed)
+        self.iteration = 0
+        self.history: list[dict] = []
+        self.dataset: list[tuple] = []  # (obs, targets, precisions) per iteration
+        self.conditions = [ConditionState(problem.initial_controller(i, init_var=config.init_var))
+                           for i in range(problem.num_conditions)]
+        self.x0 = np.asarray(problem.x0, float)
+
+    # -- sampling ---------------------------------------------------------------
+
+    def on_policy(self) -> bool:
+        return self.config.sample_on_policy and self.iteration > 0
+
+    def sample_condition(self, i: int, policy_var=None):
+        """(X (N, T, n), U (N, T, m)) of N noisy rollouts of controller i, or
+        of the global policy (noise std sqrt(policy_var)) when on policy."""
+        p, cfg = self.conditions[i].controller, self.config
+        Xs, Us = [], []
+        for _ in range(cfg.samples):
+            z = smoothed_noise(self.rng, p.T, p.dU, smoothing_sigma=cfg.noise_smoothing)
+            if self.on_policy():
+                noise = z * np.sqrt(policy_var) * cfg.policy_noise
+                X, U = self.problem.sample_policy(i, self.net.act_on_observation, noise)
+            else:
+                X, U = self.problem.sample(i, p, np.einsum("tij,tj->ti", p.chol_cov, z))
+            Xs.append(X)
+            Us.append(U)
+        return np.array(Xs), np.array(Us)
+
+    # -- local models -------------------------------------------------------------
+
+    def local_dynamics(self, i: int, X, U):
+        """(F, f, dyn_cov) at the sample mean, dyn_cov from the residuals."""
+        Xm, Um = X.mean(axis=0), U.mean(axis=0)
+        F, f = self.problem.linearize(i, Xm, Um)
+        n = X.shape[2]
+        XU = np.concatenate([X, U], axis=2)[:, :-1]  # (N, T-1, n+m)
+        pred = np.einsum("tij,ntj->nti", F, XU) + f[None]
+        resid = X[:, 1:] - pred
+        resid = resid - resid.mean(axis=0, keepdims=True)
+        dyn_cov = np.einsum("nti,ntj->tij", resid, resid) / max(len(X) - 1, 1)
+        dyn_cov = 0.5 * (dyn_cov + np.swapaxes(dyn_cov, 1, 2)) + self.config.min_dyn_cov * np.eye(n)
+        return F, f, dyn_cov
+
+    def policy_linearization(self, i: int, X, policy_var: np.ndarray, observed=None
+                             ) -> LinearGaussianPolicy:
+        """p_bar_i: the global policy linearised at the samples (autograd).
+        `observed`: the samples' (o, do/dx), if already computed."""
+        import torch
+
+        N, T, n = X.shape
+        if observed is None:
+            observed = [self.problem.observations(i, X[s]) for s in range(N)]
+        obs_list, Ds = zip(*observed)
+        obs_t = torch.as_tensor(np.concatenate(obs_list), dtype=torch.float32)
+        D = np.concatenate(Ds)  # (N T, d_o, n)
+        self.net.eval()
+        with torch.enable_grad():
+            jac = torch.func.vmap(torch.func.jacrev(lambda o: self.net(o[None])[0]))(obs_t)
+            with torch.no_grad():
+                u = self.net(obs_t)
+        J = jac.detach().double().numpy()  # (N T, m, d_o)
+        Kx = np.einsum("bmo,bon->bmn", J, D).reshape(N, T, -1, n)
+        k = u.double().numpy().reshape(N, T, -1) - np.einsum("stmk,stk->stm", Kx, X)
+        K_bar, k_bar = Kx.mean(axis=0), k.mean(axis=0)
+        cov = np.broadcast_to(np.diag(policy_var), (T, len(policy_var), len(policy_var)))
+        return LinearGaussianPolicy.from_covariance(K_bar, k_bar, cov, min_cov=self.config.min_cov)
+
+    def policy_variance(self) -> np.ndarray:
+        """(m,) Sigma_pi diagonal: 1 / mean diagonal precision of the controllers."""
+        prec = np.mean([np.diagonal(c.controller.inv_cov, axis1=1, axis2=2).mean(axis=0)
+                        for c in self.conditions], axis=0)
+        return np.maximum(1.0 / prec, self.config.min_policy_var)
+
+    # -- one iteration ------------------------------------------------------------
+
+    def run_iteration(self, progress=None) -> dict:
+        from drake_objattn.gps.policy_training import train_weighted
+
+        it, cfg, T = self.iteration, self.config, self.problem.T
+        start = time.perf_counter()
+        samples, observed = [], []  # observed[i][s] = (o, do/dx) of sample s
+        pol_var = self.policy_variance()
+        for i in range(self.problem.num_conditions):
+            X, U = self.sample_condition(i, pol_var)
+            _finite("samples", X, it, i)
+            samples.append((X, U))
+            observed.append([self.problem.observations(i, X[s]) for s in range(len(X))])
+            if progress:
+                progress()
+        t_sample = time.perf_counter() - start
+        row = {"iteration": it, "conditions": []}
+        t_lqr = 0.0
+        for i, (X, U) in enumerate(samples):
+            cs = self.conditions[i]
+            costs = np.array([self.problem.cost(i, X[s], U[s]).sum() for s in range(len(X))])
+            info = {"condition": i, "cost": float(costs.mean())}
+            if it > 0:
+                t0 = time.perf_counter()
+                F, f, dyn_cov = self.local_dynamics(i, X, U)
+                Xm, Um = X.mean(0), U.mean(0)
+                C, c = self.problem.expand_cost(i, Xm, Um)
+                for name, arr in (("dynamics", F), ("dynamics", f), ("dyn_cov", dyn_cov),
+                                  ("cost", C), ("cost", c)):
+                    _finite(name, arr, it, i)
+                p_bar = self.policy_linearization(i, X, pol_var, observed[i])
+                _finite("policy linearisation", p_bar.K, it, i)
+                if cs.prev_F is not None:
+                    # Step adjustment. Off policy: the old and new controllers
+                    # under the last model (predicted) and the new one
+                    # (actual). On policy: the last C-step's predicted gain
+                    # against the policy's measured sample costs.
+                    if self.on_policy():
+                        predicted = cs.prev_sample_cost - cs.predicted_cost
+                        actual_gain = cs.prev_sample_cost - info["cost"]
+                        prev = None
+                    else:
+                        prev = self._expected_cost(cs.prev_F, cs.prev_f, cs.prev_dyn_cov,
+                                                   cs.prev_C, cs.prev_c, cs.prev_controller)
+                        predicted = prev - cs.predicted_cost
+                        actual_gain = prev - self._expected_cost(F, f, dyn_cov, C, c,
+                                                                 cs.controller)
+                    cs.step_multiplier = adapt_step_multiplier(
+                        cs.step_multiplier, predicted, actual_gain,
+                        min_mult=cfg.min_step_multiplier, max_mult=cfg.max_step_multiplier)
+                epsilon = cfg.kl_step * cs.step_multiplier * T
+                new, eta, kl, lqr_info = kl_constrained_lqr(
+                    F, f, dyn_cov, C, c, p_bar, self.x0, 1e-6 * np.eye(len(self.x0)),
+                    epsilon=epsilon, min_cov=cfg.min_cov, condition=i)
+                mu, sigma = forward_pass(F, f, dyn_cov, new, self.x0, 1e-6 * np.eye(len(self.x0)))
+                cs.prev_F, cs.prev_f, cs.prev_dyn_cov, cs.prev_C, cs.prev_c = F, f, dyn_cov, C, c
+                cs.prev_controller = cs.controller
+                cs.predicted_cost = float(expected_cost(C, c, mu, sigma).sum())
+                if self.on_policy():
+                    # Predicted true cost (constants of the expansion restored
+                    # by anchoring on the policy's measured mean cost).
+                    mu_b, sigma_b = forward_pass(F, f, dyn_cov, p_bar, self.x0,
+                                                 1e-6 * np.eye(len(self.x0)))
+                    cs.predicted_cost = info["cost"] + cs.predicted_cost - float(
+                        expected_cost(C, c, mu_b, sigma_b).sum())
+                cs.prev_sample_cost = info["cost"]
+                cs.controller = new
+                info.update(kl=float(kl), epsilon=float(epsilon), eta=float(eta),
+                            step_multiplier=float(cs.step_multiplier),
+                            eta_raised=bool(lqr_info["eta_raised"]),
+                            lqr_messages=lqr_info["messages"][-3:])
+                t_lqr += time.perf_counter() - t0
+            row["conditions"].append(info)
+        # S-step: precision-weighted supervised learning on every sample.
+        t0 = time.perf_counter()
+        obs, targets, precisions = [], [], []
+        n = X.shape[2]
+        for i, (X, _) in enumerate(samples):
+            p = self.conditions[i].controller
+            spread = np.maximum(X.std(axis=0), np.concatenate([
+                np.full(n // 2, cfg.augment_min_q), np.full(n - n // 2, cfg.augment_min_v)]))
+            for s in range(len(X)):
+                obs_t, D = observed[i][s]
+                # The sample itself, then `augment` copies of it displaced by
+                # the samples' spread: the controller's action there teaches
+                # the network the feedback K_t (o(x + d) ~ o(x) + do/dx d).
+                for a in range(cfg.augment + 1):
+                    d = 0.0 if a == 0 else self.rng.standard_normal(X[s].shape) * spread
+                    Xa = X[s] + d
+                    obs.append(obs_t if a == 0 else obs_t + np.einsum("tok,tk->to", D, d))
+                    targets.append(np.einsum("tmn,tn->tm", p.K, Xa) + p.k)
+                    precisions.append(p.inv_cov)
+        obs, targets, precisions = map(np.concatenate, (obs, targets, precisions))
+        if it == 0:
+            self._set_normalization(obs, targets)
+        if cfg.aggregate:
+            # DAgger-style: keep every iteration's labelled states.
+            self.dataset.append((obs, targets, precisions))
+            obs, targets, precisions = (np.concatenate(parts) for parts in zip(*self.dataset))
+        loss = train_weighted(self.net, obs, targets, precisions,
+                              steps=cfg.first_train_steps if it == 0 else cfg.train_steps,
+                              batch_size=cfg.batch_size, lr=cfg.learning_rate,
+                              weight_decay=cfg.weight_decay, generator=self.torch_gen,
+                              isotropic_weight=cfg.isotropic_weight)
+        t_train = time.perf_counter() - t0
+        row.update(cost=float(np.mean([c["cost"] for c in row["conditions"]])),
+                   policy_loss=float(loss), seconds={"sample": round(t_sample, 2),
+                                                     "lqr": round(t_lqr, 2),
+                                                     "train": round(t_train, 2)})
+        kls = [c["kl"] for c in row["conditions"] if "kl" in c]
+        if kls:
+            row["kl"] = float(np.mean(kls))
+            row["step_multiplier"] = float(np.mean([c["step_multiplier"]
+                                                    for c in row["conditions"]]))
+        self.history.append(row)
+        self.iteration += 1
+        return row
+
+    def _expected_cost(self, F, f, dyn_cov, C, c, controller) -> float:
+        n = F.shape[1]
+        mu, sigma = forward_pass(F, f, dyn_cov, controller, self.x0, 1e-6 * np.eye(n))
+        return float(expected_cost(C, c, mu, sigma).sum())
+
+    def _set_normalization(self, obs, targets) -> None:
+        mean, std = obs.mean(axis=0), obs.std(axis=0)
+        std = np.where(std < 1e-3, 1.0, std)  # constant inputs (one mug position) pass as is
+        scale = np.maximum(np.abs(targets).std(axis=0), 0.05)
+        self.net.set_normalization(mean, std, scale)
+
+    # -- resume -------------------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        """Plain containers and tensors only (loads with weights_only=True)."""
+        return {"iteration": self.iteration, "history": _tensors(self.history),
+                "rng": self.rng.bit_generator.state, "torch_gen": self.torch_gen.get_state(),
+                "net": {k: v.detach().clone() for k, v in self.net.state_dict().items()},
+                "conditions": _tensors([dataclasses.asdict(c) for c in self.conditions]),
+                "dataset": _tensors([list(d) for d in self.dataset]),
+                "seed": self.seed, "config": dataclasses.asdict(self.config)}
+
+    def load_state_dict(self, state: dict) -> None:
+        mine = {k: v for k, v in dataclasses.asdict(self.config).items() if k != "iterations"}
+        theirs = {k: v for k, v in dict(state.get("config", {})).items() if k != "iterations"}
+        if state.get("seed") != self.seed or mine != theirs:
+            raise ValueError("the saved GPS state was made with another seed or config; "
+                             "delete it or use the same options (only the number of "
+                             "iterations may change)")
+        self.iteration = int(state["iteration"])
+        self.history = _arrays(state["history"])
+        self.rng.bit_generator.state = state["rng"]
+        self.torch_gen.set_state(state["torch_gen"])
+        self.net.load_state_dict(state["net"])
+        self.conditions = [_condition_from_dict(d) for d in _arrays(state["conditions"])]
+        self.dataset = [tuple(d) for d in _arrays(state["dataset"])]
+
+
+def _tensors(value):
+    """numpy arrays -> float64 tensors, numpy scalars -> Python, recursively."""
+    import torch
+
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.array(value, dtype=np.float64))
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _tensors(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_tensors(v) for v in value]
+    return value
+
+
+def _arrays(value):
+    """The inverse of `_tensors`."""
+    import torch
+
+    if isinstance(value, torch.Tensor):
+        return value.numpy()
+    if isinstance(value, dict):
+        return {k: _arrays(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_arrays(v) for v in value]
+    return value
+
+
+def _condition_from_dict(d: dict) -> ConditionState:
+    def policy(p):
+        return None if p is None else LinearGaussianPolicy(**p)
+
+    d = dict(d)
+    d["controller"] = policy(d["controller"])
+    d["prev_controller"] = policy(d["prev_controller"])
+    return ConditionState(**d)

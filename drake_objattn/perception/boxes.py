@@ -1,0 +1,384 @@
+"""Axis-aligned box utilities for the meta-attention (torch only, no torchvision).
+
+All boxes are pixel ``xyxy``: ``(x0, y0, x1, y1)`` with ``x1 > x0``,
+``y1 > y0``; a box's width is ``x1 - x0`` (no "+1" convention).  An image of
+``width x height`` pixels spans ``[0, width] x [0, height]``.
+
+* :func:`box_area`, :func:`box_iou` -- areas and pairwise IoU.
+* :func:`nms` -- greedy non-maximum suppression (pure torch).
+* :func:`encode_deltas` / :func:`decode_deltas` -- the Faster R-CNN
+  ``(dx, dy, dw, dh)`` box parametrisation relative to anchors.
+* :func:`make_anchors` -- the anchor grid of a region proposal network.
+* :func:`clip_boxes`, :func:`validate_boxes` -- keep boxes inside the image /
+  reject malformed ones with an error that quotes the first bad box.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+__all__ = [
+    "DELTA_CLAMP",
+    "box_area",
+    "box_iou",
+    "nms",
+    "encode_deltas",
+    "decode_deltas",
+    "make_anchors",
+    "clip_boxes",
+    "validate_boxes",
+]
+
+#: Upper clamp on predicted ``dw``/``dh`` before ``exp`` (as in Detectron /
+#: torchvision): a box can grow at most 1000/16 = 62.5x its anchor.
+DELTA_CLAMP = math.log(1000.0 / 16.0)
+
+
+def _check_xyxy(boxes: torch.Tensor, name: str) -> None:
+    if not isinstance(boxes, torch.Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor, got {type(boxes).__name__}")
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+        raise ValueError(f"{name} must have shape (N, 4), got {tuple(boxes.shape)}")
+
+
+def box_area(boxes: torch.Tensor) -> torch.Tensor:
+    """Areas ``(N,)`` of ``(N, 4)`` xyxy boxes; degenerate boxes give 0."""
+    _check_xyxy(boxes, "boxes")
+    w = (boxes[:, 2] - boxes[:, 0]).clamp(min=0)
+    h = (boxes[:, 3] - boxes[:, 1]).clamp(min=0)
+    return w * h
+
+
+def box_iou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Pairwise intersection-over-union ``(N, M)`` of ``a (N, 4)`` and ``b (M, 4)``.
+
+    Pairs whose union is empty (two degenerate boxes) get IoU 0.
+    """
+    _check_xyxy(a, "a")
+    _check_xyxy(b, "b")
+    # Per-coordinate (contiguous 1-D) broadcasts: much faster on CPU than a
+    # broadcast over the strided last axis of (N, 1, 2) / (1, M, 2) views.
+    ax0, ay0, ax1, ay1 = (a[:, k].contiguous()[:, None] for k in range(4))
+    bx0, by0, bx1, by1 = (b[:, k].contiguous()[None, :] for k in range(4))
+    iw = (torch.minimum(ax1, bx1) - torch.maximum(ax0, bx0)).clamp_(min=0)
+    ih = (torch.minimum(ay1, by1) - torch.maximum(ay0, by0)).clamp_(min=0)
+    inter = iw.mul_(ih)
+    union = (box_area(a)[:, None] + box_area(b)[None, :]) - inter
+    # union == 0 implies inter == 0, so clamping gives IoU 0 there (and avoids
+    # torch.where with a scalar, which is a slow path on CPU).
+    return inter.div_(union.clamp_(min=torch.finfo(union.dtype).tiny))
+
+
+def nms(
+    boxes: torch.Tensor,
+    scores: torch.Tensor,
+    iou_threshold: float,
+    *,
+    max_output: int | None = None,
+) -> torch.Tensor:
+    """Greedy non-maximum suppression.
+
+    Visits boxes by decreasing score (ties: lower index first) and keeps a box
+    unless its IoU with an already kept box is ``> iou_threshold``.
+
+    Args:
+        boxes: ``(N, 4)`` xyxy.
+        scores: ``(N,)``.
+        iou_threshold: suppression threshold in ``[0, 1]``.
+        max_output: stop after this many kept boxes (the result is the same
+            as truncating the full result).
+
+    Returns:
+        ``int64`` indices into ``boxes`` of the kept boxes, sorted by
+        decreasing score.
+    """
+    _check_xyxy(boxes, "boxes")
+    if scores.ndim != 1 or scores.shape[0] != boxes.shape[0]:
+        raise ValueError(
+            f"scores must have shape ({boxes.shape[0]},) to match boxes, got {tuple(scores.shape)}"
+        )
+    if not 0.0 <= float(iou_threshold) <= 1.0:
+        raise ValueError(f"iou_threshold must be in [0, 1], got {iou_threshold!r}")
+    if max_output is not None and (isinstance(max_output, bool) or int(max_output) < 0):
+        raise ValueError(f"max_output must be a non-negative int or None, got {max_output!r}")
+    n = boxes.shape[0]
+    limit = n if max_output is None else min(n, int(max_output))
+    if n == 0 or limit == 0:
+        return torch.zeros(0, dtype=torch.int64, device=boxes.device)
+    order = torch.sort(scores, descending=True, stable=True).indices
+    sorted_boxes = boxes[order].to(torch.float32)
+    # Greedy NMS over the first k boxes (in score order) does not depend on
+    # the rest, so with max_output we try a short prefix first and only grow
+    # it when it yields fewer than `limit` boxes.
+    k = n if max_output is None else min(n, max(64, 2 * limit))
+    while True:
+        keep = _greedy_keep(sorted_boxes[:k], iou_threshold)
+        if k == n or int(keep.sum()) >= limit:
+            break
+        k = min(n, 2 * k)
+    return order[:k][keep][:limit]
+
+
+def _greedy_keep(sorted_boxes: torch.Tensor, iou_threshold: float) -> torch.Tensor:
+    """Keep mask of greedy NMS for boxes already sorted by decreasing score."""
+    n = sorted_boxes.shape[0]
+    # suppress[j, i] = 1: box j suppresses the later box i (j < i) if j is kept.
+    suppress = torch.triu(box_iou(sorted_boxes, sorted_boxes) > iou_threshold, diagonal=1)
+    suppress = suppress.to(torch.float32)
+    # Greedy NMS is the unique fixed point of keep[i] = not any_j(keep[j] and
+    # suppress[j, i]); iterating from "keep all" fixes at least one more leading
+    # position per step, so it converges in <= n steps (typically a handful),
+    # and each step is one small mat-vec instead of a Python loop over boxes.
+    keep = torch.ones(n, dtype=torch.bool, device=sorted_boxes.device)
+    for _ in range(n + 1):
+        new_keep = (keep.to(torch.float32) @ suppress) == 0
+        if torch.equal(new_keep, keep):
+            break
+        keep = new_keep
+    return keep
+
+
+def encode_deltas(anchors: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+    """Regression targets ``(N, 4)`` = ``(dx, dy, dw, dh)`` taking ``anchors`` to ``gt``.
+
+    ``dx = (gx - ax) / aw``, ``dy = (gy - ay) / ah``, ``dw = log(gw / aw)``,
+    ``dh = log(gh / ah)`` with box centres ``(x, y)`` and sizes ``(w, h)``.
+    Both inputs are ``(N, 4)`` xyxy with positive sizes.
+    """
+    _check_xyxy(anchors, "anchors")
+    _check_xyxy(gt, "gt")
+    if anchors.shape != gt.shape:
+        raise ValueError(
+            f"anchors {tuple(anchors.shape)} and gt {tuple(gt.shape)} must have the same shape"
+        )
+    aw = anchors[:, 2] - anchors[:, 0]
+    ah = anchors[:, 3] - anchors[:, 1]
+    ax = anchors[:, 0] + 0.5 * aw
+    ay = anchors[:, 1] + 0.5 * ah
+    gw = gt[:, 2] - gt[:, 0]
+    gh = gt[:, 3] - gt[:, 1]
+    gx = gt[:, 0] + 0.5 * gw
+    gy = gt[:, 1] + 0.5 * gh
+    return torch.stack(
+        [(gx - ax) / aw, (gy - ay) / ah, torch.log(gw / aw), torch.log(gh / ah)], dim=1
+    )
+
+
+def decode_deltas(anchors: torch.Tensor, deltas: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`encode_deltas`: boxes ``(N, 4)`` xyxy.
+
+    ``dw``/``dh`` are clamped to ``<=`` :data:`DELTA_CLAMP` so ``exp`` cannot
+    overflow for untrained / wild predictions.
+    """
+    _check_xyxy(anchors, "anchors")
+    _check_xyxy(deltas, "deltas")
+    if anchors.shape != deltas.shape:
+        raise ValueError(
+            f"anchors {tuple(anchors.shape)} and deltas {tuple(deltas.shape)} must have the "
+            "same shape"
+        )
+    aw = anchors[:, 2] - anchors[:, 0]
+    ah = anchors[:, 3] - anchors[:, 1]
+    ax = anchors[:, 0] + 0.5 * aw
+    ay = anchors[:, 1] + 0.5 * ah
+    cx = ax + deltas[:, 0] * aw
+    cy = ay + deltas[:, 1] * ah
+    w = aw * torch.exp(deltas[:, 2].clamp(max=DELTA_CLAMP))
+    h = ah * torch.exp(deltas[:, 3].clamp(max=DELTA_CLAMP))
+    return torch.stack([cx - 0.5 * w, cy - 0.5 * h, cx + 0.5 * w, cy + 0.5 * h], dim=1)
+
+
+def make_anchors(
+    feature_hw: tuple[int, int],
+    stride: int,
+    sizes: Sequence[float],
+    ratios: Sequence[float],
+) -> torch.Tensor:
+    """Anchor boxes ``(H * W * A, 4)`` float32 pixel xyxy, ``A = len(sizes) * len(ratios)``.
+
+    Anchors are centred on feature cells, ``((x + 0.5) * stride,
+    (y + 0.5) * stride)``.  An anchor of size ``s`` and ratio ``r``
+    (height / width) is ``s / sqrt(r)`` wide and ``s * sqrt(r)`` tall, so its
+    area is ``s**2``.  Row ``(y * W + x) * A + a`` is anchor ``a`` of cell
+    ``(y, x)``, with ``a = size_index * len(ratios) + ratio_index``.
+    """
+    h, w = (int(v) for v in feature_hw)
+    if h <= 0 or w <= 0:
+        raise ValueError(f"feature_hw must be positive (H, W), got {feature_hw!r}")
+    if stride <= 0:
+        raise ValueError(f"stride must be positive, got {stride!r}")
+    if not sizes or any(s <= 0 for s in sizes):
+        raise ValueError(f"sizes must be a non-empty sequence of positive values, got {sizes!r}")
+    if not ratios or any(r <= 0 for r in ratios):
+        raise ValueError(f"ratios must be a non-empty sequence of positive values, got {ratios!r}")
+    size_t = torch.tensor(list(sizes), dtype=torch.float64)
+    ratio_t = torch.tensor(list(ratios), dtype=torch.float64)
+    aw = (size_t[:, None] / torch.sqrt(ratio_t)[None, :]).reshape(-1)
+    ah = (size_t[:, None] * torch.sqrt(ratio_t)[None, :]).reshape(-1)
+    base = torch.stack([-0.5 * aw, -0.5 * ah, 0.5 * aw, 0.5 * ah], dim=1)  # (A, 4)
+    cy = (torch.arange(h, dtype=torch.float64) + 0.5) * stride
+    cx = (torch.arange(w, dtype=torch.float64) + 0.5) * stride
+    yy, xx = torch.meshgrid(cy, cx, indexing="ij")
+    centres = torch.stack([xx, yy, xx, yy], dim=-1).reshape(-1, 1, 4)  # (H*W, 1, 4)
+    return (centres + base[None]).reshape(-1, 4).to(torch.float32)
+
+
+def clip_boxes(boxes: torch.Tensor, width: float, height: float) -> torch.Tensor:
+    """Boxes clamped to the image ``[0, width] x [0, height]`` (new tensor)."""
+    _check_xyxy(boxes, "boxes")
+    if width <= 0 or height <= 0:
+        raise ValueError(f"image size must be positive, got width={width!r}, height={height!r}")
+    x = boxes[:, 0::2].clamp(0, float(width))
+    y = boxes[:, 1::2].clamp(0, float(height))
+    return torch.stack([x[:, 0], y[:, 0], x[:, 1], y[:, 1]], dim=1)
+
+
+def validate_boxes(
+    boxes: np.ndarray | torch.Tensor,
+    width: float,
+    height: float,
+    *,
+    tolerance: float = 1.0,
+    name: str = "boxes",
+    clip: bool = False,
+) -> np.ndarray:
+    """Checks that ``boxes`` is a valid ``(N, 4)`` set of in-image pixel xyxy
+    boxes and returns them as a float64 array (N = 0 is fine).
+
+    Checks, in order: shape ``(N, 4)``, all values finite, ``x1 > x0`` and
+    ``y1 > y0``, and ``-tolerance <= x0, y0`` and ``x1 <= width + tolerance``,
+    ``y1 <= height + tolerance``. A ``ValueError`` names the problem and
+    quotes the first offending box and its index. With ``clip`` the
+    returned copy is clipped to the image (float32 rounding of boxes that
+    touch the border may exceed it by up to ``tolerance``).
+    """
+    if width <= 0 or height <= 0:
+        raise ValueError(f"image size must be positive, got width={width!r}, height={height!r}")
+    if isinstance(boxes, torch.Tensor):
+        arr = boxes.detach().cpu().numpy()
+    else:
+        try:
+            arr = np.asarray(boxes)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be an (N, 4) array of numbers: {exc}") from None
+    if arr.size == 0 and (arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == 4)):
+        return np.zeros((0, 4), np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise ValueError(f"{name} must have shape (N, 4) pixel xyxy, got shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
+        raise ValueError(f"{name} must be real numbers, got dtype {arr.dtype}")
+    arr = arr.astype(np.float64, copy=False)
+
+    def first_bad(mask: np.ndarray, what: str) -> str:
+        i = int(np.flatnonzero(mask)[0])
+        return f"{name}[{i}] = {arr[i].tolist()!r} {what} ({int(mask.sum())} of {len(arr)} boxes bad)"
+
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        raise ValueError(f"{name} contains non-finite values: {first_bad(bad, 'is not finite')}")
+    bad = (arr[:, 2] <= arr[:, 0]) | (arr[:, 3] <= arr[:, 1])
+    if bad.any():
+        raise ValueError(f"{name} contains a degenerate box: "
+                         f"{first_bad(bad, 'is degenerate (needs x1 > x0 and y1 > y0)')}")
+    bad = (
+        (arr[:, 0] < -tolerance)
+        | (arr[:, 1] < -tolerance)
+        | (arr[:, 2] > width + tolerance)
+        | (arr[:, 3] > height + tolerance)
+    )
+    if bad.any():
+        where = f"{width:g}x{height:g} (width x height) image"
+        raise ValueError(f"{name} contains a box outside the {where}: "
+                         f"{first_bad(bad, f'is out of bounds of the {where}')}")
+    if clip:
+        arr = arr.copy()
+        arr[:, [0, 2]] = np.clip(arr[:, [0, 2]], 0.0, width)
+        arr[:, [1, 3]] = np.clip(arr[:, [1, 3]], 0.0, height)
+    return arr
+
+
+def box_iou_np(a, b) -> np.ndarray:
+    """Pairwise IoU ``(N, M)`` of numpy ``(N, 4)`` and ``(M, 4)`` xyxy boxes
+    (the numpy twin of :func:`box_iou` for evaluation and post-processing)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros((len(a), len(b)))
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=-1)
+    area_a = np.prod(a[:, 2:] - a[:, :2], axis=-1)
+    area_b = np.prod(b[:, 2:] - b[:, :2], axis=-1)
+    return inter / (area_a[:, None] + area_b[None, :] - inter)
+
+
+def label_box(label: np.ndarray, value: int, *, min_pixels: int) -> np.ndarray | None:
+    """Pixel xyxy box (float32) of the pixels of `label` equal to `value`
+    (the visible part of one object in a label image), or None when fewer
+    than `min_pixels` are visible."""
+    ys, xs = np.nonzero(label == value)
+    if xs.size < min_pixels:
+        return None
+    return np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], np.float32)
+
+
+def suppress_parts(boxes, scores, *, area_ratio: float = 2.0, margin: float = 0.1,
+                   inside: float = 0.6) -> np.ndarray:
+    """Indices of the boxes that are not parts of a better-scoring object box.
+
+    A box is a part when a higher-scoring box at least `area_ratio` times its
+    area, grown by `margin` of its own size on every side, holds its centre
+    and `inside` of its area (a mug's handle next to the mug's body). NMS does not remove these:
+    their IoU with the whole is small. Numpy in, numpy out; keeps the order.
+    """
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if len(b) == 0:
+        return np.zeros(0, np.int64)
+    area = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    size = b[:, 2:] - b[:, :2]
+    grown = np.hstack([b[:, :2] - margin * size, b[:, 2:] + margin * size])
+    keep = []
+    for i in range(len(b)):
+        lt = np.maximum(b[i, :2], grown[:, :2])
+        rb = np.minimum(b[i, 2:], grown[:, 2:])
+        covered = np.prod(np.clip(rb - lt, 0, None), axis=1) / max(area[i], 1e-9)
+        centre = (b[i, :2] + b[i, 2:]) / 2
+        holds_centre = np.all((grown[:, :2] <= centre) & (centre <= grown[:, 2:]), axis=1)
+        part_of = ((s > s[i]) & (area >= area_ratio * area[i]) & (covered >= inside)
+                   & holds_centre)
+        if not part_of.any():
+            keep.append(i)
+    return np.asarray(keep, np.int64)
+
+
+def nms_with_voting(boxes, scores, *, iou: float, vote_iou: float = 0.5, top_n: int = 30
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy NMS at `iou` whose kept boxes are refined by box voting: each
+    becomes the score-weighted mean of all boxes overlapping it by at least
+    `vote_iou` (itself included), which localises an object better than any
+    single anchor's regression. Numpy; inputs sorted or not."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    order = np.argsort(-s, kind="stable")
+    b, s = b[order], s[order]
+    if len(b) == 0:
+        return np.zeros((0, 4), np.float32), np.zeros(0, np.float32)
+    overlap = box_iou_np(b, b)
+    alive = np.ones(len(b), bool)
+    kept_boxes, kept_scores = [], []
+    for i in range(len(b)):
+        if not alive[i]:
+            continue
+        voters = overlap[i] >= vote_iou
+        w = s[voters][:, None]
+        kept_boxes.append((b[voters] * w).sum(axis=0) / w.sum())
+        kept_scores.append(s[i])
+        alive &= overlap[i] < iou
+        if len(kept_boxes) == top_n:
+            break
+    return np.asarray(kept_boxes, np.float32), np.asarray(kept_scores, np.float32)

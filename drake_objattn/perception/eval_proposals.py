@@ -1,0 +1,119 @@
+"""`objattn eval-proposals`: recall of the meta-attention on held-out scenes.
+
+The scenes hold task objects (every mug preset, cups, each fruit, the
+standing bottle, the dustpan) among clutter, none of which the proposer saw
+in training (its training set is clutter only, from other seeds). A task
+object counts as found at K when one of the top-K proposals has IoU >= 0.5
+with its ground-truth box (the visible pixels' bounding box). The same
+figures are given for the non-learned depth-segmentation baseline.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from drake_objattn.perception.boxes import box_iou_np
+from drake_objattn.perception.scene_shards import read_shard, render_scene_set
+
+IOU_THRESHOLD = 0.5
+
+
+class RecallCounter:
+    """Found / total per key at several K."""
+
+    def __init__(self, ks=(10, 30)):
+        self.ks = tuple(ks)
+        self.found = {k: defaultdict(int) for k in self.ks}
+        self.total = defaultdict(int)
+        self.boxes_per_frame = []
+        self.ms_per_frame = []
+
+    def add(self, proposals: np.ndarray, gt: np.ndarray, keys_per_gt: list[list[str]], ms: float):
+        self.boxes_per_frame.append(len(proposals))
+        self.ms_per_frame.append(ms)
+        for k in self.ks:
+            iou = box_iou_np(gt, proposals[:k])
+            hit = iou.max(axis=1) >= IOU_THRESHOLD if iou.size else np.zeros(len(gt), bool)
+            for h, keys in zip(hit, keys_per_gt):
+                for key in keys:
+                    self.found[k][key] += int(h)
+        for keys in keys_per_gt:
+            for key in keys:
+                self.total[key] += 1
+
+    def summary(self) -> dict:
+        out = {f"recall@{k}": {key: round(self.found[k][key] / n, 4)
+                               for key, n in sorted(self.total.items())} for k in self.ks}
+        out["objects"] = dict(sorted(self.total.items()))
+        out["mean_boxes_per_frame"] = round(float(np.mean(self.boxes_per_frame)), 2)
+        out["ms_per_frame"] = round(float(np.median(self.ms_per_frame)), 2)
+        return out
+
+
+def evaluate_proposals(
+    *,
+    weights: Path,
+    data_dir: Path,
+    seed: int = 1000,
+    num_worlds: int = 10,
+    frames_per_world: int = 20,
+    num_threads: int = 2,
+    min_score: float | None = None,
+    bf16: bool | None = None,
+    progress: bool = True,
+) -> dict:
+    """Recall@10/30 per family of the learned proposer (run as the systems run
+    it: PerceptionConfig's min_score unless given) and of the depth baseline."""
+    from tqdm import tqdm
+
+    from drake_objattn.perception.depth_segmentation import propose_from_depth
+    from drake_objattn.systems.perception import Perception, PerceptionConfig
+    from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
+
+    scenes = SceneSetConfig(seed=seed, num_worlds=num_worlds, frames_per_world=frames_per_world,
+                            task_objects=True)
+    paths = render_scene_set(Path(data_dir) / f"eval_{scene_set_key(scenes)}", scenes,
+                             with_depth=True, progress=progress)
+    # Run the proposer exactly as the RegionProposer system does.
+    config = PerceptionConfig(proposer_weights=str(weights), num_threads=num_threads)
+    if min_score is not None:
+        config.min_score = min_score
+    if bf16 is not None:
+        config.bf16 = bf16
+    perception = Perception(config)
+    learned, baseline = RecallCounter(), RecallCounter()
+    frames = 0
+    for path in tqdm(paths, desc="evaluate", unit="world", disable=not progress):
+        shard = read_shard(path)
+        for i in range(len(shard)):
+            keep = [j for j, fam in enumerate(shard.families[i]) if fam != "clutter"]
+            gt = shard.boxes[i][keep]
+            keys = [[shard.families[i][j], "all"] + ([f"mug:{shard.variants[i][j]}"]
+                                                     if shard.families[i][j] == "mug" else [])
+                    for j in keep]
+            rgb = shard.rgb[i]
+            start = time.perf_counter()
+            boxes, _ = perception.propose(perception.backbone_maps(rgb),
+                                          (rgb.shape[1], rgb.shape[0]))
+            learned.add(boxes, gt, keys, 1000 * (time.perf_counter() - start))
+            start = time.perf_counter()
+            base_boxes, _ = propose_from_depth(shard.depth[i], shard.intrinsics,
+                                               shard.camera_pose, top_n=30)
+            baseline.add(base_boxes, gt, keys, 1000 * (time.perf_counter() - start))
+            frames += 1
+    return {
+        "benchmark": "eval_proposals",
+        "weights": str(weights),
+        "frames": frames,
+        "iou_threshold": IOU_THRESHOLD,
+        "scene_seed": seed,
+        "min_score": config.min_score,
+        "bf16": config.bf16,
+        "num_threads": config.num_threads,
+        "learned_rpn": learned.summary(),
+        "depth_segmentation_baseline": baseline.summary(),
+    }

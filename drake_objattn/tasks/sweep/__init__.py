@@ -1,0 +1,1 @@
+"""The sweeping task: the scripted expert (brush pushes the orange into the dustpan)."""

@@ -1,0 +1,164 @@
+"""MDGPS on a problem with a known answer: seven damped unit masses, linear
+dynamics, quadratic cost (no Drake). The algorithm must reduce the policy's
+cost, stay finite, and be a pure function of its seed."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from drake_objattn.gps.lqr import LinearGaussianPolicy, lqr_backward
+from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
+from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
+
+DT, T = 0.05, 30
+
+
+class ToyProblem:
+    """x = (q, v) of 7 unit masses with damping 1; the cost pulls q to
+    `goal` (per condition), with a small torque penalty."""
+
+    dX, dU = 14, 7
+
+    def __init__(self, goals):
+        self.T, self.goals = T, [np.asarray(g, float) for g in goals]
+        self.num_conditions = len(goals)
+        self.x0 = np.zeros(14)
+        A = np.eye(14)
+        A[:7, 7:] = DT * np.eye(7)
+        A[7:, 7:] = (1 - DT) * np.eye(7)
+        B = np.zeros((14, 7))
+        B[7:] = DT * np.eye(7)
+        self.F = np.hstack([A, B])
+
+    def step(self, x, u):
+        return self.F @ np.concatenate([x, u])
+
+    def initial_controller(self, i, *, init_var):
+        F, f = self.linearize(i, None, None)
+        C, c = self.expand_cost(i, None, None)
+        policy, _ = lqr_backward(F, f, C, c)
+        cov = np.broadcast_to(init_var * np.eye(7), (T, 7, 7))
+        return LinearGaussianPolicy.from_covariance(policy.K, policy.k, cov)
+
+    def _rollout(self, control):
+        X, U = np.zeros((T, 14)), np.zeros((T, 7))
+        x = self.x0.copy()
+        for t in range(T):
+            u = control(t, x)
+            X[t], U[t] = x, u
+            x = self.step(x, u)
+        return X, U
+
+    def sample(self, i, policy, noise=None):
+        noise = np.zeros((T, 7)) if noise is None else noise
+        return self._rollout(lambda t, x: policy.K[t] @ x + policy.k[t] + noise[t])
+
+    def sample_policy(self, i, act, noise=None):
+        noise = np.zeros((T, 7)) if noise is None else noise
+        return self._rollout(lambda t, x: act(self.observations(i, x[None].repeat(T, 0))[0][t])
+                             + noise[t])
+
+    def linearize(self, i, X, U):
+        return np.repeat(self.F[None], T - 1, 0), np.zeros((T - 1, 14))
+
+    def _weights(self):
+        H = np.zeros((21, 21))
+        H[:7, :7] = 2 * 10.0 * np.eye(7)
+        H[14:, 14:] = 2 * 0.01 * np.eye(7)
+        return H
+
+    def expand_cost(self, i, X, U):
+        H = self._weights()
+        target = np.concatenate([self.goals[i], np.zeros(14)])
+        return np.repeat(H[None], T, 0), np.repeat((-H @ target)[None], T, 0)
+
+    def cost(self, i, X, U):
+        return 10.0 * np.sum((X[:, :7] - self.goals[i]) ** 2, 1) + 0.01 * np.sum(U ** 2, 1)
+
+    def observations(self, i, X):
+        """o = (q, v, 3 zeros, 3 zeros, nu = goal's first 4 entries)."""
+        obs = np.hstack([X, np.zeros((len(X), 6)), np.repeat(self.goals[i][None, :4], len(X), 0)])
+        D = np.zeros((len(X), 24, 14))
+        D[:, :14] = np.eye(14)
+        return obs, D
+
+
+CONFIG = MdgpsConfig(iterations=4, samples=3, first_train_steps=400, train_steps=150,
+                     batch_size=128)
+
+
+def _policy_cost(problem, net):
+    return sum(problem.cost(i, *problem.sample_policy(i, net.act_on_observation)).sum()
+               for i in range(problem.num_conditions))
+
+
+def _run(seed, iterations=CONFIG.iterations):
+    torch.set_num_threads(1)
+    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    net = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(seed))
+    gps = Mdgps(problem, net, dataclasses.replace(CONFIG, iterations=iterations), seed=seed)
+    rows = [gps.run_iteration() for _ in range(iterations)]
+    return problem, net, gps, rows
+
+
+def test_mdgps_improves_the_global_policy():
+    problem, net, gps, rows = _run(0)
+    untrained = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(0))
+    untrained.set_normalization(net.obs_mean, net.obs_std, net.act_scale)
+    assert _policy_cost(problem, net) < 0.5 * _policy_cost(problem, untrained)
+    for row in rows[1:]:
+        for cond in row["conditions"]:
+            assert np.isfinite(cond["kl"]) and cond["kl"] <= 1.1 * cond["epsilon"]
+            assert 0.5 <= cond["step_multiplier"] <= 3.0
+    assert [r["iteration"] for r in rows] == list(range(CONFIG.iterations))
+
+
+def test_same_seed_same_policy_and_resume_matches():
+    _, net_a, gps_a, _ = _run(3, iterations=2)
+    _, net_b, _, _ = _run(3, iterations=2)
+    for (k, a), b in zip(net_a.state_dict().items(), net_b.state_dict().values()):
+        assert torch.equal(a, b), k
+    # Resume: iteration 0 in one object, its state loaded into a fresh one.
+    _, _, gps_c, _ = _run(3, iterations=1)
+    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    net_d = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(3))
+    gps_d = Mdgps(problem, net_d, dataclasses.replace(CONFIG, iterations=2), seed=3)
+    state = gps_c.state_dict()
+    state["config"] = dataclasses.asdict(gps_d.config)
+    gps_d.load_state_dict(state)
+    gps_d.run_iteration()
+    for (k, a), b in zip(net_a.state_dict().items(), net_d.state_dict().values()):
+        assert torch.equal(a, b), k
+
+
+def test_other_seed_other_policy():
+    _, net_a, _, _ = _run(1, iterations=1)
+    _, net_b, _, _ = _run(2, iterations=1)
+    assert not torch.equal(net_a.mlp[0].weight, net_b.mlp[0].weight)
+
+
+def test_state_from_another_config_is_refused():
+    _, _, gps, _ = _run(0, iterations=1)
+    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    net = PolicyNet(PolicyConfig(num_vectors=1))
+    other = Mdgps(problem, net, dataclasses.replace(CONFIG, samples=4), seed=0)
+    with pytest.raises(ValueError, match="another seed or config"):
+        other.load_state_dict(gps.state_dict())
+
+
+def test_nan_samples_stop_with_iteration_and_condition():
+    problem = ToyProblem([np.full(7, 0.3)])
+    net = PolicyNet(PolicyConfig(num_vectors=1))
+    gps = Mdgps(problem, net, CONFIG, seed=0)
+    problem.sample = lambda i, policy, noise=None: (np.full((T, 14), np.nan), np.zeros((T, 7)))
+    with pytest.raises(FloatingPointError, match="iteration 0, condition 0"):
+        gps.run_iteration()
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="samples"):
+        MdgpsConfig(samples=0)
+    with pytest.raises(ValueError, match="kl_step"):
+        MdgpsConfig(kl_step=0.0)

@@ -1,0 +1,109 @@
+"""The Drake side of guided policy search for pouring (tasks/pour/gps.py)."""
+
+import numpy as np
+import pytest
+
+from drake_objattn.scenario import load_scenario
+from drake_objattn.tasks.pour import gps as pg
+from drake_objattn.world import shapes
+
+from conftest import DIAGRAMS
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(filename=DIAGRAMS / "pour.yaml")
+
+
+@pytest.fixture(scope="module")
+def problem(scenario):
+    return pg.PourGpsProblem(scenario, num_conditions=2, progress=False)
+
+
+def test_condition_positions_cover_the_region_and_differ_by_offset(scenario):
+    region = next(p for p in scenario.objects if p.name == "mug").region
+    train = np.array(pg.condition_positions(scenario, 8))
+    held_out = np.array(pg.condition_positions(scenario, 8, seed_offset=10_000))
+    for spots in (train, held_out):
+        assert np.all(spots >= np.asarray(region.low) - 1e-9)
+        assert np.all(spots <= np.asarray(region.high) + 1e-9)
+    # One position per grid cell: both halves of x and all quarters of y are used.
+    assert (train[:, 0] < np.mean([region.low[0], region.high[0]])).sum() == 4
+    assert not np.any(np.all(np.isclose(train[:, None, :2], held_out[None, :, :2]), axis=2))
+    assert pg.condition_positions(scenario, 8) == pg.condition_positions(scenario, 8)
+
+
+def test_condition_scenario_fixes_the_mug_and_checks_the_preset(scenario):
+    cond = pg.condition_scenario(scenario, (0.6, -0.2, 90.0), mug_variant="pink", num_almonds=0)
+    mug = next(p for p in cond.objects if p.name == "mug")
+    assert mug.region is None and mug.xy_yaw == [0.6, -0.2, 90.0] and mug.variant == "pink"
+    assert cond.held.num_almonds == 0
+    assert next(p for p in scenario.objects if p.name == "mug").region is not None  # a copy
+    with pytest.raises(ValueError, match="unknown mug 'teal'.*brown"):
+        pg.condition_scenario(scenario, (0.6, -0.2, 90.0), mug_variant="teal")
+    with pytest.raises(ValueError, match="positive integer"):
+        pg.condition_positions(scenario, 0)
+
+
+def test_nominal_passes_through_the_keyframes_with_inverse_dynamics_torques(problem):
+    cond = problem.conditions[0]
+    nominal = cond.nominal
+    assert nominal.x.shape == (pg.HORIZON, 14) and nominal.u.shape == (pg.HORIZON, 7)
+    np.testing.assert_allclose(nominal.x[0, :7], problem.x0[:7], atol=2e-4)
+    np.testing.assert_allclose(nominal.x[0, 7:], 0.0, atol=1e-6)
+    # The mouth path ends over the mug's rim (the cost's last target).
+    mug = next(p for p in cond.scenario.objects if p.name == "mug")
+    rim = shapes.MUG_PRESETS[mug.variant].height + 0.66
+    end = cond.cost.p_target[-1]
+    assert np.hypot(end[0] - mug.xy_yaw[0], end[1] - mug.xy_yaw[1]) < 0.02
+    assert 0.02 < end[2] - rim < 0.06
+    assert np.all(np.abs(nominal.u) < problem.dynamics.effort_limits)
+
+
+def test_initial_lqr_controller_tracks_the_nominal_in_the_drake_sampler(problem):
+    policy = problem.initial_controller(0, init_var=0.2)
+    X, U = problem.sample(0, policy)
+    err = problem.conditions[0].cost.mouth_error(X)
+    assert err.max() < 0.03 and err[-1] < 0.01
+    assert np.all(np.abs(U) <= problem.dynamics.effort_limits)
+    # The largest mean diagonal of the covariance is init_var.
+    assert np.isclose(np.diagonal(policy.cov, axis1=1, axis2=2).mean(0).max(), 0.2)
+
+
+def test_cost_expansion_gradient_matches_finite_differences(problem):
+    cond = problem.conditions[1]
+    rng = np.random.default_rng(0)
+    X = cond.nominal.x + 0.02 * rng.standard_normal(cond.nominal.x.shape)
+    U = cond.nominal.u + 0.1 * rng.standard_normal(cond.nominal.u.shape)
+    C, c = cond.cost.expand(X, U)
+    for t in (10, 80):
+        xu = np.concatenate([X[t], U[t]])
+        grad = C[t] @ xu + c[t]
+        numeric = np.zeros(21)
+        for j in range(21):
+            d = np.zeros(21)
+            d[j] = 1e-6
+            Xp, Xm, Up, Um = X.copy(), X.copy(), U.copy(), U.copy()
+            Xp[t], Up[t] = (xu + d)[:14], (xu + d)[14:]
+            Xm[t], Um[t] = (xu - d)[:14], (xu - d)[14:]
+            numeric[j] = (cond.cost.evaluate(Xp, Up)[t] - cond.cost.evaluate(Xm, Um)[t]) / 2e-6
+        np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4)
+        assert np.all(np.linalg.eigvalsh(C[t]) > -1e-9)  # Gauss-Newton: PSD
+
+
+def test_observation_jacobian_matches_finite_differences(problem):
+    X = problem.conditions[0].nominal.x[40:41].repeat(problem.T, 0)
+    obs, D = problem.observations(0, X)
+    assert obs.shape == (problem.T, 20) and D.shape == (problem.T, 20, 14)
+    for j in range(7):  # positions: exact Jacobian of the tool position
+        d = np.zeros(14)
+        d[j] = 1e-6
+        plus, _ = problem.observations(0, (X[0] + d)[None].repeat(problem.T, 0))
+        minus, _ = problem.observations(0, (X[0] - d)[None].repeat(problem.T, 0))
+        np.testing.assert_allclose((plus[0, 14:17] - minus[0, 14:17]) / 2e-6, D[0, 14:17, j],
+                                   atol=1e-5)
+
+
+def test_policy_rollout_rejects_a_nan_torque(problem):
+    with pytest.raises(FloatingPointError, match="non-finite torque at step 0 of condition 1"):
+        problem.sample_policy(1, lambda o: np.full(7, np.nan))
