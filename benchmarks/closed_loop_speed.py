@@ -35,10 +35,10 @@ def main() -> None:
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, load_policy
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.systems.perception import Perception
 
     scenario = load_scenario(filename=args.scenario_file)
     if args.policy:
@@ -46,8 +46,9 @@ def main() -> None:
     else:
         policy = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(0))
         policy.set_normalization(np.zeros(24), np.ones(24), np.full(7, args.torque_scale))
-    loop = MakeClosedLoopDiagram(scenario, perception=Perception(),
-                                 attention_model=load_attention(args.attention), policy=policy)
+    attention = load_attention(args.attention)
+    loop = MakeClosedLoopDiagram(scenario, perception=perception_for(attention),
+                                 attention_model=attention, policy=policy)
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
     simulator.AdvanceTo(0.1)  # warm-up: first renders and backbone passes

@@ -28,14 +28,15 @@ def main() -> None:
     args = parser.parse_args()
 
     from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.perception.boxes import box_iou_np
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.pour import gps as pour_gps
 
     scenario = load_scenario(filename=args.scenario_file)
     problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions, progress=False)
-    perception, attention = Perception(), load_attention(args.attention)
+    attention = load_attention(args.attention)
+    perception = perception_for(attention)
     rows = []
     for cond, station in zip(problem.conditions, problem.stations):
         nu = pour_gps.render_nu(station, cond.nominal.x, perception, attention)[::2, 0]

@@ -166,22 +166,24 @@ def _init_features(args, vectors: int):
     """{j: f} from --init_crop/--box or --init_object (first vectors first)."""
     import cv2
 
-    from drake_objattn.attention.pipeline import feature_of_box
+    from drake_objattn.attention.pipeline import feature_of_box, perception_for_demos
 
     features = {}
+    perception = None
+    if args.init_crop is not None or args.init_object:
+        perception = perception_for_demos(args.demos)  # loaded once, f(o) of the demos
     if args.init_crop is not None:
         if args.box is None:
             raise SystemExit("--init_crop needs --box x0,y0,x1,y1")
         bgr = cv2.imread(str(args.init_crop), cv2.IMREAD_COLOR)
         if bgr is None:
             raise SystemExit(f"--init_crop {args.init_crop}: not a readable image")
-        features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box))
+        features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box),
+                                     perception=perception)
     if args.init_object:
         from drake_objattn.attention.evaluate import scene_frame
-        from drake_objattn.systems.perception import Perception
         from drake_objattn.tasks.collect_demos import gt_boxes_from_label
 
-        perception = Perception()  # loaded once for all --init_object names
         rgb, label, station, _ = scene_frame(_load(args), perception)
         for name in args.init_object:
             if name not in station.world.objects:

@@ -66,11 +66,11 @@ def show_attention(scenario, *, attention: Path, out: Path, meshcat=None) -> Pat
     probability as opacity)."""
     from drake_objattn.attention.evaluate import scene_frame
     from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.simulate import write_png
-    from drake_objattn.systems.perception import Perception
 
     model = load_attention(attention)
-    rgb, _, station, hypotheses = scene_frame(scenario, Perception())
+    rgb, _, station, hypotheses = scene_frame(scenario, perception_for(model))
     _, _, _, probs = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes())
     path = write_png(out, draw_attention(rgb, hypotheses.boxes, probs))
     if meshcat is not None:

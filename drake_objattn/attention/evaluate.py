@@ -41,13 +41,13 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
     from tqdm import tqdm
 
     from drake_objattn.attention.model import load_attention
-    from drake_objattn.systems.perception import Perception
+    from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.tasks.collect_demos import episode_scenario, gt_boxes_from_label
 
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r} must be > 0")
     model = load_attention(attention_path)
-    perception = perception or Perception()
+    perception = perception or perception_for(model)
     m = model.config.num_vectors
     if targets is None:
         targets = [o.name for o in scenario.objects if o.role == "target"][:m]

@@ -9,6 +9,7 @@ entropy term makes p(o|w_j) peaky (attention/model.py).
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -33,15 +34,52 @@ def dataset_from_demos(paths) -> tuple:
             state = robot_state(episode)
             for t, hypotheses in enumerate(episode.hypotheses):
                 frames.append((hypotheses, state[t], episode.next_ee_displacement[t]))
-    return AttentionDataset.from_frames(frames, feature_dim=112), sets
+    specs = {json.dumps(demo_featurizer_spec(s), sort_keys=True) for s in sets}
+    if len(specs) > 1:
+        raise ValueError(f"the demo files {[str(s.path) for s in sets]} were featurized "
+                         f"differently ({sorted(specs)}); collect them with one f(o)")
+    dim = sets[0].episodes[0].feature_dim if sets and sets[0].episodes else None
+    return AttentionDataset.from_frames(frames, feature_dim=dim), sets
 
 
-def feature_of_box(rgb: np.ndarray, box, *, perception=None) -> np.ndarray:
-    """f(o) of one box of an RGB image (the init-from-one-crop feature), in
-    the same shared mode and stage the running system uses."""
-    from drake_objattn.systems.perception import Perception
+def demo_featurizer_spec(demos) -> dict:
+    """The f(o) a demo file was recorded with (files from before it was
+    recorded used the stride-16 shared f(o))."""
+    from drake_objattn.systems.perception import LEGACY_FEATURIZER_SPEC
 
-    perception = perception or Perception()
+    return dict(demos.env_meta.get("featurizer") or LEGACY_FEATURIZER_SPEC)
+
+
+def attention_featurizer_spec(model) -> dict:
+    """The f(o) an attention file was trained on (legacy files: stride-16 shared)."""
+    from drake_objattn.systems.perception import LEGACY_FEATURIZER_SPEC
+
+    return dict(model.extra.get("featurizer") or LEGACY_FEATURIZER_SPEC)
+
+
+def perception_for(model, *, base=None):
+    """Perception whose f(o) is the one the attention `model` was trained on."""
+    from drake_objattn.systems.perception import Perception, config_for_spec
+
+    return Perception(config_for_spec(attention_featurizer_spec(model), base))
+
+
+def perception_for_demos(demo_paths):
+    """Perception whose f(o) is the one the demo files were recorded with."""
+    from drake_objattn.attention.demos import read_demos
+    from drake_objattn.systems.perception import Perception, config_for_spec
+
+    specs = {json.dumps(demo_featurizer_spec(read_demos(p, load_rgb=False)), sort_keys=True)
+             for p in demo_paths}
+    if len(specs) != 1:
+        raise ValueError(f"the demo files {[str(p) for p in demo_paths]} were featurized "
+                         f"differently ({sorted(specs)}); collect them with one f(o)")
+    return Perception(config_for_spec(json.loads(specs.pop())))
+
+
+def feature_of_box(rgb: np.ndarray, box, *, perception) -> np.ndarray:
+    """f(o) of one box of an RGB image (the init-from-one-crop feature), with
+    the f(o) of `perception` (the demonstrations' own: `perception_for_demos`)."""
     box = np.asarray(box, dtype=np.float32).reshape(1, 4)
     maps = perception.backbone_maps(rgb)
     return perception.featurize(rgb, box, maps)[0]
@@ -76,6 +114,10 @@ def train_attention_from_demos(
     start = time.perf_counter()
     dataset, sets = dataset_from_demos(demo_paths)
     init_model = load_attention(init) if init is not None else None
+    spec = demo_featurizer_spec(sets[0])
+    if init_model is not None and attention_featurizer_spec(init_model) != spec:
+        raise ValueError(f"--init {init} was trained on f(o) {attention_featurizer_spec(init_model)}"
+                         f", the demos were featurized with {spec}")
     if init_model is not None and init_model.config.num_vectors != vectors:
         raise ValueError(f"--init {init} has {init_model.config.num_vectors} vectors, "
                          f"--vectors is {vectors}")
@@ -93,6 +135,7 @@ def train_attention_from_demos(
         "frames": len(dataset),
         "vectors": vectors,
         "vector_names": list(names),
+        "featurizer": spec,
         "seed": seed,
         "finetuned_from": str(init) if init else None,
         "train_s": round(time.perf_counter() - start, 1),

@@ -111,7 +111,8 @@ IMAGENET_CAT_CLASSES: dict[int, str] = {
 #: Union of the small tables above (not a full label map).
 IMAGENET_CLASS_NAMES: dict[int, str] = {**IMAGENET_MUG_CLASSES, **IMAGENET_CAT_CLASSES}
 
-_NUM_CLASSES = 1000
+#: ImageNet-1k classes (the classifier's logits).
+NUM_CLASSES = 1000
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -296,8 +297,8 @@ def classify(
     """
     if isinstance(size, bool) or not isinstance(size, int) or size < 32:
         raise ValueError(f"size must be an int >= 32, got {size!r}")
-    if isinstance(topk, bool) or not isinstance(topk, int) or not 1 <= topk <= _NUM_CLASSES:
-        raise ValueError(f"topk must be an int in [1, {_NUM_CLASSES}], got {topk!r}")
+    if isinstance(topk, bool) or not isinstance(topk, int) or not 1 <= topk <= NUM_CLASSES:
+        raise ValueError(f"topk must be an int in [1, {NUM_CLASSES}], got {topk!r}")
     if isinstance(rgb_uint8, np.ndarray) and rgb_uint8.ndim != 3:
         raise ValueError(
             f"classify expects a single (H, W, 3) image, got shape {rgb_uint8.shape}"

@@ -68,6 +68,7 @@ this automatically).  Default: ``(16,)``, shared.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -78,6 +79,8 @@ from torch import nn
 
 from drake_objattn.perception.backbone import (
     FEATURE_STAGE_INFO,
+    HEAD_CHANNELS,
+    NUM_CLASSES,
     _check_stage_keys,
     feature_stages,
     preprocess_rgb,
@@ -90,10 +93,13 @@ __all__ = [
     "FeatureExtractor",
     "roi_mean_pool",
     "grow_box",
+    "context_crops",
     "validate_rgb",
 ]
 
-MODES = ("crop", "shared")
+MODES = ("crop", "shared", "context")
+#: Context mode outputs: the pooled 1280-d head ("head") or the 1000 ImageNet logits.
+CONTEXT_OUTPUTS = {"head": HEAD_CHANNELS, "logits": NUM_CLASSES}
 _STAGE_ORDER = list(FEATURE_STAGE_INFO)
 #: Boxes may exceed the image by this much (float32 rounding) before it is an error.
 _BOUNDS_TOL = 1e-3
@@ -107,8 +113,10 @@ class FeaturizerConfig:
         stages: keys of :data:`~drake_objattn.perception.backbone.FEATURE_STAGE_INFO`
             to pool (2, 4, 8, 16, 32, "head"); several -> per-stage L2 norm,
             concatenation, L2 norm.  Default (16,): see the module docstring.
-        mode: "shared" (one pass per frame + ROI mean pool) or "crop" (one
-            pass per box crop).
+        mode: "shared" (one pass per frame + ROI mean pool), "crop" (one
+            pass per box crop) or "context" (square context crops through the
+            whole network, batched; ``stages`` is ("head",) for the pooled
+            1280-d head or ("logits",) for the 1000 ImageNet logits).
         min_crop_side: crop mode grows each box to at least this many pixels
             per side (centred, shifted/clipped to stay in the image).
         input_scale: shared mode resizes the frame by this factor before the
@@ -122,6 +130,8 @@ class FeaturizerConfig:
             caller must also convert the model
             (``model.to(memory_format=torch.channels_last)``) for a speed-up.
         bf16: run the backbone under ``torch.autocast("cpu", torch.bfloat16)``.
+        context: context mode only: the square crop's side over the box's
+            longer side (the crop is centred on the box, zero outside the image).
     """
 
     stages: tuple = (16,)
@@ -131,9 +141,22 @@ class FeaturizerConfig:
     crop_size: int | None = None
     channels_last: bool = False
     bf16: bool = False
+    context: float = 1.3
 
     def __post_init__(self):
-        object.__setattr__(self, "stages", _check_stage_keys(self.stages, "stages"))
+        if self.mode == "context":
+            stages = tuple(self.stages) if not isinstance(self.stages, str) else (self.stages,)
+            if len(stages) != 1 or stages[0] not in CONTEXT_OUTPUTS:
+                raise ValueError(f"stages={self.stages!r}: context mode takes one of "
+                                 f"{[(k,) for k in CONTEXT_OUTPUTS]}")
+            object.__setattr__(self, "stages", stages)
+            if self.crop_size is None:
+                object.__setattr__(self, "crop_size", 128)
+            if not (isinstance(self.context, (int, float)) and not isinstance(self.context, bool)
+                    and math.isfinite(self.context) and 1.0 <= self.context <= 4.0):
+                raise ValueError(f"context={self.context!r} must be a number in [1, 4]")
+        else:
+            object.__setattr__(self, "stages", _check_stage_keys(self.stages, "stages"))
         if len(set(self.stages)) != len(self.stages):
             raise ValueError(f"stages={self.stages!r} contains duplicates")
         if self.mode not in MODES:
@@ -153,6 +176,8 @@ class FeaturizerConfig:
 
     @property
     def feature_dim(self) -> int:
+        if self.mode == "context":
+            return CONTEXT_OUTPUTS[self.stages[0]]
         return int(sum(FEATURE_STAGE_INFO[k][0] for k in self.stages))
 
 
@@ -305,7 +330,6 @@ class FeatureExtractor:
             raise TypeError(f"config must be a FeaturizerConfig, got {type(config).__name__}")
         self.model = model
         self.config = config
-        self._deepest = max(config.stages, key=_STAGE_ORDER.index)
 
     @property
     def feature_dim(self) -> int:
@@ -373,6 +397,8 @@ class FeatureExtractor:
             return np.zeros((0, self.feature_dim), np.float32)
         if cfg.mode == "shared":
             pooled = self._shared(rgb, b, feature_maps)
+        elif cfg.mode == "context":
+            pooled = self._context(rgb, b)
         else:
             pooled = self._crop(rgb, b)
         return np.ascontiguousarray(self._combine(pooled).numpy(), dtype=np.float32)
@@ -453,6 +479,43 @@ class FeatureExtractor:
             for k in cfg.stages:
                 pooled[k].append(maps[k].mean(dim=(2, 3)))
         return {k: torch.cat(v, dim=0) for k, v in pooled.items()}
+
+
+    def _context(self, rgb: np.ndarray, b: np.ndarray) -> dict:
+        cfg = self.config
+        x = preprocess_rgb(context_crops(rgb, b, cfg.crop_size, cfg.context))
+        if cfg.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        if self.model.training:
+            self.model.eval()
+        with torch.inference_mode():
+            autocast = (torch.autocast("cpu", dtype=torch.bfloat16) if cfg.bf16
+                        else contextlib.nullcontext())
+            with autocast:
+                pooled = self.model.extract_features(x).float().mean(dim=(2, 3))
+                if cfg.stages[0] == "logits":
+                    pooled = self.model._fc(pooled)
+        key = cfg.stages[0]
+        return {key: pooled.float()}
+
+
+def context_crops(rgb: np.ndarray, boxes, size: int, context: float = 1.3) -> np.ndarray:
+    """(N, size, size, 3) uint8: for each pixel xyxy box, the square of side
+    ``context`` x its longer side around its centre, resized to ``size`` px
+    (bilinear; zero outside the image). The context lets a network see the
+    object whole and upright at about the scale ImageNet photographs show it."""
+    import cv2
+
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    out = np.zeros((len(boxes), size, size, 3), np.uint8)
+    src = np.ascontiguousarray(rgb)
+    for i, (x0, y0, x1, y1) in enumerate(boxes):
+        s = size / (max(x1 - x0, y1 - y0) * context)
+        M = np.array([[s, 0.0, size / 2 - s * (x0 + x1) / 2],
+                      [0.0, s, size / 2 - s * (y0 + y1) / 2]])
+        out[i] = cv2.warpAffine(src, M, (size, size), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return out
 
 
 def _resize_to(rgb: np.ndarray, size: int) -> np.ndarray:

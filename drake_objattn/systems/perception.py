@@ -38,14 +38,46 @@ class PerceptionConfig:
     # f(o): EfficientNet-Lite0 stages pooled (16 = the 112-channel stride-16
     # map the proposer already computes; see perception/featurizer.py).
     feature_stages: list = dataclasses.field(default_factory=lambda: [16])
-    # shared (pool the frame's map) or crop (one backbone pass per box).
+    # shared (pool the frame's map), crop (one backbone pass per box) or
+    # context (square context crops of every box through the whole network:
+    # f(o) that carries the category, see benchmarks/category.py).
     feature_mode: str = "shared"
+    # context mode: crops resized to this many pixels ...
+    feature_crop_size: int = 128
+    # ... around a square of this many times the box's longer side.
+    feature_context: float = 1.3
     # torch threads for the backbone (2 gave no gain over 1 with bf16 here).
     num_threads: int = 1
     # Run the backbone in bfloat16 with channels-last tensors: about 2x faster
     # here (a CPU with AMX; bf16 alone, without channels-last, is slower);
     # features agree with fp32 to cos >= 0.998 (benchmarks/perception.py).
     bf16: bool = True
+
+
+def featurizer_spec(config: PerceptionConfig) -> dict:
+    """The fields of `config` that define f(o) (plain types, for JSON and torch files)."""
+    spec = {"mode": config.feature_mode, "stages": list(config.feature_stages)}
+    if config.feature_mode == "context":
+        spec.update(crop_size=int(config.feature_crop_size), context=float(config.feature_context))
+    return spec
+
+
+#: f(o) of the files written before the spec was recorded (stride-16 map, shared mode).
+LEGACY_FEATURIZER_SPEC = {"mode": "shared", "stages": [16]}
+
+
+def config_for_spec(spec: dict | None, base: PerceptionConfig | None = None) -> PerceptionConfig:
+    """A PerceptionConfig whose f(o) is `spec` (None: the legacy stride-16 f(o))."""
+    spec = dict(LEGACY_FEATURIZER_SPEC if spec is None else spec)
+    base = base or PerceptionConfig()
+    fields = {"feature_mode": spec.pop("mode"), "feature_stages": list(spec.pop("stages"))}
+    if "crop_size" in spec:
+        fields["feature_crop_size"] = int(spec.pop("crop_size"))
+    if "context" in spec:
+        fields["feature_context"] = float(spec.pop("context"))
+    if spec:
+        raise ValueError(f"featurizer spec has unknown keys {sorted(spec)}")
+    return dataclasses.replace(base, **fields)
 
 
 class Perception:
@@ -67,9 +99,15 @@ class Perception:
         self.proposal_net = load_proposal_net(weights)
         self.proposal_net.config = dataclasses.replace(
             self.proposal_net.config, top_n=300, min_score=config.min_score, nms_iou=0.95)
+        context = config.feature_mode == "context"
         self.featurizer = FeatureExtractor(self.backbone, FeaturizerConfig(
             stages=tuple(config.feature_stages), mode=config.feature_mode,
-            channels_last=config.bf16, bf16=config.bf16))
+            crop_size=config.feature_crop_size if context else None,
+            context=config.feature_context, channels_last=config.bf16, bf16=config.bf16))
+
+    def featurizer_spec(self) -> dict:
+        """What f(o) is, as recorded in demonstrations and attention files."""
+        return featurizer_spec(self.config)
 
     @property
     def feature_dim(self) -> int:

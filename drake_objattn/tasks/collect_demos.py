@@ -205,6 +205,7 @@ def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=Non
     bar.close()
     write_demos(out, episodes, scenario_text=scenario_text, seed=int(scenario.random_seed),
                 code_version=__version__, env_meta={"task": scenario.task,
-                                                    "control_dt": CONTROL_DT})
+                                                    "control_dt": CONTROL_DT,
+                                                    "featurizer": perception.featurizer_spec()})
     return {"demos": len(episodes), "skipped": skipped, "out": str(out),
             "steps_per_demo": int(len(episodes[0].q))}

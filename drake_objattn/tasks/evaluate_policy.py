@@ -81,8 +81,8 @@ def _models(policy_path, attention_path, policy=None):
     """(policy, attention model, perception), loaded once per process
     (`policy`: the already loaded policy file, to reuse)."""
     from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.gps.policy_net import load_policy
-    from drake_objattn.systems.perception import Perception
 
     key = (policy_path, attention_path)
     if key not in _MODELS:
@@ -90,7 +90,8 @@ def _models(policy_path, attention_path, policy=None):
         if attention_path is None:
             _MODELS[key] = (policy, None, None)
         else:
-            _MODELS[key] = (policy, load_attention(attention_path), Perception())
+            attention = load_attention(attention_path)
+            _MODELS[key] = (policy, attention, perception_for(attention))
     return _MODELS[key]
 
 

@@ -30,9 +30,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     from tqdm import tqdm
 
     from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, save_policy
-    from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.pour.gps import PourGpsProblem
     from drake_objattn.torch_io import save_payload, torch_load
 
@@ -44,7 +44,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     start = time.perf_counter()
     attention_model = load_attention(attention) if attention is not None else None
     if attention_model is not None:
-        perception = perception or Perception()
+        perception = perception or perception_for(attention_model)
     problem = PourGpsProblem(scenario, num_conditions=conditions, perception=perception,
                              attention_model=attention_model, progress=progress)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
