@@ -1,125 +1,52 @@
-"""Triangle meshes built procedurally with numpy, and a Wavefront OBJ writer.
+"""Triangle meshes as ``trimesh.Trimesh``: construction, normals, transforms,
+merging and OBJ / GLB export.
 
-Everything here is pure numpy (+ cv2 for writing PNG textures); nothing
-imports pydrake.  Conventions:
+A mesh here is a ``trimesh.Trimesh`` built with ``process=False`` (vertex
+order kept, nothing merged) that carries explicit per-vertex normals
+(``mesh.vertex_normals``) and per-vertex UVs (``mesh.visual.uv``).  Vertices
+are duplicated along creases and texture seams, so that every vertex has
+exactly one normal and one UV.  Conventions:
 
-* Meshes are triangle soups with *per-vertex* normals and optional per-vertex
-  UVs.  Vertices are duplicated along creases and texture seams, so that every
-  vertex has exactly one normal and one UV.
-* Triangles are wound counter-clockwise when seen from the side their normals
+* Triangles are wound counter-clockwise seen from the side their normals
   point to (the outside of a closed solid).
-* UVs follow the OBJ convention: ``u`` grows to the right of the image and
-  ``v = 0`` is the *bottom* row of the image, ``v = 1`` the top row.  A numpy
-  texture ``img`` (row 0 = top) is therefore sampled at
-  ``img[round((1 - v) * (H - 1)), round(u * (W - 1))]``.
-* Angles are radians; ``rpy`` follows Drake: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+* UVs follow the OBJ convention: ``v = 0`` is the *bottom* row of the image.
+* ``rpy`` follows Drake: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+
+The procedural surfaces themselves (revolved profiles, tubes, spheres,
+prisms) are in :mod:`drake_objattn.world.profiles`.
 """
 
 from __future__ import annotations
 
+import io
 import os
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import trimesh
+from trimesh.visual import TextureVisuals
+from trimesh.visual.material import SimpleMaterial
 
 from drake_objattn.atomic_io import atomic_write
 
 __all__ = [
-    "TriMesh",
     "ObjPaths",
+    "make_mesh",
     "rpy_to_matrix",
     "compute_vertex_normals",
-    "revolve_profile",
-    "torus_arc",
-    "uv_sphere",
-    "box",
-    "cylinder",
-    "cone",
-    "capsule",
-    "extrude_polygon",
     "merge",
     "transform",
     "set_uvs",
     "write_obj",
+    "write_glb",
 ]
 
-_EPS = 1e-12
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
-
-
-@dataclass(frozen=True, eq=False)
-class TriMesh:
-    """An immutable triangle mesh with per-vertex normals and optional UVs.
-
-    Attributes:
-        vertices: (V, 3) float64 positions.
-        normals: (V, 3) float64 unit normals (normalised on construction).
-        faces: (F, 3) int64 vertex indices, counter-clockwise seen from outside.
-        uvs: (V, 2) float64 texture coordinates, or None.
-    """
-
-    vertices: np.ndarray
-    normals: np.ndarray
-    faces: np.ndarray
-    uvs: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        v = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
-        n = np.asarray(self.normals, dtype=np.float64).reshape(-1, 3)
-        f = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
-        if n.shape != v.shape:
-            raise ValueError(f"normals shape {n.shape} != vertices shape {v.shape}")
-        lengths = np.linalg.norm(n, axis=1)
-        if np.any(lengths < 1e-9):
-            bad = int(np.argmin(lengths))
-            raise ValueError(f"normal of vertex {bad} has zero length: {n[bad]!r}")
-        n = n / lengths[:, None]
-        if f.size and (f.min() < 0 or f.max() >= len(v)):
-            raise ValueError(
-                f"face indices must be in [0, {len(v)}), got [{f.min()}, {f.max()}]"
-            )
-        if not np.all(np.isfinite(v)):
-            raise ValueError("vertices contain non-finite values")
-        uv = None
-        if self.uvs is not None:
-            uv = np.asarray(self.uvs, dtype=np.float64).reshape(-1, 2)
-            if len(uv) != len(v):
-                raise ValueError(f"uvs has {len(uv)} rows, expected {len(v)}")
-        object.__setattr__(self, "vertices", _readonly(v))
-        object.__setattr__(self, "normals", _readonly(n))
-        object.__setattr__(self, "faces", _readonly(f))
-        object.__setattr__(self, "uvs", None if uv is None else _readonly(uv))
-
-    @property
-    def num_vertices(self) -> int:
-        """Number of vertices."""
-        return len(self.vertices)
-
-    @property
-    def num_faces(self) -> int:
-        """Number of triangles."""
-        return len(self.faces)
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Axis-aligned bounding box as ``(min_xyz, max_xyz)``."""
-        return self.vertices.min(axis=0), self.vertices.max(axis=0)
-
-    def face_normals(self) -> np.ndarray:
-        """Unnormalised geometric face normals (length = 2 * area), (F, 3)."""
-        p = self.vertices[self.faces]
-        return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-
-    def surface_area(self) -> float:
-        """Total triangle area."""
-        return float(0.5 * np.linalg.norm(self.face_normals(), axis=1).sum())
+# One material for every part, so trimesh.util.concatenate keeps the UVs as
+# they are (distinct materials would be packed into an atlas, remapping UVs).
+# Colour and texture are the object's, attached when the mesh is written.
+_PART_MATERIAL = SimpleMaterial(name="material_0")
 
 
 class ObjPaths(NamedTuple):
@@ -130,471 +57,101 @@ class ObjPaths(NamedTuple):
     texture: Path | None
 
 
-# --------------------------------------------------------------------------
-# Small geometry helpers
-# --------------------------------------------------------------------------
+def make_mesh(
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    faces: np.ndarray,
+    uvs: np.ndarray | None = None,
+) -> trimesh.Trimesh:
+    """A ``trimesh.Trimesh`` with the given per-vertex normals (normalised
+    here) and UVs, vertex order untouched.  Raises ValueError on malformed
+    input (shape mismatch, zero normals, bad face indices, non-finite
+    vertices)."""
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if n.shape != v.shape:
+        raise ValueError(f"normals shape {n.shape} != vertices shape {v.shape}")
+    lengths = np.linalg.norm(n, axis=1)
+    if np.any(lengths < 1e-9):
+        bad = int(np.argmin(lengths))
+        raise ValueError(f"normal of vertex {bad} has zero length: {n[bad]!r}")
+    if f.size and (f.min() < 0 or f.max() >= len(v)):
+        raise ValueError(f"face indices must be in [0, {len(v)}), got [{f.min()}, {f.max()}]")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("vertices contain non-finite values")
+    visual = None
+    if uvs is not None:
+        uv = np.asarray(uvs, dtype=np.float64).reshape(-1, 2)
+        if len(uv) != len(v):
+            raise ValueError(f"uvs has {len(uv)} rows, expected {len(v)}")
+        visual = TextureVisuals(uv=uv, material=_PART_MATERIAL)
+    return trimesh.Trimesh(
+        vertices=v, faces=f, vertex_normals=n / lengths[:, None], visual=visual, process=False
+    )
+
+
+def uvs_of(mesh: trimesh.Trimesh) -> np.ndarray | None:
+    """The (V, 2) UVs of ``mesh``, or None."""
+    uv = getattr(mesh.visual, "uv", None)
+    return None if uv is None else np.asarray(uv)
 
 
 def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
     """Rotation matrix ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (Drake convention)."""
     r, p, y = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
-def _normalize(a: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(a, axis=-1, keepdims=True)
-    return a / np.maximum(n, _EPS)
+    return trimesh.transformations.euler_matrix(r, p, y, "sxyz")[:3, :3]
 
 
 def compute_vertex_normals(
-    vertices: np.ndarray, faces: np.ndarray, *, weld_tol: float = 1e-9
+    vertices: np.ndarray, faces: np.ndarray, *, weld_digits: int = 9
 ) -> np.ndarray:
-    """Smooth area-weighted vertex normals.
+    """Smooth area-weighted vertex normals, seamless across duplicated vertices.
 
-    Vertices closer than ``weld_tol`` are treated as one (so UV seams and poles
-    get a shared, seamless normal).  Faces must be wound outward.
+    Vertices equal to ``weld_digits`` decimals are treated as one (UV seams and
+    poles get one shared normal).  Faces must be wound outward.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    key = np.round(v / weld_tol).astype(np.int64) if weld_tol > 0 else v
-    _, inverse = np.unique(key, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    _, inverse = trimesh.grouping.unique_rows(v, digits=weld_digits)
+    welded = inverse[f]
     p = v[f]
-    fn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    acc = np.zeros((inverse.max() + 1, 3))
-    for k in range(3):
-        np.add.at(acc, inverse[f[:, k]], fn)
-    out = acc[inverse]
-    lengths = np.linalg.norm(out, axis=1)
-    # Unreferenced or fully degenerate vertices: fall back to radial direction.
-    bad = lengths < 1e-15
+    area_weighted = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])  # |.| = 2 * area
+    summed = trimesh.geometry.index_sparse(int(inverse.max()) + 1, welded).dot(area_weighted)
+    out = summed[inverse]
+    # Unreferenced or fully degenerate vertices: fall back to the radial direction.
+    bad = np.linalg.norm(out, axis=1) < 1e-15
     if np.any(bad):
         out[bad] = v[bad] - v.mean(axis=0)
         out[bad & (np.linalg.norm(out, axis=1) < 1e-15)] = (0.0, 0.0, 1.0)
-    return _normalize(out)
+    return trimesh.util.unitize(out)
 
 
-def _grid_faces(rows: int, cols: int, *, offset: int = 0) -> np.ndarray:
-    """Faces of a (rows x cols) vertex grid, row-major; quads split in two.
+def merge(meshes: Sequence[trimesh.Trimesh], *, fill_uv: Sequence[float] = (0.0, 0.0)) -> trimesh.Trimesh:
+    """Concatenate meshes into one (``trimesh.util.concatenate``).
 
-    Winding: (i,j) -> (i,j+1) -> (i+1,j+1) is CCW when rows grow along the
-    surface's "up" tangent and columns along its "right" tangent with
-    right x up = outward.
-    """
-    i, j = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
-    a = (i * cols + j).ravel() + offset
-    b = a + 1
-    c = a + cols + 1
-    d = a + cols
-    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-
-
-def _drop_degenerate(mesh_v: np.ndarray, faces: np.ndarray, tol: float = 1e-16) -> np.ndarray:
-    p = mesh_v[faces]
-    area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    return faces[area2 > tol]
-
-
-# --------------------------------------------------------------------------
-# Surfaces of revolution
-# --------------------------------------------------------------------------
-
-
-def revolve_profile(
-    profile: Sequence[Sequence[float]],
-    *,
-    segments: int = 32,
-    crease_deg: float = 40.0,
-    v_coords: Sequence[float] | None = None,
-    smooth_normals: bool = False,
-) -> TriMesh:
-    """Revolve a 2D ``(r, z)`` polyline about the z axis.
-
-    The profile is traversed so that the *material is on the right-hand side*
-    of the direction of travel in the (r, z) plane, i.e. the outward normal of
-    a segment with direction (dr, dz) is (dz, -dr).  Examples:
-
-    * closed solid cylinder: ``[(0, 0), (R, 0), (R, H), (0, H)]``
-      (bottom disk outward, wall up, top disk inward to the axis);
-    * open cup with a wall: ``[(0, 0), (R, 0), (R, H), (R - w, H), (R - w, b), (0, b)]``
-      (outer profile up, rim, inner profile down, inner bottom).
-
-    Points with ``r == 0`` close the surface at the axis.  Interior profile
-    points where the segment direction turns by more than ``crease_deg`` get
-    split vertices (a sharp edge); otherwise normals are averaged (smooth).
-
-    Args:
-        profile: (N, 2) array of (r, z) points, N >= 2, r >= 0.
-        segments: number of angular subdivisions (>= 3).
-        crease_deg: angle threshold for sharp edges.
-        v_coords: optional per-profile-point texture v; default is normalised
-            arc length (0 at the first point, 1 at the last).
-        smooth_normals: recompute normals from the triangles instead
-            (useful after radial perturbation; ignores crease_deg).
-    """
-    prof = np.asarray(profile, dtype=np.float64)
-    if prof.ndim != 2 or prof.shape[1] != 2 or len(prof) < 2:
-        raise ValueError(f"profile must be (N>=2, 2) array of (r, z), got shape {prof.shape}")
-    if np.any(prof[:, 0] < -1e-12):
-        raise ValueError(f"profile radii must be >= 0, got min r={prof[:, 0].min()!r}")
-    if segments < 3:
-        raise ValueError(f"segments={segments!r} must be >= 3")
-    seg = np.diff(prof, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
-    if np.any(seg_len < 1e-12):
-        raise ValueError(f"profile has repeated consecutive points at index {int(np.argmin(seg_len))}")
-    if v_coords is None:
-        s = np.concatenate([[0.0], np.cumsum(seg_len)])
-        vcoord = s / s[-1]
-    else:
-        vcoord = np.asarray(v_coords, dtype=np.float64)
-        if vcoord.shape != (len(prof),):
-            raise ValueError(f"v_coords must have {len(prof)} entries, got {vcoord.shape}")
-    seg_n = np.stack([seg[:, 1], -seg[:, 0]], axis=1) / seg_len[:, None]
-
-    # Build rings: each ring is (r, z, nr, nz, v).  seg_rings[k] = (ring index
-    # at the start of segment k, ring index at its end).
-    rings: list[tuple[float, float, float, float, float]] = []
-    starts, ends = [], []
-    cos_crease = np.cos(np.deg2rad(crease_deg))
-    n_pts = len(prof)
-    for i in range(n_pts):
-        r, z = prof[i]
-        r = max(r, 0.0)
-        n_in = seg_n[i - 1] if i > 0 else None
-        n_out = seg_n[i] if i < n_pts - 1 else None
-        if n_in is None or n_out is None:
-            n = n_in if n_out is None else n_out
-            rings.append((r, z, n[0], n[1], vcoord[i]))
-            idx = len(rings) - 1
-            if n_in is not None:
-                ends.append(idx)
-            if n_out is not None:
-                starts.append(idx)
-            continue
-        if float(n_in @ n_out) >= cos_crease:
-            n = n_in + n_out
-            n = n / max(np.linalg.norm(n), _EPS)
-            rings.append((r, z, n[0], n[1], vcoord[i]))
-            ends.append(len(rings) - 1)
-            starts.append(len(rings) - 1)
-        else:
-            rings.append((r, z, n_in[0], n_in[1], vcoord[i]))
-            ends.append(len(rings) - 1)
-            rings.append((r, z, n_out[0], n_out[1], vcoord[i]))
-            starts.append(len(rings) - 1)
-
-    ring_arr = np.asarray(rings)
-    cols = segments + 1  # duplicate seam column for UVs
-    theta = np.linspace(0.0, 2.0 * np.pi, cols)
-    ct, st = np.cos(theta), np.sin(theta)
-    rr, zz, nr, nz, vv = (ring_arr[:, k][:, None] for k in range(5))
-    verts = np.stack([rr * ct, rr * st, np.repeat(zz, cols, axis=1)], -1).reshape(-1, 3)
-    norms = np.stack([nr * ct, nr * st, np.repeat(nz, cols, axis=1)], -1).reshape(-1, 3)
-    u = np.broadcast_to(theta / (2 * np.pi), (len(ring_arr), cols))
-    uvs = np.stack([u, np.repeat(vv, cols, axis=1)], -1).reshape(-1, 2)
-
-    faces = []
-    j = np.arange(segments)
-    for a_ring, b_ring in zip(starts, ends, strict=True):
-        a0 = a_ring * cols + j
-        a1 = a0 + 1
-        b0 = b_ring * cols + j
-        b1 = b0 + 1
-        faces.append(np.stack([a0, a1, b1], 1))
-        faces.append(np.stack([a0, b1, b0], 1))
-    f = _drop_degenerate(verts, np.concatenate(faces))
-    if smooth_normals:
-        norms = compute_vertex_normals(verts, f)
-    return TriMesh(verts, norms, f, uvs)
-
-
-def torus_arc(
-    major_radius: float,
-    minor_radius: float,
-    *,
-    arc_start: float = 0.0,
-    arc_end: float = 2.0 * np.pi,
-    major_segments: int = 32,
-    minor_segments: int = 16,
-    caps: bool = True,
-) -> TriMesh:
-    """A torus (or an arc of one) in the xy plane, centred at the origin.
-
-    The tube of radius ``minor_radius`` follows the circle of radius
-    ``major_radius`` from angle ``arc_start`` to ``arc_end`` (CCW about +z).
-    Open arcs get flat end caps when ``caps`` is true.  Rotate/translate the
-    result with :func:`transform` (e.g. ``rpy=(pi/2, 0, 0)`` for the xz plane,
-    as needed for a mug handle).
-    """
-    if not (0 < minor_radius < major_radius):
-        raise ValueError(
-            f"need 0 < minor_radius={minor_radius!r} < major_radius={major_radius!r}"
-        )
-    if arc_end <= arc_start:
-        raise ValueError(f"arc_end={arc_end!r} must be > arc_start={arc_start!r}")
-    full = arc_end - arc_start >= 2 * np.pi - 1e-9
-    phi = np.linspace(arc_start, arc_end, major_segments + 1)  # along the ring
-    psi = np.linspace(0.0, 2 * np.pi, minor_segments + 1)  # around the tube
-    P, S = np.meshgrid(phi, psi, indexing="ij")
-    radial = np.stack([np.cos(P), np.sin(P), np.zeros_like(P)], -1)
-    up = np.array([0.0, 0.0, 1.0])
-    n = np.cos(S)[..., None] * radial + np.sin(S)[..., None] * up
-    centre = major_radius * radial
-    v = centre + minor_radius * n
-    # Rows along phi ("right" = d/dphi is the tangent), columns along psi.
-    # d/dphi x d/dpsi points outward -> index (i, j) with rows=phi, cols=psi
-    # and CCW order (i,j),(i+1,j),(i+1,j+1) is outward; build accordingly.
-    rows, cols = P.shape
-    i, j = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
-    a = (i * cols + j).ravel()
-    b = a + cols
-    c = b + 1
-    d = a + 1
-    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-    uv = np.stack([(P - arc_start) / (arc_end - arc_start), S / (2 * np.pi)], -1)
-    mesh = TriMesh(v.reshape(-1, 3), n.reshape(-1, 3), faces, uv.reshape(-1, 2))
-    if full or not caps:
-        return mesh
-    pieces = [mesh]
-    for ang, sign in ((arc_start, -1.0), (arc_end, 1.0)):
-        tangent = np.array([-np.sin(ang), np.cos(ang), 0.0]) * sign
-        rad = np.array([np.cos(ang), np.sin(ang), 0.0])
-        c0 = major_radius * rad
-        ring = c0 + minor_radius * (np.cos(psi[:-1])[:, None] * rad + np.sin(psi[:-1])[:, None] * up)
-        verts = np.vstack([c0, ring])
-        m = len(ring)
-        k = np.arange(m)
-        cap_f = np.stack([np.zeros(m, int), 1 + k, 1 + (k + 1) % m], 1)
-        # Orient the fan to face along `tangent`.
-        p = verts[cap_f[0]]
-        if np.cross(p[1] - p[0], p[2] - p[0]) @ tangent < 0:
-            cap_f = cap_f[:, [0, 2, 1]]
-        cap_uv = np.full((m + 1, 2), 0.5)
-        pieces.append(TriMesh(verts, np.tile(tangent, (m + 1, 1)), cap_f, cap_uv))
-    return merge(pieces)
-
-
-def uv_sphere(
-    radius: float = 1.0,
-    *,
-    radii: Sequence[float] | None = None,
-    n_lat: int = 24,
-    n_lon: int = 48,
-    radial_fn: Callable[[np.ndarray], np.ndarray] | None = None,
-) -> TriMesh:
-    """A UV sphere / ellipsoid centred at the origin with poles on the z axis.
-
-    The surface point for unit direction ``d`` is
-    ``d * radii * (1 + radial_fn(d))`` where ``radii = radius * (1, 1, 1)``
-    unless given explicitly.  ``radial_fn`` maps an (N, 3) array of unit
-    directions to an (N,) array of relative radius offsets (e.g. noise for
-    fruit dimples); it must keep ``1 + radial_fn(d) > 0``.
-
-    Normals are recomputed from the (possibly deformed) surface and are
-    seamless across the UV seam and at the poles.  UVs: ``u`` = longitude/2pi,
-    ``v`` = 0 at the south pole, 1 at the north pole.
-    """
-    if n_lat < 2 or n_lon < 3:
-        raise ValueError(f"need n_lat >= 2 and n_lon >= 3, got {n_lat!r}, {n_lon!r}")
-    ax = np.full(3, float(radius)) if radii is None else np.asarray(radii, dtype=np.float64)
-    if ax.shape != (3,) or np.any(ax <= 0):
-        raise ValueError(f"radii must be 3 positive numbers, got {radii!r} (radius={radius!r})")
-    lat = np.linspace(-np.pi / 2, np.pi / 2, n_lat + 1)  # rows: south -> north
-    lon = np.linspace(0.0, 2 * np.pi, n_lon + 1)
-    LA, LO = np.meshgrid(lat, lon, indexing="ij")
-    d = np.stack([np.cos(LA) * np.cos(LO), np.cos(LA) * np.sin(LO), np.sin(LA)], -1).reshape(-1, 3)
-    # Snap pole directions exactly.
-    d[np.abs(d[:, 2]) > 1 - 1e-12, :2] = 0.0
-    d = _normalize(d)
-    scale = np.ones(len(d))
-    if radial_fn is not None:
-        off = np.asarray(radial_fn(d), dtype=np.float64).reshape(-1)
-        if off.shape != (len(d),):
-            raise ValueError(f"radial_fn returned shape {off.shape}, expected ({len(d)},)")
-        if np.any(1 + off <= 0):
-            raise ValueError(f"radial_fn makes the radius non-positive (min offset {off.min()!r})")
-        scale = 1 + off
-    v = d * ax * scale[:, None]
-    # Rows go up (north), columns go east (+lon).  east x north = outward, so
-    # (i,j) -> (i,j+1) -> (i+1,j+1) is CCW from outside.
-    faces = _drop_degenerate(v, _grid_faces(n_lat + 1, n_lon + 1))
-    normals = compute_vertex_normals(v, faces)
-    uv = np.stack([LO / (2 * np.pi), (LA + np.pi / 2) / np.pi], -1).reshape(-1, 2)
-    return TriMesh(v, normals, faces, uv)
-
-
-# --------------------------------------------------------------------------
-# Primitive solids
-# --------------------------------------------------------------------------
-
-
-def box(size: Sequence[float], *, center: Sequence[float] = (0.0, 0.0, 0.0)) -> TriMesh:
-    """Axis-aligned box with flat-shaded faces (24 vertices, 12 triangles).
-
-    Each face maps the full [0, 1]^2 UV square.
-    """
-    s = np.asarray(size, dtype=np.float64)
-    if s.shape != (3,) or np.any(s <= 0):
-        raise ValueError(f"box size must be 3 positive numbers, got {size!r}")
-    h = s / 2
-    verts, norms, faces, uvs = [], [], [], []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            n = np.zeros(3)
-            n[axis] = sign
-            # Two tangents (t1, t2) with t1 x t2 = n.
-            t1 = np.zeros(3)
-            t1[(axis + 1) % 3] = 1.0
-            t2 = np.cross(n, t1)
-            base = len(verts)
-            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                verts.append(n * h + a * t1 * h + b * t2 * h)
-                norms.append(n)
-                uvs.append(((a + 1) / 2, (b + 1) / 2))
-            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    v = np.asarray(verts) + np.asarray(center, dtype=np.float64)
-    return TriMesh(v, norms, faces, uvs)
-
-
-def cylinder(
-    radius: float, length: float, *, segments: int = 32, center: Sequence[float] = (0.0, 0.0, 0.0)
-) -> TriMesh:
-    """Closed solid cylinder with axis along z, centred at ``center``."""
-    if radius <= 0 or length <= 0:
-        raise ValueError(f"cylinder needs radius={radius!r} > 0 and length={length!r} > 0")
-    h = length / 2
-    m = revolve_profile([(0, -h), (radius, -h), (radius, h), (0, h)], segments=segments)
-    return transform(m, xyz=center)
-
-
-def cone(
-    radius: float, length: float, *, segments: int = 32, center: Sequence[float] = (0.0, 0.0, 0.0)
-) -> TriMesh:
-    """Closed cone, axis along z, base at ``z = -length/2``, apex at ``+length/2``."""
-    if radius <= 0 or length <= 0:
-        raise ValueError(f"cone needs radius={radius!r} > 0 and length={length!r} > 0")
-    h = length / 2
-    m = revolve_profile([(0, -h), (radius, -h), (0, h)], segments=segments)
-    return transform(m, xyz=center)
-
-
-def capsule(
-    radius: float,
-    length: float,
-    *,
-    segments: int = 32,
-    cap_rings: int = 8,
-    center: Sequence[float] = (0.0, 0.0, 0.0),
-) -> TriMesh:
-    """Capsule along z: a cylinder of ``length`` plus two hemispherical caps.
-
-    Total extent along z is ``length + 2 * radius``.
-    """
-    if radius <= 0 or length < 0:
-        raise ValueError(f"capsule needs radius={radius!r} > 0 and length={length!r} >= 0")
-    h = length / 2
-    a = np.linspace(-np.pi / 2, 0, cap_rings + 1)
-    lower = np.stack([radius * np.cos(a), -h + radius * np.sin(a)], 1)
-    upper = np.stack([radius * np.cos(-a[::-1]), h + radius * np.sin(-a[::-1])], 1)
-    prof = np.vstack([lower, upper[1:] if length == 0 else upper])
-    prof[0, 0] = prof[-1, 0] = 0.0
-    m = revolve_profile(prof, segments=segments, crease_deg=89.0)
-    return transform(m, xyz=center)
-
-
-def extrude_polygon(
-    polygon_xy: Sequence[Sequence[float]], height: float, *, z0: float = 0.0
-) -> TriMesh:
-    """Prism: extrude a simple *convex* 2D polygon along +z from ``z0``.
-
-    The polygon may be given in either orientation.  Side faces are flat
-    shaded; caps are triangulated as fans (hence convexity is required).
-    """
-    poly = np.asarray(polygon_xy, dtype=np.float64)
-    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
-        raise ValueError(f"polygon must be (N>=3, 2), got shape {poly.shape}")
-    if height <= 0:
-        raise ValueError(f"height={height!r} must be > 0")
-    area2 = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
-    if abs(area2) < 1e-15:
-        raise ValueError("polygon has zero area")
-    if area2 < 0:
-        poly = poly[::-1]
-    n = len(poly)
-    verts, norms, faces, uvs = [], [], [], []
-    lo, hi = z0, z0 + height
-    span = np.ptp(poly, axis=0).max()
-    for z, nz in ((lo, -1.0), (hi, 1.0)):
-        base = len(verts)
-        for p in poly:
-            verts.append((p[0], p[1], z))
-            norms.append((0, 0, nz))
-            uvs.append(tuple((p - poly.min(axis=0)) / span))
-        for k in range(1, n - 1):
-            tri = (base, base + k, base + k + 1) if nz > 0 else (base, base + k + 1, base + k)
-            faces.append(tri)
-    perim = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(np.vstack([poly, poly[:1]]), axis=0), axis=1))])
-    perim /= perim[-1]
-    for k in range(n):
-        p0, p1 = poly[k], poly[(k + 1) % n]
-        e = p1 - p0
-        nrm = np.array([e[1], -e[0], 0.0])
-        nrm /= np.linalg.norm(nrm)
-        base = len(verts)
-        verts += [(p0[0], p0[1], lo), (p1[0], p1[1], lo), (p1[0], p1[1], hi), (p0[0], p0[1], hi)]
-        norms += [nrm] * 4
-        uvs += [(perim[k], 0), (perim[k + 1], 0), (perim[k + 1], 1), (perim[k], 1)]
-        faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    return TriMesh(verts, norms, faces, uvs)
-
-
-# --------------------------------------------------------------------------
-# Combining and transforming
-# --------------------------------------------------------------------------
-
-
-def merge(meshes: Sequence[TriMesh], *, fill_uv: Sequence[float] = (0.0, 0.0)) -> TriMesh:
-    """Concatenate meshes into one.
-
-    UVs are kept if any input has them; inputs without UVs get ``fill_uv``.
+    Inputs without UVs get ``fill_uv`` when any input has UVs.
     """
     meshes = list(meshes)
     if not meshes:
         raise ValueError("merge() needs at least one mesh")
-    any_uv = any(m.uvs is not None for m in meshes)
-    verts, norms, faces, uvs = [], [], [], []
-    offset = 0
-    for m in meshes:
-        verts.append(m.vertices)
-        norms.append(m.normals)
-        faces.append(m.faces + offset)
-        if any_uv:
-            uvs.append(m.uvs if m.uvs is not None else np.tile(np.asarray(fill_uv, float), (m.num_vertices, 1)))
-        offset += m.num_vertices
-    return TriMesh(
-        np.vstack(verts), np.vstack(norms), np.vstack(faces), np.vstack(uvs) if any_uv else None
-    )
+    if any(uvs_of(m) is not None for m in meshes):
+        meshes = [m if uvs_of(m) is not None else set_uvs(m, fill_uv) for m in meshes]
+    return trimesh.util.concatenate(meshes)
 
 
 def transform(
-    mesh: TriMesh,
+    mesh: trimesh.Trimesh,
     *,
     xyz: Sequence[float] = (0.0, 0.0, 0.0),
     rpy: Sequence[float] | None = None,
     rotation: np.ndarray | None = None,
     scale: float | Sequence[float] | None = None,
-) -> TriMesh:
-    """Return ``mesh`` scaled, then rotated, then translated.
-
-    ``p' = R @ (S * p) + xyz``.  Give the rotation either as ``rpy`` or as a
-    3x3 ``rotation`` matrix (not both).  Normals use the inverse transpose so
-    non-uniform scaling stays correct; a mirroring scale flips the winding.
-    """
+) -> trimesh.Trimesh:
+    """A copy of ``mesh`` scaled, then rotated, then translated:
+    ``p' = R @ (S * p) + xyz``.  Give the rotation as ``rpy`` or as a 3x3
+    ``rotation`` (not both).  trimesh transforms the normals (adjugate) and
+    flips the winding of a mirroring transform."""
     if rpy is not None and rotation is not None:
         raise ValueError("give either rpy or rotation, not both")
     R = rpy_to_matrix(rpy) if rpy is not None else (np.eye(3) if rotation is None else np.asarray(rotation, float))
@@ -603,83 +160,99 @@ def transform(
     s = np.ones(3) if scale is None else np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,))
     if np.any(s == 0):
         raise ValueError(f"scale={scale!r} must be non-zero")
-    v = (mesh.vertices * s) @ R.T + np.asarray(xyz, dtype=np.float64)
-    n = (mesh.normals / s) @ R.T
-    f = mesh.faces
-    if np.prod(np.sign(s)) * np.linalg.det(R) < 0:
-        f = f[:, [0, 2, 1]]
-    return TriMesh(v, n, f, mesh.uvs)
+    matrix = np.eye(4)
+    matrix[:3, :3] = R * s  # == R @ diag(s)
+    matrix[:3, 3] = np.asarray(xyz, dtype=np.float64)
+    return mesh.copy(include_cache=True).apply_transform(matrix)
 
 
-def set_uvs(mesh: TriMesh, uvs: np.ndarray | Sequence[float]) -> TriMesh:
-    """Return a copy of ``mesh`` with new UVs (an (V, 2) array or one (u, v) pair)."""
+def set_uvs(mesh: trimesh.Trimesh, uvs: np.ndarray | Sequence[float]) -> trimesh.Trimesh:
+    """A copy of ``mesh`` with new UVs (an (V, 2) array or one (u, v) pair)."""
     uv = np.asarray(uvs, dtype=np.float64)
     if uv.shape == (2,):
-        uv = np.tile(uv, (mesh.num_vertices, 1))
-    return TriMesh(mesh.vertices, mesh.normals, mesh.faces, uv)
+        uv = np.tile(uv, (len(mesh.vertices), 1))
+    return make_mesh(mesh.vertices, mesh.vertex_normals, mesh.faces, uv)
 
 
 # --------------------------------------------------------------------------
-# OBJ output
+# Export
 # --------------------------------------------------------------------------
 
+# Precision of the OBJ text: positions to 7 significant digits, normals and
+# UVs to 6 decimals.  The arrays are rounded to it before trimesh writes them
+# (with enough digits to print the rounded values exactly), which keeps the
+# files -- and Drake's renders of them -- as they have always been.
+_OBJ_DIGITS = 12
 
-def _fmt_rows(prefix: str, rows: np.ndarray, fmt: str) -> str:
-    if len(rows) == 0:
-        return ""
-    line = prefix + " " + " ".join([fmt] * rows.shape[1]) + "\n"
-    return "".join(line % tuple(r) for r in rows.tolist())
+
+def _rounded(a: np.ndarray, fmt: str) -> np.ndarray:
+    """``a`` rounded as ``fmt % x`` prints it (e.g. ``"%.7g"``)."""
+    return np.char.mod(fmt, np.asarray(a, dtype=np.float64)).astype(np.float64)
+
+
+def _check_colour(rgba) -> np.ndarray:
+    color = np.asarray((0.8, 0.8, 0.8, 1.0) if rgba is None else rgba, dtype=np.float64)
+    if color.shape == (3,):
+        color = np.append(color, 1.0)
+    if color.shape != (4,) or np.any(color < 0) or np.any(color > 1):
+        raise ValueError(f"rgba={rgba!r} must be 3 or 4 floats in [0, 1]")
+    return color
+
+
+def _check_texture(mesh: trimesh.Trimesh, texture) -> np.ndarray | None:
+    if texture is None:
+        return None
+    tex = np.asarray(texture)
+    if tex.ndim != 3 or tex.shape[2] != 3 or tex.dtype != np.uint8:
+        raise ValueError(
+            f"texture must be an (H, W, 3) uint8 RGB array, got shape {tex.shape} dtype {tex.dtype}"
+        )
+    if uvs_of(mesh) is None:
+        raise ValueError("a texture was given but the mesh has no uvs")
+    return tex
 
 
 def write_obj(
-    mesh: TriMesh,
+    mesh: trimesh.Trimesh,
     path: str | os.PathLike,
     *,
     texture: np.ndarray | None = None,
     rgba: Sequence[float] | None = None,
     material_name: str = "material_0",
 ) -> ObjPaths:
-    """Write ``mesh`` as ``<path>`` (.obj) + ``<stem>.mtl`` (+ ``<stem>.png``).
+    """Write ``mesh`` as ``<path>`` (.obj, with ``vn`` and ``vt``) +
+    ``<stem>.mtl`` (+ ``<stem>.png``), the OBJ text by trimesh.
 
     Args:
         mesh: the mesh; must have UVs if ``texture`` is given.
         path: output OBJ path (parent directories are created).
-        texture: optional (H, W, 3) uint8 **RGB** image; written as PNG and
-            referenced with ``map_Kd``.  When given, ``Kd`` is white so the
-            texture colours are not tinted.
+        texture: optional (H, W, 3) uint8 **RGB** image, written as PNG and
+            referenced with ``map_Kd``; ``Kd`` is then white (no tint).
         rgba: diffuse colour (floats in [0, 1]); default light grey.  Its alpha
             becomes the MTL ``d``.
         material_name: name used by ``newmtl``/``usemtl``.
 
-    All files are written atomically; the PNG and MTL before the OBJ, so an
-    existing OBJ always refers to complete companions.
+    The MTL is written here rather than by trimesh, whose materials keep
+    colours as 8-bit and have no alpha.  All files are written atomically;
+    PNG and MTL before the OBJ, so an existing OBJ always refers to complete
+    companions.
     """
     path = Path(path)
     if path.suffix.lower() != ".obj":
         raise ValueError(f"path={str(path)!r} must end with .obj")
-    color = np.asarray((0.8, 0.8, 0.8, 1.0) if rgba is None else rgba, dtype=np.float64)
-    if color.shape == (3,):
-        color = np.append(color, 1.0)
-    if color.shape != (4,) or np.any(color < 0) or np.any(color > 1):
-        raise ValueError(f"rgba={rgba!r} must be 3 or 4 floats in [0, 1]")
+    color = _check_colour(rgba)
+    tex = _check_texture(mesh, texture)
     mtl_path = path.with_suffix(".mtl")
     png_path = None
-    if texture is not None:
+    if tex is not None:
         import cv2  # local import: only needed for textures
 
-        tex = np.asarray(texture)
-        if tex.ndim != 3 or tex.shape[2] != 3 or tex.dtype != np.uint8:
-            raise ValueError(
-                f"texture must be an (H, W, 3) uint8 RGB array, got shape {tex.shape} dtype {tex.dtype}"
-            )
-        if mesh.uvs is None:
-            raise ValueError("a texture was given but the mesh has no uvs")
         ok, buf = cv2.imencode(".png", np.ascontiguousarray(tex[:, :, ::-1]))
         if not ok:
             raise RuntimeError(f"cv2 failed to encode texture for {str(path)!r}")
         png_path = atomic_write(path.with_suffix(".png"), buf.tobytes())
 
-    kd = (1.0, 1.0, 1.0) if texture is not None else tuple(color[:3])
+    kd = (1.0, 1.0, 1.0) if tex is not None else tuple(color[:3])
     mtl = [
         "# generated by drake_objattn.world.mesh",
         f"newmtl {material_name}",
@@ -694,21 +267,47 @@ def write_obj(
         mtl.append(f"map_Kd {png_path.name}")
     atomic_write(mtl_path, ("\n".join(mtl) + "\n").encode())
 
-    parts = [
-        "# generated by drake_objattn.world.mesh\n",
-        f"mtllib {mtl_path.name}\n",
-        f"o {path.stem}\n",
-        _fmt_rows("v", mesh.vertices, "%.7g"),
-    ]
-    if mesh.uvs is not None:
-        parts.append(_fmt_rows("vt", mesh.uvs, "%.6f"))
-    parts.append(_fmt_rows("vn", mesh.normals, "%.6f"))
-    parts.append(f"usemtl {material_name}\n")
-    f1 = mesh.faces + 1
-    if mesh.uvs is not None:
-        # v, vt and vn share one index per corner.
-        parts.append("".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\n" for a, b, c in f1.tolist()))
-    else:
-        parts.append("".join(f"f {a}//{a} {b}//{b} {c}//{c}\n" for a, b, c in f1.tolist()))
-    atomic_write(path, "".join(parts).encode())
+    uv = uvs_of(mesh)
+    out = trimesh.Trimesh(
+        vertices=_rounded(mesh.vertices, "%.7g"),
+        faces=mesh.faces,
+        vertex_normals=_rounded(mesh.vertex_normals, "%.6f"),
+        visual=TextureVisuals(uv=None if uv is None else _rounded(uv, "%.6f"),
+                              material=SimpleMaterial(name=material_name)),
+        process=False,
+    )
+    out.metadata["name"] = path.stem
+    text, _ = trimesh.exchange.obj.export_obj(
+        out, include_normals=True, include_texture=uv is not None, return_texture=True,
+        write_texture=False, digits=_OBJ_DIGITS, mtl_name=mtl_path.name,
+        header="generated by drake_objattn.world.mesh (trimesh)",
+    )
+    if uv is None:  # no material was exported: reference ours
+        text = f"mtllib {mtl_path.name}\nusemtl {material_name}\n" + text
+    atomic_write(path, text.encode())
     return ObjPaths(path, mtl_path, png_path)
+
+
+def write_glb(
+    mesh: trimesh.Trimesh,
+    path: str | os.PathLike,
+    *,
+    texture: np.ndarray | None = None,
+    rgba: Sequence[float] | None = None,
+) -> Path:
+    """Write ``mesh`` as a binary glTF (normals, UVs and texture embedded)."""
+    from PIL import Image
+
+    path = Path(path)
+    color = _check_colour(rgba)
+    tex = _check_texture(mesh, texture)
+    material = trimesh.visual.material.PBRMaterial(
+        baseColorFactor=(1.0, 1.0, 1.0, color[3]) if tex is not None else color,
+        baseColorTexture=None if tex is None else Image.fromarray(tex),
+        metallicFactor=0.0,
+        roughnessFactor=0.8,
+    )
+    out = mesh.copy()
+    out.visual = TextureVisuals(uv=uvs_of(mesh), material=material)
+    buf = io.BytesIO(trimesh.exchange.gltf.export_glb(out, include_normals=True))
+    return atomic_write(path, buf.getvalue())

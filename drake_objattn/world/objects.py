@@ -4,7 +4,8 @@ The visual mesh of a ProceduralObject is written once as OBJ (+ MTL + PNG) to
 a cache directory keyed by its content hash, so identical objects share files
 and a rebuilt scenario reuses them. Collision is the object's list of
 primitives (concave objects such as mugs and the bottle are many boxes, so
-their cavities stay open for the almonds).
+their cavities stay open for the almonds). Mass properties come from Drake
+(CalcSpatialInertia of the collision shapes, scaled to the object's mass).
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
-from pydrake.multibody.tree import RigidBody, RotationalInertia, SpatialInertia
+from pydrake.multibody.tree import CalcSpatialInertia, RigidBody, SpatialInertia
 
-from drake_objattn.world.mesh import write_obj
+from drake_objattn.world.mesh import uvs_of, write_obj
 from drake_objattn.world.shapes import (
     BoxPrimitive,
     CylinderPrimitive,
@@ -55,11 +56,30 @@ def write_object_mesh(obj: ProceduralObject) -> Path:
 
 
 def spatial_inertia_of(obj: ProceduralObject) -> SpatialInertia:
-    ixx, iyy, izz, ixy, ixz, iyz = obj.inertia
-    return SpatialInertia.MakeFromCentralInertia(
-        obj.mass, np.asarray(obj.com, dtype=float),
-        RotationalInertia(ixx, iyy, izz, ixy, ixz, iyz),
-    )
+    """`obj.mass` spread uniformly over the volume of its collision primitives
+    (overlaps counted twice), about the object frame's origin: Drake's
+    CalcSpatialInertia of each shape at unit density, moved into the object
+    frame and summed, then scaled to the mass."""
+    if not obj.collision:
+        raise ValueError(f"object {obj.name!r} has no collision primitives")
+    total = SpatialInertia.Zero()
+    for primitive in obj.collision:
+        total += _shape_inertia_in(primitive)
+    return _scaled_to_mass(total, obj.mass)
+
+
+def _shape_inertia_in(primitive) -> SpatialInertia:
+    """Unit-density spatial inertia of `primitive` about, and expressed in, the object frame."""
+    shape, X_OG = _primitive_shape(primitive)
+    M_GGo_G = CalcSpatialInertia(shape, 1.0)
+    return M_GGo_G.ReExpress(X_OG.rotation()).Shift(-X_OG.translation())
+
+
+def _scaled_to_mass(M_unit_density: SpatialInertia, mass: float) -> SpatialInertia:
+    """The same geometry (centre of mass, unit inertia) carrying `mass`."""
+    if mass <= 0:
+        raise ValueError(f"mass={mass!r} must be positive")
+    return SpatialInertia(mass, M_unit_density.get_com(), M_unit_density.get_unit_inertia())
 
 
 def _primitive_shape(p):
@@ -122,8 +142,8 @@ def register_mesh_visual(plant: MultibodyPlant, body: RigidBody, mesh_path: Path
 def write_textured_mesh(mesh, *, texture, rgba, stem: str) -> Path:
     """A cached OBJ of a TriMesh with an optional texture, keyed by content."""
     h = hashlib.sha1()
-    arrays = [mesh.vertices, mesh.normals, mesh.faces, np.asarray(rgba, dtype=float)]
-    arrays += [a for a in (mesh.uvs, texture) if a is not None]
+    arrays = [mesh.vertices, mesh.vertex_normals, mesh.faces, np.asarray(rgba, dtype=float)]
+    arrays += [a for a in (uvs_of(mesh), texture) if a is not None]
     for array in arrays:
         h.update(np.ascontiguousarray(array).tobytes())
     path = mesh_cache_dir() / f"{stem}_{h.hexdigest()[:16]}.obj"
@@ -165,24 +185,14 @@ def add_user_mesh_body(
     mass: float,
 ) -> RigidBody:
     """A body with the user's mesh as visual and its convex hull as collision.
-    Inertia: a solid box of the mesh's bounding box about its centre."""
-    hull = Convex(str(mesh.path), mesh.scale).GetConvexHull()
-    vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    size = np.maximum(hi - lo, 1e-3)
-    com = (lo + hi) / 2
+    Inertia: `mass` spread uniformly over the convex hull (Drake)."""
+    hull = Convex(str(mesh.path), mesh.scale)
     instance = plant.AddModelInstance(instance_name)
-    body = plant.AddRigidBody(
-        instance_name, instance,
-        SpatialInertia.MakeFromCentralInertia(mass, com, RotationalInertia(*_box_moments(mass, size))),
-    )
+    body = plant.AddRigidBody(instance_name, instance,
+                              _scaled_to_mass(CalcSpatialInertia(hull, 1.0), mass))
     plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(str(mesh.path), mesh.scale),
                                  f"{instance_name}_visual", np.asarray(rgba, dtype=float))
     plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(str(mesh.path), mesh.scale),
                                     f"{instance_name}_collision", DEFAULT_FRICTION)
     return body
 
-
-def _box_moments(mass: float, size) -> tuple[float, float, float]:
-    x, y, z = size
-    return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)

@@ -19,7 +19,6 @@ from pydrake.multibody.tree import FixedOffsetFrame, Frame, RigidBody, SpatialIn
 
 from drake_objattn.scenario import ObjectPlacement, Scenario, resolve_path, sample_xy_yaw
 from drake_objattn.world import shapes
-from drake_objattn.world.mesh import box as box_mesh
 from drake_objattn.world.objects import (
     DEFAULT_FRICTION,
     add_procedural_body,
@@ -31,6 +30,7 @@ from drake_objattn.world.objects import (
     write_textured_mesh,
 )
 from drake_objattn.world.pr2 import TOOL_FRAME, Pr2Model, add_pr2
+from drake_objattn.world.profiles import box as box_mesh
 
 #: How the held object sits in the tool frame T (x along the fingers, z up
 #: when the gripper is level): the bottle's base 9 cm below the grasp point,
@@ -106,7 +106,7 @@ def _footprint(obj) -> tuple[np.ndarray, float]:
     """(centre (2,), radius) of the circle around the object's footprint, in
     its own frame: centred on the bounding box, so long objects (the
     dustpan) are not treated as discs around their origin."""
-    lo, hi = obj.visual.bounds()
+    lo, hi = obj.visual.bounds
     return (lo[:2] + hi[:2]) / 2, float(np.linalg.norm(hi[:2] - lo[:2]) / 2)
 
 
@@ -193,7 +193,7 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
         else:
             obj = shapes.scale_object(_make_object(placement, rng), placement.scale)
             footprint = _footprint(obj)
-            lo, hi = obj.visual.bounds()
+            lo, hi = obj.visual.bounds
             origin_radius = float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
             x, y, yaw = _place(placement, footprint, placed, rng)
             body = add_procedural_body(plant, obj, instance_name=placement.name)

@@ -39,7 +39,7 @@ def count_almonds(plant, plant_context, world, *, mug_name: str, almond_radius: 
     preset = shapes.MUG_PRESETS[mug.variant]
     mug_shape = shapes.make_mug(preset, name=mug_name)
     inner, floor = mug_shape.inner_radius, mug_shape.floor_z
-    rim = float(mug_shape.visual.bounds()[1][2])
+    rim = float(mug_shape.visual.bounds[1][2])
     bottle = shapes.make_bottle(name="bottle")
     X_WM = plant.EvalBodyPoseInWorld(plant_context, mug.body)
     X_WB = plant.EvalBodyPoseInWorld(plant_context, world.held_body)

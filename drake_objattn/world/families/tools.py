@@ -1,0 +1,132 @@
+"""The sweeping tools: a dustpan (open edge on +x) and a hand brush."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+from drake_objattn.world import mesh as M
+from drake_objattn.world import profiles as P
+from drake_objattn.world.families.base import (
+    RGBA,
+    BoxPrimitive,
+    CylinderPrimitive,
+    Primitive,
+    ProceduralObject,
+    build,
+    remap_uvs,
+)
+from drake_objattn.world.textures import to_uint8, value_noise
+
+
+def make_dustpan(
+    name: str = "dustpan",
+    *,
+    width: float = 0.22,
+    depth: float = 0.18,
+    back_height: float = 0.07,
+    front_height: float = 0.015,
+    wall: float = 0.004,
+    rgba: RGBA = (0.2, 0.35, 0.8, 1.0),
+    mass: float = 0.15,
+) -> ProceduralObject:
+    """A dustpan: floor, back wall, sloped side walls and a handle.
+
+    The open front edge is the +x side at table level (floor thickness
+    ``wall``); the handle leaves the back wall towards -x, rising slightly.
+    """
+    if not 0 < wall < 0.2 * min(width, depth):
+        raise ValueError(f"wall={wall!r} must be positive and small compared to width/depth")
+    if not 0 < front_height <= back_height:
+        raise ValueError(f"need 0 < front_height={front_height!r} <= back_height={back_height!r}")
+    x0, x1 = -depth / 2, depth / 2
+    parts: list[trimesh.Trimesh] = []
+    collision: list[Primitive] = []
+    floor_size = (depth, width, wall)
+    floor_c = (0.0, 0.0, wall / 2)
+    parts.append(P.box(floor_size, center=floor_c))
+    collision.append(BoxPrimitive(floor_size, floor_c))
+    back_size = (wall, width, back_height)
+    back_c = (x0 + wall / 2, 0.0, back_height / 2)
+    parts.append(P.box(back_size, center=back_c))
+    collision.append(BoxPrimitive(back_size, back_c))
+    side_poly = [(x0, 0.0), (x1, 0.0), (x1, front_height), (x0, back_height)]
+    steps = 5
+    for sign in (-1.0, 1.0):
+        y_outer = sign * width / 2
+        prism = P.extrude_polygon(side_poly, wall)  # polygon (x, z) in xy, extruded along +z
+        # Rx(pi/2): (x, y, z) -> (x, -z, y): polygon y -> height, extrusion -> -y.
+        y_off = y_outer + wall if sign < 0 else y_outer
+        parts.append(M.transform(prism, rpy=(np.pi / 2, 0.0, 0.0), xyz=(0.0, y_off, 0.0)))
+        for k in range(steps):
+            xa = x0 + depth * k / steps
+            xb = x0 + depth * (k + 1) / steps
+            xm = 0.5 * (xa + xb)
+            hz = back_height + (front_height - back_height) * (xm - x0) / depth
+            collision.append(BoxPrimitive((xb - xa, wall, hz), (xm, y_outer - sign * wall / 2, hz / 2)))
+    # Handle: from the top of the back wall, rising 15 degrees towards -x.
+    h_len, h_rad = 0.12, 0.011
+    pitch = -(np.pi / 2 - np.deg2rad(15.0))  # cylinder z axis -> pointing -x and up
+    d = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
+    start = np.array([x0 + wall, 0.0, back_height - h_rad])
+    centre = start + d * h_len / 2
+    handle = M.transform(P.cylinder(h_rad, h_len, segments=20), rpy=(0.0, pitch, 0.0), xyz=centre)
+    parts.append(handle)
+    collision.append(CylinderPrimitive(h_rad, h_len, tuple(centre), (0.0, pitch, 0.0)))
+    visual = M.merge(parts)
+    return build(
+        name, "dustpan", visual, rgba, None, collision, mass,
+        frames={"front_edge": (x1, 0.0, 0.0)},
+        params={"width": width, "depth": depth, "back_height": back_height, "front_height": front_height},
+    )
+
+
+def make_sweeper(
+    name: str = "sweeper",
+    *,
+    head_length: float = 0.13,
+    head_width: float = 0.045,
+    bristle_height: float = 0.022,
+    head_height: float = 0.018,
+    handle_length: float = 0.12,
+    handle_radius: float = 0.009,
+    mass: float = 0.1,
+    rng: np.random.Generator | None = None,
+) -> ProceduralObject:
+    """A small hand brush: bristles (down), wooden head, handle along -x.
+
+    The brush rests on its bristles; its long side is along y.
+    """
+    if min(head_length, head_width, bristle_height, head_height, handle_length, handle_radius) <= 0:
+        raise ValueError("all sweeper dimensions must be positive")
+    rng = np.random.default_rng(0) if rng is None else rng
+    bristle_size = (head_width * 0.85, head_length * 0.95, bristle_height)
+    bristle_c = (0.0, 0.0, bristle_height / 2)
+    head_size = (head_width, head_length, head_height)
+    head_c = (0.0, 0.0, bristle_height + head_height / 2)
+    bristles = remap_uvs(P.box(bristle_size, center=bristle_c), (0.0, 1.0), (0.0, 0.5))
+    head = remap_uvs(P.box(head_size, center=head_c), (0.0, 1.0), (0.5, 1.0))
+    pitch = -(np.pi / 2 - np.deg2rad(10.0))
+    d = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
+    start = np.array([-head_width / 2 + handle_radius, 0.0, bristle_height + head_height * 0.6])
+    centre = start + d * handle_length / 2
+    handle = M.transform(P.cylinder(handle_radius, handle_length, segments=16), rpy=(0.0, pitch, 0.0), xyz=centre)
+    handle = remap_uvs(handle, (0.0, 1.0), (0.55, 0.95))
+    visual = M.merge([bristles, head, handle])
+    # Texture: bottom half = bristles (fine vertical lines), top half = wood grain.
+    h, w = 128, 256
+    img = np.zeros((h, w, 3))
+    wood = value_noise(rng, (h // 2, w), (2, 24), octaves=3)
+    img[: h // 2] = np.array([0.62, 0.42, 0.22]) * (0.8 + 0.2 * wood[..., None])
+    lines = rng.uniform(0.6, 1.0, size=w)
+    img[h // 2 :] = np.array([0.12, 0.1, 0.08])[None, None, :] * (0.6 + 0.6 * lines[None, :, None])
+    collision: list[Primitive] = [
+        BoxPrimitive(bristle_size, bristle_c),
+        BoxPrimitive(head_size, head_c),
+        CylinderPrimitive(handle_radius, handle_length, tuple(centre), (0.0, pitch, 0.0)),
+    ]
+    return build(
+        name, "sweeper", visual, (0.62, 0.42, 0.22, 1.0), to_uint8(img), collision, mass,
+        params={"head_length": head_length, "head_width": head_width},
+    )
+
