@@ -303,13 +303,13 @@ def test_obj_round_trip_through_trimesh_keeps_vertices_normals_uvs_and_texture(t
     rng = np.random.default_rng(0)
     tex = rng.integers(0, 256, size=(8, 16, 3), dtype=np.uint8)
     out = M.write_obj(m, tmp_path / "ball.obj", texture=tex)
-    back = trimesh.load(out.obj, process=False, maintain_order=True)
-    np.testing.assert_allclose(back.vertices, m.vertices, atol=1e-7)
-    np.testing.assert_array_equal(back.faces, m.faces)
+    back = trimesh.load(out.obj, process=False)  # merges identical v/vt/vn corners
+    assert len(back.faces) == len(m.faces)
+    np.testing.assert_allclose(back.vertices[back.faces], m.vertices[m.faces], atol=1e-7)
+    np.testing.assert_allclose(back.visual.uv[back.faces], M.uvs_of(m)[m.faces], atol=1e-6)
     # (trimesh.load may recompute normals; read the vn lines as written)
     vn = [ln.split()[1:] for ln in out.obj.read_text().splitlines() if ln.startswith("vn ")]
     np.testing.assert_allclose(np.asarray(vn, float), m.vertex_normals, atol=1e-6)
-    np.testing.assert_allclose(back.visual.uv, M.uvs_of(m), atol=1e-6)
     np.testing.assert_array_equal(np.asarray(back.visual.material.image.convert("RGB")), tex)
 
 
