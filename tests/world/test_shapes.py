@@ -1,4 +1,5 @@
-"""Tests for drake_objattn.world.shapes (procedural object families)."""
+"""Tests for drake_objattn.world.shapes (procedural object families) and their
+mass properties (Drake, world.objects.spatial_inertia_of)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,10 @@ import colorsys
 import numpy as np
 import pytest
 
+from drake_objattn.world import mesh as M
 from drake_objattn.world import shapes as S
+from drake_objattn.world.families.clutter import _FRUIT_HUES
+from drake_objattn.world.objects import spatial_inertia_of
 
 
 def min_sdf(obj: S.ProceduralObject, points) -> np.ndarray:
@@ -26,8 +30,10 @@ def assert_rays_blocked(obj: S.ProceduralObject, radii: np.ndarray, z: float, n_
 
 
 def inertia_matrix(obj: S.ProceduralObject) -> np.ndarray:
-    ixx, iyy, izz, ixy, ixz, iyz = obj.inertia
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    """Inertia about the centre of mass (object-frame axes), from Drake."""
+    M_OOo = spatial_inertia_of(obj)
+    np.testing.assert_allclose(M_OOo.get_mass(), obj.mass, rtol=1e-12)
+    return M_OOo.Shift(M_OOo.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
 
 
 def assert_physically_valid(obj: S.ProceduralObject) -> None:
@@ -41,13 +47,13 @@ def assert_physically_valid(obj: S.ProceduralObject) -> None:
 def assert_well_formed(obj: S.ProceduralObject) -> None:
     assert obj.family in S.FAMILIES
     m = obj.visual
-    np.testing.assert_allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-9)
-    assert m.faces.min() >= 0 and m.faces.max() < m.num_vertices
+    np.testing.assert_allclose(np.linalg.norm(m.vertex_normals, axis=1), 1.0, atol=1e-9)
+    assert m.faces.min() >= 0 and m.faces.max() < len(m.vertices)
     np.testing.assert_allclose(m.vertices[:, 2].min(), 0.0, atol=1e-9)  # rests on z = 0
     assert len(obj.rgba) == 4 and all(0.0 <= c <= 1.0 for c in obj.rgba)
     if obj.texture is not None:
         assert obj.texture.dtype == np.uint8 and obj.texture.ndim == 3 and obj.texture.shape[2] == 3
-        assert m.uvs is not None
+        assert M.uvs_of(m) is not None
     assert len(obj.collision) >= 1
     # Collision geometry rests on the table too (nothing far below z = 0).
     lows = []
@@ -103,7 +109,7 @@ def test_mug_bounding_box_matches_params(mugs, key):
     obj, p = mugs[key], S.MUG_PRESETS[key]
     assert obj.family == "mug"
     assert_well_formed(obj)
-    lo, hi = obj.visual.bounds()
+    lo, hi = obj.visual.bounds
     r_max = p.body_radius * max(1.0, p.taper)
     # (the rim is rounded, so a flared mug is a fraction of a mm narrower at the top)
     np.testing.assert_allclose([lo[0], lo[1], hi[1]], [-r_max, -r_max, r_max], atol=0.5e-3)
@@ -147,7 +153,7 @@ def test_mug_handle_has_collision_outside_body(mugs):
     for key, obj in mugs.items():
         p = S.MUG_PRESETS[key]
         zc = p.handle_height * p.height
-        lo, hi = obj.visual.bounds()
+        lo, hi = obj.visual.bounds
         x_mid = 0.5 * (p.body_radius * (1 + (p.taper - 1) * p.handle_height) + hi[0])
         # Some point of the handle's vertical span at x_mid is solid.
         zs = np.linspace(zc - p.handle_size / 2, zc + p.handle_size / 2, 60)
@@ -161,7 +167,7 @@ def test_cups_have_no_handle_and_are_tapered():
         assert obj.family == "cup"
         assert_well_formed(obj)
         p = S.CUP_PRESETS[key]
-        lo, hi = obj.visual.bounds()
+        lo, hi = obj.visual.bounds
         # No handle: the widest point is the (rounded) rim.
         np.testing.assert_allclose(hi[0], p.body_radius * p.taper, atol=0.5e-3)
         assert p.taper > 1.1
@@ -198,7 +204,7 @@ def test_bottle_mouth_and_dimensions(bottle):
     p = S.BottleParams()
     np.testing.assert_allclose(S.mouth_position(bottle), [0.0, 0.0, p.height])
     np.testing.assert_allclose(bottle.mouth_xyz, [0.0, 0.0, p.height])
-    lo, hi = bottle.visual.bounds()
+    lo, hi = bottle.visual.bounds
     np.testing.assert_allclose(hi[2], p.height)
     np.testing.assert_allclose(hi[0], p.body_radius, rtol=1e-6)
     assert 0.015 <= bottle.params["mouth_radius"] <= 0.02
@@ -231,7 +237,7 @@ def test_bottle_lets_almonds_sit_inside_and_pour_out(bottle):
     # The floor stops them.
     assert min_sdf(bottle, [0, 0, p.base / 2])[0] < 0
     # Walls (body, shoulder, neck) have no gaps a particle could pass.
-    from drake_objattn.world.shapes import _shoulder_curve
+    from drake_objattn.world.families.bottle import _shoulder_curve
 
     sh = _shoulder_curve(p.body_radius, p.mouth_radius + p.neck_wall, p.body_height, p.shoulder_top, 9)
     samples = [(p.body_radius, zz) for zz in (0.03, 0.1)] + [tuple(q) for q in sh[1:-1:2]]
@@ -274,11 +280,11 @@ def test_fruit_sizes_textures_and_determinism(kind):
     c = S.make_fruit(kind, np.random.default_rng(12))
     assert a.family == "fruit"
     assert_well_formed(a)
-    lo, hi = a.visual.bounds()
+    lo, hi = a.visual.bounds
     lo_ok, hi_ok = FRUIT_SIZES[kind]
     assert lo_ok <= (hi - lo).max() <= hi_ok, (kind, hi - lo)
     np.testing.assert_array_equal(a.visual.vertices, b.visual.vertices)
-    np.testing.assert_array_equal(a.visual.normals, b.visual.normals)
+    np.testing.assert_array_equal(a.visual.vertex_normals, b.visual.vertex_normals)
     np.testing.assert_array_equal(a.texture, b.texture)
     assert not np.array_equal(a.texture, c.texture)
     # Peel has colour variation.
@@ -317,7 +323,7 @@ def test_sweeper():
     s = S.make_sweeper()
     assert s.family == "sweeper"
     assert_well_formed(s)
-    lo, hi = s.visual.bounds()
+    lo, hi = s.visual.bounds
     assert 0.1 <= (hi - lo)[1] <= 0.2
     assert s.texture is not None
 
@@ -336,7 +342,7 @@ def test_clutter_is_well_formed_and_in_size_range(clutter):
         assert obj.family == "clutter"
         assert_well_formed(obj)
         kinds.add(obj.params["kind"])
-        lo, hi = obj.visual.bounds()
+        lo, hi = obj.visual.bounds
         ext = hi - lo
         assert 0.02 - 1e-9 <= ext.max() <= 0.125, (obj.params, ext)
     assert len(kinds) >= 6  # the seeds cover most shape kinds
@@ -348,7 +354,7 @@ def test_clutter_contains_no_hollow_shapes(clutter):
         kind = obj.params["kind"]
         assert kind in S.CLUTTER_KINDS
         assert len(obj.collision) <= 12  # no rings of thin wall boxes
-        lo, hi = obj.visual.bounds()
+        lo, hi = obj.visual.bounds
         c = 0.5 * (lo + hi)
         if kind == "torus":
             # A ring lying flat: a thick tube, not a container (no floor, no walls).
@@ -367,7 +373,7 @@ def test_blobs_are_not_fruit_like():
         a, b, c = obj.params["radii"]
         assert a >= 1.7 * c  # elongated, not a near-sphere
         h, s, v = colorsys.rgb_to_hsv(*obj.rgba[:3])
-        assert not (S._FRUIT_HUES[0] <= h * 360 <= S._FRUIT_HUES[1]), obj.rgba
+        assert not (_FRUIT_HUES[0] <= h * 360 <= _FRUIT_HUES[1]), obj.rgba
         assert obj.texture is None
 
 
@@ -388,18 +394,45 @@ def test_clutter_is_deterministic_and_uses_only_the_given_generator():
         S.make_clutter(np.random.default_rng(0), kind="sphere")
 
 
-def test_mass_properties_of_a_single_box_match_formula():
+def _object_of(primitives, mass):
+    unit = M.make_mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, 1]] * 3, [[0, 1, 2]])
+    return S.ProceduralObject("p", "clutter", unit, (1, 1, 1, 1), None, list(primitives), mass)
+
+
+def test_drake_inertia_of_a_box_and_a_rotated_cylinder_match_the_formulas():
     box = S.BoxPrimitive((0.1, 0.2, 0.3), (1.0, 2.0, 3.0))
-    com, inertia = S.mass_properties([box], 2.0)
-    np.testing.assert_allclose(com, [1.0, 2.0, 3.0])
+    M_OOo = spatial_inertia_of(_object_of([box], 2.0))
+    np.testing.assert_allclose(M_OOo.get_mass(), 2.0)
+    np.testing.assert_allclose(M_OOo.get_com(), [1.0, 2.0, 3.0])
+    I_cm = M_OOo.Shift(M_OOo.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
     np.testing.assert_allclose(
-        inertia, [2 / 12 * (0.04 + 0.09), 2 / 12 * (0.01 + 0.09), 2 / 12 * (0.01 + 0.04), 0, 0, 0], atol=1e-15
-    )
+        I_cm, np.diag([2 / 12 * (0.04 + 0.09), 2 / 12 * (0.01 + 0.09), 2 / 12 * (0.01 + 0.04)]), atol=1e-12
+    )  # (shifted out to the origin and back: round-off of 2 kg * 14 m^2)
     # Rotating a cylinder by 90 degrees about y swaps its axial moment to x.
     cyl = S.CylinderPrimitive(0.1, 0.5, rpy=(0.0, np.pi / 2, 0.0))
-    _, (ixx, iyy, izz, *_) = S.mass_properties([cyl], 1.0)
-    np.testing.assert_allclose(ixx, 0.5 * 0.01, rtol=1e-9)
-    np.testing.assert_allclose(izz, (3 * 0.01 + 0.25) / 12, rtol=1e-9)
+    I_O = spatial_inertia_of(_object_of([cyl], 1.0)).CalcRotationalInertia().CopyToFullMatrix3()
+    np.testing.assert_allclose(np.diag(I_O), [0.5 * 0.01, (3 * 0.01 + 0.25) / 12, (3 * 0.01 + 0.25) / 12], rtol=1e-9)
+    np.testing.assert_allclose(I_O - np.diag(np.diag(I_O)), 0.0, atol=1e-15)
+
+
+def test_drake_inertia_spreads_the_mass_by_volume_over_primitives():
+    # Two unit spheres of radius 1 and 2: mass splits 1 : 8, com at 8/9 of the way.
+    a, b = S.SpherePrimitive(1.0, (0, 0, 0)), S.SpherePrimitive(2.0, (9, 0, 0))
+    M_OOo = spatial_inertia_of(_object_of([a, b], 9.0))
+    np.testing.assert_allclose(M_OOo.get_com(), [8.0, 0.0, 0.0])
+    I_O = M_OOo.CalcRotationalInertia().CopyToFullMatrix3()  # about the origin
+    expected_xx = 0.4 * 1 * 1**2 + 0.4 * 8 * 2**2
+    np.testing.assert_allclose(I_O[0, 0], expected_xx, rtol=1e-12)
+    np.testing.assert_allclose(I_O[1, 1], expected_xx + 8 * 81, rtol=1e-12)
+
+
+def test_scaled_objects_keep_density_and_inertia_scales_with_the_fifth_power():
+    mug = S.make_mug("brown")
+    big = S.scale_object(mug, 1.5)
+    np.testing.assert_allclose(big.mass, mug.mass * 1.5**3)
+    np.testing.assert_allclose(inertia_matrix(big), inertia_matrix(mug) * 1.5**5, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(spatial_inertia_of(big).get_com(), spatial_inertia_of(mug).get_com() * 1.5,
+                               atol=1e-12)
 
 
 def test_primitive_signed_distances():
@@ -422,5 +455,5 @@ def test_every_object_writes_obj_files(tmp_path):
         assert paths.obj.is_file() and paths.mtl.is_file()
         assert (paths.texture is not None) == (obj.texture is not None)
         text = paths.obj.read_text()
-        assert text.count("\nf ") == obj.visual.num_faces
+        assert text.count("\nf ") == len(obj.visual.faces)
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
