@@ -146,8 +146,21 @@ def cmd_collect_demos(args) -> int:
 
     scenario = _load(args)
     text = args.scenario_text if args.scenario_text is not None else args.scenario_file.read_text()
+    from drake_objattn.systems.perception import Perception, PerceptionConfig
+
+    mode, _, rest = args.features.partition(":")
+    stage, _, size = rest.partition(":")
+    if mode == "shared":
+        config = PerceptionConfig(feature_mode="shared", feature_stages=[int(stage or 16)])
+    elif mode == "context" and stage in ("head", "logits") and size.isdigit():
+        config = PerceptionConfig(feature_mode="context", feature_stages=[stage],
+                                  feature_crop_size=int(size))
+    else:
+        raise SystemExit(f"--features {args.features!r} must be shared[:16] or "
+                         "context:head|logits:SIZE (e.g. context:head:160)")
     summary = collect_demos(scenario, num=args.num, out=args.out, scenario_text=text,
-                            with_rgb=args.rgb, progress=not args.quiet)
+                            perception=Perception(config), with_rgb=args.rgb,
+                            progress=not args.quiet)
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -363,6 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num", type=int, default=10, help="number of demonstrations")
     p.add_argument("--out", type=Path, required=True, help="HDF5 file, e.g. demos/pour_brown.hdf5")
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames (PNG)")
+    p.add_argument("--features", default="shared:16",
+                   help="f(o) recorded with the demos (the attention trained on them, and "
+                        "everything that runs it, uses the same): shared:16 (stride-16 map "
+                        "pooled over the box) or context:head:SIZE / context:logits:SIZE "
+                        "(square context crops through the whole network)")
     p.add_argument("--json", action="store_true", help="one-line JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_demos)

@@ -43,6 +43,13 @@ X_TOOL_SWEEPER = RigidTransform([0.1332, 0.0, -0.0625])
 #: Minimum gap [m] between bounding circles of objects placed from regions.
 PLACEMENT_GAP = 0.01
 MAX_PLACEMENT_TRIES = 200
+#: When an object finds no free spot, the whole layout is drawn again (from
+#: the seed and the attempt number) up to this many times.
+MAX_SCENE_DRAWS = 20
+
+
+class NoFreeSpotError(ValueError):
+    """An object found no free spot in its region (the layout is redrawn)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,8 +128,8 @@ def _place(placement: ObjectPlacement, footprint, placed: list, rng) -> tuple:
             return x, y, yaw
     if placement.region is None:
         return x, y, yaw  # a fixed pose is the user's choice, overlap or not
-    raise ValueError(f"object {placement.name!r}: no free spot in its region after "
-                     f"{MAX_PLACEMENT_TRIES} draws (region too small for the objects)")
+    raise NoFreeSpotError(f"object {placement.name!r}: no free spot in its region after "
+                          f"{MAX_PLACEMENT_TRIES} draws")
 
 
 def _world_centre(x, y, yaw, centre) -> tuple[float, float]:
@@ -170,36 +177,26 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
     pr2 = add_pr2(plant, scenario.pr2)
     top = add_table(plant, scenario, rng)
 
-    placements = list(scenario.objects)
-    clutter_count = int(rng.integers(scenario.clutter.count_min, scenario.clutter.count_max + 1))
-    for i in range(clutter_count):
-        placements.append(ObjectPlacement(name=f"clutter{i}", kind="clutter", role="clutter",
-                                          region=scenario.clutter.region))
+    for attempt in range(MAX_SCENE_DRAWS):
+        # The first draw continues the scene's own stream (so every scene that
+        # fits keeps its layout); a redraw starts from (seed, attempt).
+        draw_rng = rng if attempt == 0 else np.random.default_rng([scenario.random_seed, attempt])
+        try:
+            layout = _draw_layout(scenario, draw_rng, top)
+            break
+        except NoFreeSpotError as e:
+            last = e
+    else:
+        raise ValueError(f"{last} in any of {MAX_SCENE_DRAWS} layouts drawn from random_seed "
+                         f"{scenario.random_seed} (the regions are too small for the objects)")
 
-    objects, placed = {}, []
-    for placement in placements:
-        if placement.variant_choices:
-            placement = dataclasses.replace(
-                placement, variant=str(rng.choice(placement.variant_choices)))
+    objects = {}
+    for placement, item, footprint, origin_radius, (x, y, yaw), z in layout:
         if placement.kind == "mesh":
-            mesh = inspect_user_mesh(resolve_path(scenario, placement.mesh.path),
-                                     placement.mesh.scale)
-            footprint = (np.zeros(2), mesh.half_extent_xy)
-            origin_radius = mesh.half_extent_xy
-            x, y, yaw = _place(placement, footprint, placed, rng)
-            body = add_user_mesh_body(plant, mesh, instance_name=placement.name,
+            body = add_user_mesh_body(plant, item, instance_name=placement.name,
                                       rgba=placement.mesh.rgba, mass=placement.mesh.mass)
-            z = top - mesh.lowest_z
         else:
-            obj = shapes.scale_object(_make_object(placement, rng), placement.scale)
-            footprint = _footprint(obj)
-            lo, hi = obj.visual.bounds
-            origin_radius = float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
-            x, y, yaw = _place(placement, footprint, placed, rng)
-            body = add_procedural_body(plant, obj, instance_name=placement.name)
-            z = top
-        radius = footprint[1]
-        placed.append((*_world_centre(x, y, yaw, footprint[0]), radius))
+            body = add_procedural_body(plant, item, instance_name=placement.name)
         X_WO = RigidTransform(RollPitchYaw(0.0, 0.0, yaw), [x, y, z + 1e-4])
         if placement.welded:
             plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WO)
@@ -207,13 +204,45 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
             plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
         objects[placement.name] = PlacedObject(
             name=placement.name, kind=placement.kind, variant=placement.variant,
-            role=placement.role, body=body, X_WO=X_WO, radius=radius,
+            role=placement.role, body=body, X_WO=X_WO, radius=footprint[1],
             footprint_centre=tuple(float(v) for v in footprint[0]),
             origin_radius=origin_radius)
 
     held_body, mouth_frame, almonds, offsets = _add_held_object(plant, scenario, pr2)
     return World(pr2=pr2, table_top_z=top, objects=objects, held_body=held_body,
                  mouth_frame=mouth_frame, almonds=almonds, almond_offsets=offsets)
+
+
+def _draw_layout(scenario: Scenario, rng, top: float) -> list:
+    """Every table object (the scenario's, then the clutter), made and placed
+    without overlap: (placement, object or user mesh, footprint, origin radius,
+    (x, y, yaw), z). Raises NoFreeSpotError when one finds no room."""
+    placements = list(scenario.objects)
+    clutter_count = int(rng.integers(scenario.clutter.count_min, scenario.clutter.count_max + 1))
+    for i in range(clutter_count):
+        placements.append(ObjectPlacement(name=f"clutter{i}", kind="clutter", role="clutter",
+                                          region=scenario.clutter.region))
+    layout, placed = [], []
+    for placement in placements:
+        if placement.variant_choices:
+            placement = dataclasses.replace(
+                placement, variant=str(rng.choice(placement.variant_choices)))
+        if placement.kind == "mesh":
+            item = inspect_user_mesh(resolve_path(scenario, placement.mesh.path),
+                                     placement.mesh.scale)
+            footprint = (np.zeros(2), item.half_extent_xy)
+            origin_radius = item.half_extent_xy
+            z = top - item.lowest_z
+        else:
+            item = shapes.scale_object(_make_object(placement, rng), placement.scale)
+            footprint = _footprint(item)
+            lo, hi = item.visual.bounds
+            origin_radius = float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
+            z = top
+        pose = _place(placement, footprint, placed, rng)
+        placed.append((*_world_centre(*pose, footprint[0]), footprint[1]))
+        layout.append((placement, item, footprint, origin_radius, pose, z))
+    return layout
 
 
 def _add_held_object(plant: MultibodyPlant, scenario: Scenario, pr2: Pr2Model):
