@@ -1,6 +1,8 @@
 """MDGPS on a problem with a known answer: seven damped unit masses, linear
-dynamics, quadratic cost (no Drake). The algorithm must reduce the policy's
-cost, stay finite, and be a pure function of its seed."""
+dynamics, quadratic cost (no Drake). The optimum is the finite-horizon LQR
+controller (a Riccati recursion written out here); the algorithm must bring the
+global policy's cost to within a few percent of it, stay finite, and be a pure
+function of its seed."""
 
 import dataclasses
 
@@ -89,6 +91,49 @@ CONFIG = MdgpsConfig(iterations=4, samples=3, first_train_steps=400, train_steps
                      batch_size=128)
 
 
+def riccati_optimal_cost(problem, i):
+    """The minimum of sum_t cost(x_t, u_t) from x0 for condition i: the
+    time-varying LQR controller from a backward Riccati recursion on the
+    toy's own (A, B, goal, weights), rolled out and costed. Independent of
+    gps.lqr."""
+    A, B = problem.F[:, :14], problem.F[:, 14:]
+    Wq, Wu = 10.0 * np.eye(7), 0.01 * np.eye(7)
+    Qx = np.zeros((14, 14))
+    Qx[:7, :7] = 2 * Wq
+    qx = np.concatenate([-2 * Wq @ problem.goals[i], np.zeros(7)])
+    Ru = 2 * Wu
+    P, p = np.zeros((14, 14)), np.zeros(14)  # V_T = 0 (x_T is not costed)
+    gains = []
+    for _ in range(T):
+        Quu = Ru + B.T @ P @ B
+        Qux = B.T @ P @ A
+        qu = B.T @ p
+        K = -np.linalg.solve(Quu, Qux)
+        k = -np.linalg.solve(Quu, qu)
+        gains.append((K, k))
+        Qxx = Qx + A.T @ P @ A
+        P = Qxx + Qux.T @ K
+        p = qx + A.T @ p + Qux.T @ k
+    gains.reverse()
+    X, U = problem._rollout(lambda t, x: gains[t][0] @ x + gains[t][1])
+    return problem.cost(i, X, U).sum()
+
+
+def test_riccati_optimum_agrees_with_the_project_lqr_and_beats_perturbations():
+    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    rng = np.random.default_rng(0)
+    for i in range(problem.num_conditions):
+        best = riccati_optimal_cost(problem, i)
+        F, f = problem.linearize(i, None, None)
+        C, c = problem.expand_cost(i, None, None)
+        policy, _ = lqr_backward(F, f, C, c)
+        X, U = problem.sample(i, policy)
+        np.testing.assert_allclose(problem.cost(i, X, U).sum(), best, rtol=1e-9)
+        for _ in range(3):  # any other open-loop torques cost more
+            noise = 0.05 * rng.standard_normal((T, 7))
+            assert problem.cost(i, *problem.sample(i, policy, noise)).sum() > best
+
+
 def _policy_cost(problem, net):
     return sum(problem.cost(i, *problem.sample_policy(i, net.act_on_observation)).sum()
                for i in range(problem.num_conditions))
@@ -103,8 +148,13 @@ def _run(seed, iterations=CONFIG.iterations):
     return problem, net, gps, rows
 
 
-def test_mdgps_improves_the_global_policy():
+def test_mdgps_global_policy_reaches_the_lqr_optimum():
     problem, net, gps, rows = _run(0)
+    for i in range(problem.num_conditions):
+        best = riccati_optimal_cost(problem, i)
+        cost = problem.cost(i, *problem.sample_policy(i, net.act_on_observation)).sum()
+        # Measured: 0.4 % and 1.6 % above the optimum after 4 iterations.
+        assert best * (1 - 1e-9) <= cost <= 1.03 * best, (i, cost, best)
     untrained = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(0))
     untrained.set_normalization(net.obs_mean, net.obs_std, net.act_scale)
     assert _policy_cost(problem, net) < 0.5 * _policy_cost(problem, untrained)
