@@ -3,11 +3,17 @@
 import numpy as np
 import pytest
 
+from drake_objattn.gps.policy_net import load_policy
 from drake_objattn.scenario import load_scenario
+from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET, evaluate_policy
 from drake_objattn.tasks.pour import gps as pg
 from drake_objattn.world import shapes
 
-from conftest import DIAGRAMS
+from conftest import DIAGRAMS, ROOT
+
+#: Closest a held-out mug position may come to a training one (x, y) [m].
+#: Measured for the default 8 + 8 positions of pour.yaml: 17.7 mm.
+MIN_HELD_OUT_DISTANCE = 0.015
 
 
 @pytest.fixture(scope="module")
@@ -20,17 +26,65 @@ def problem(scenario):
     return pg.PourGpsProblem(scenario, num_conditions=2, progress=False)
 
 
-def test_condition_positions_cover_the_region_and_differ_by_offset(scenario):
+def test_condition_positions_cover_the_region(scenario):
     region = next(p for p in scenario.objects if p.name == "mug").region
     train = np.array(pg.condition_positions(scenario, 8))
-    held_out = np.array(pg.condition_positions(scenario, 8, seed_offset=10_000))
+    held_out = np.array(pg.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET))
     for spots in (train, held_out):
+        assert spots.shape == (8, 3)
         assert np.all(spots >= np.asarray(region.low) - 1e-9)
         assert np.all(spots <= np.asarray(region.high) + 1e-9)
-    # One position per grid cell: both halves of x and all quarters of y are used.
-    assert (train[:, 0] < np.mean([region.low[0], region.high[0]])).sum() == 4
-    assert not np.any(np.all(np.isclose(train[:, None, :2], held_out[None, :, :2]), axis=2))
+        # One position per grid cell (2 x 4): both halves of x, all quarters of y.
+        mid_x = np.mean([region.low[0], region.high[0]])
+        assert (spots[:, 0] < mid_x).sum() == 4
+        quarter = np.floor((spots[:, 1] - region.low[1]) / (region.high[1] - region.low[1]) * 4)
+        np.testing.assert_array_equal(np.bincount(quarter.astype(int), minlength=4), [2, 2, 2, 2])
     assert pg.condition_positions(scenario, 8) == pg.condition_positions(scenario, 8)
+
+
+def _min_distance(a, b):
+    a, b = np.asarray(a, float)[:, :2], np.asarray(b, float)[:, :2]
+    return np.linalg.norm(a[:, None] - b[None], axis=2).min()
+
+
+def test_held_out_positions_are_far_from_every_training_position(scenario):
+    held_out = pg.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET)
+    for n in (1, 2, 4, 8):  # train-policy --conditions n
+        assert _min_distance(pg.condition_positions(scenario, n), held_out) >= MIN_HELD_OUT_DISTANCE
+    # The shipped policies were trained on exactly these 8 training positions.
+    train = pg.condition_positions(scenario, 8)
+    for name in ("pour.pt", "pour_novision.pt"):
+        recorded = [c["mug_xy_yaw"] for c in load_policy(ROOT / "policies" / name).extra["gps"]
+                    ["conditions"]]
+        np.testing.assert_allclose(recorded, train, atol=1e-4)
+        assert _min_distance(recorded, held_out) >= MIN_HELD_OUT_DISTANCE
+
+
+def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypatch):
+    """evaluate_policy's jobs, captured before simulating: one per (mug,
+    held-out position), in order, the mug fixed at that position."""
+    jobs = []
+
+    def fake_map_jobs(fn, items, *, workers, on_done=None):
+        jobs.extend(items)
+        return [{"mug": j.mug, "position": j.position, "success": 1.0, "in_mug": 8,
+                 "realtime_factor": 1.0} for j in items]
+
+    monkeypatch.setattr("drake_objattn.executor.map_jobs", fake_map_jobs)
+    result = evaluate_policy(ROOT / "policies" / "pour_novision.pt", scenario,
+                             mugs=["brown", "pink"], positions=3, progress=False)
+    held_out = pg.condition_positions(scenario, 3, seed_offset=EVAL_POSITION_OFFSET)
+    assert result["positions"] == 3 and len(jobs) == 6
+    assert [(j.mug, j.position) for j in jobs] == [(m, k) for m in ("brown", "pink")
+                                                   for k in range(3)]
+    for job in jobs:
+        expected = held_out[job.position]
+        assert job.mug_xy_yaw == expected
+        mug = next(p for p in job.scenario.objects if p.name == "mug")
+        assert mug.region is None and mug.variant == job.mug
+        np.testing.assert_allclose(mug.xy_yaw, expected)
+    assert _min_distance([j.mug_xy_yaw for j in jobs], pg.condition_positions(scenario, 8)) \
+        >= MIN_HELD_OUT_DISTANCE
 
 
 def test_condition_scenario_fixes_the_mug_and_checks_the_preset(scenario):
