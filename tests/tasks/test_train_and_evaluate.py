@@ -64,16 +64,32 @@ def test_state_for_other_conditions_is_refused(trained, tmp_path):
         train_policy(scenario, out=other, conditions=2, config=TINY, progress=False)
 
 
-def test_evaluate_counts_almonds_in_the_closed_loop(trained, capsys, tmp_path):
-    out, _, _, _ = trained
-    code = main(["evaluate", "--policy", str(out), "--mugs", "brown", "--positions", "1",
-                 "--replay_dir", str(tmp_path), "--json", "--quiet"])
+def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position(capsys,
+                                                                               tmp_path):
+    """The shipped no-vision policy, closed loop, brown mug at held-out
+    position 0: more almonds in the mug than spilled (measured: 3 in the mug,
+    2 spilled, 3 left in the bottle), and a row that adds up."""
+    from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET
+    from drake_objattn.tasks.pour.gps import condition_positions
+    from drake_objattn.timing import EPISODE_S
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    code = main(["evaluate", "--policy", str(DIAGRAMS.parent / "policies" / "pour_novision.pt"),
+                 "--mugs", "brown", "--positions", "1", "--replay_dir", str(tmp_path),
+                 "--json", "--quiet"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
+    assert result["no_vision"] and result["positions"] == 1 and len(result["rollouts"]) == 1
     row = result["rollouts"][0]
-    assert row["in_mug"] + row["spilled"] + row["in_bottle"] == 8
-    assert row["simulated_s"] == pytest.approx(5.0)
-    assert result["success"]["brown"] in (0.0, 1.0) and result["no_vision"]
+    assert row["mug"] == "brown" and row["position"] == 0
+    held_out = condition_positions(scenario, 1, seed_offset=EVAL_POSITION_OFFSET)[0]
+    assert row["mug_xy_yaw"] == pytest.approx(held_out, abs=1e-4)
+    assert row["in_mug"] + row["spilled"] + row["in_bottle"] == scenario.held.num_almonds == 8
+    assert row["in_mug"] > row["spilled"], row
+    assert row["success"] is True and not row["terminated"]
+    assert result["success"] == {"brown": 1.0} and result["success_overall"] == 1.0
+    assert result["almonds_in_mug_mean"] == row["in_mug"]
+    assert row["simulated_s"] == pytest.approx(EPISODE_S)
     assert (tmp_path / "pour_brown.html").stat().st_size > 10_000
 
 
@@ -124,6 +140,9 @@ def test_evaluate_rows_do_not_depend_on_the_number_of_workers(trained):
     assert [[r[k] for k in keys] for r in one["rollouts"]] == \
         [[r[k] for k in keys] for r in two["rollouts"]]
     assert two["workers"] == 2
+    for row in one["rollouts"]:  # the tiny policy's rows add up too
+        assert row["in_mug"] + row["spilled"] + row["in_bottle"] == scenario.held.num_almonds
+        assert row["success"] == (row["in_mug"] > row["spilled"])
 
 
 def test_plots_of_the_gps_history_and_the_success(trained, tmp_path):
