@@ -10,7 +10,10 @@ from drake_objattn.closed_loop import MakeClosedLoopDiagram
 from drake_objattn.attention.model import load_attention
 from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
 from drake_objattn.scenario import load_scenario
+from drake_objattn.perception.boxes import box_iou_np
 from drake_objattn.systems.perception import Perception
+from drake_objattn.systems.task_attention import nu_from_vector
+from drake_objattn.tasks.collect_demos import gt_boxes_from_label
 
 from conftest import DIAGRAMS, ROOT
 
@@ -33,18 +36,50 @@ def test_closed_loop_runs_with_the_attention_on_the_mug():
     simulator.AdvanceTo(0.3)
     context = simulator.get_context()
     assert loop.diagram.GetOutputPort("policy.terminated").Eval(context)[0] == 0.0
-    nu = loop.diagram.GetOutputPort("attention.nu").Eval(context)
+    nu = nu_from_vector(loop.diagram.GetOutputPort("attention.nu").Eval(context), 1)[0]
     assert 0.0 <= nu[0] < nu[2] <= 1.0 and 0.0 <= nu[1] < nu[3] <= 1.0 and nu[4] > 0.5
+    # The attended box is the mug's: IoU >= 0.5 (as eval-attention scores it)
+    # with the box of the mug's visible pixels in the camera's label image.
+    label = np.asarray(loop.diagram.GetOutputPort("camera.label_image").Eval(context).data)[..., 0]
+    objects = loop.station.world.objects
+    gt = gt_boxes_from_label(label, objects)["mug"]
+    assert not np.isnan(gt).any()
+    w, h = scenario.camera.width, scenario.camera.height
+    box = nu[:4] * np.array([w, h, w, h])
+    iou = box_iou_np(box[None].astype(float), gt[None].astype(float))[0, 0]
+    assert iou >= 0.5, (box, gt, iou)
     applied = loop.diagram.GetOutputPort("pr2.actuation_applied").Eval(context)
     assert np.all(np.abs(applied) <= 0.05 + 1e-9) and np.any(applied != 0)
 
 
 def test_no_vision_policy_runs_without_perception():
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
-    loop = MakeClosedLoopDiagram(scenario, perception=None, attention_model=None,
-                                 policy=_policy(0))
-    assert "region_proposer" not in {s.get_name() for s in loop.diagram.GetSystems()}
-    Simulator(loop.diagram).AdvanceTo(0.2)
+    policy = _policy(0)
+    loop = MakeClosedLoopDiagram(scenario, perception=None, attention_model=None, policy=policy)
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert not names & {"camera_perception", "region_proposer", "object_featurizer",
+                        "task_attention"}
+    assert loop.attention is None
+    assert not loop.diagram.HasOutputPort("attention.nu")
+    simulator = Simulator(loop.diagram)
+    context = simulator.get_mutable_context()
+    features_system = loop.diagram.GetSubsystemByName("robot_features")
+    features_port = features_system.get_robot_features_output_port()
+    # The policy ticks at 4 ms and 54 ms (the plant steps every 5 ms); its
+    # 54 ms update reads the state just before that event.
+    simulator.AdvanceTo(0.054)
+    features = features_port.Eval(features_system.GetMyContextFromRoot(context)).copy()
+    np.testing.assert_allclose(features[:14], loop.diagram.GetOutputPort("pr2.state").Eval(context),
+                               atol=1e-12)
+    simulator.AdvanceTo(0.06)
+    x = loop.diagram.GetOutputPort("pr2.state").Eval(context)
+    applied = loop.diagram.GetOutputPort("pr2.actuation_applied").Eval(context)
+    assert loop.diagram.GetOutputPort("policy.terminated").Eval(context)[0] == 0.0
+    assert np.any(applied != 0) and np.all(np.abs(applied) <= 0.05 + 1e-9)
+    # The held torque is the network's answer to those features (no nu).
+    np.testing.assert_allclose(applied, policy.act(features, np.zeros((0, 4))), rtol=1e-5,
+                               atol=1e-9)
+    assert np.abs(x[7:]).max() > 0  # and the arm is moving
 
 
 def test_policy_and_attention_must_agree():
