@@ -1,4 +1,8 @@
-"""PolicyMlp and RobotFeatures: contracts and values."""
+"""PolicyMlp and RobotFeatures: contracts, and values checked against
+independent answers (a numpy forward pass of the MLP; the PR2's link lengths
+for the tool position; finite differences for the tool velocity)."""
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -10,13 +14,31 @@ from drake_objattn.scenario import load_scenario
 from drake_objattn.systems.policy_mlp import PolicyMlp
 from drake_objattn.systems.robot_features import RobotFeatures
 from drake_objattn.world.counterbalance import make_counterbalance_plant
-from drake_objattn.world.pr2 import TOOL_FRAME
 
 from conftest import DIAGRAMS
 
 
 def _policy(m=1, seed=0):
-    return PolicyNet(PolicyConfig(num_vectors=m), generator=torch.Generator().manual_seed(seed))
+    policy = PolicyNet(PolicyConfig(num_vectors=m), generator=torch.Generator().manual_seed(seed))
+    dim = policy.config.obs_dim
+    policy.set_normalization(np.linspace(-0.5, 0.5, dim), np.linspace(0.5, 2.0, dim),
+                             np.linspace(1.0, 7.0, 7))
+    return policy
+
+
+def numpy_mlp(policy, obs):
+    """The policy's torques from its weights, in float64 numpy: normalise,
+    4 x (Linear, ReLU), Linear, scale."""
+    state = {k: v.double().numpy() for k, v in policy.state_dict().items()}
+    h = (np.asarray(obs, float) - state["obs_mean"]) / state["obs_std"]
+    linears = sorted({k.rsplit(".", 1)[0] for k in state if k.startswith("mlp.")},
+                     key=lambda k: int(k.split(".")[1]))
+    assert len(linears) == 5
+    for j, name in enumerate(linears):
+        h = state[name + ".weight"] @ h + state[name + ".bias"]
+        if j < len(linears) - 1:
+            h = np.maximum(h, 0.0)
+    return h * state["act_scale"]
 
 
 def test_policy_mlp_contract_and_sample_and_hold():
@@ -35,13 +57,23 @@ def test_policy_mlp_contract_and_sample_and_hold():
     out = system.get_torque_command_output_port()
     np.testing.assert_array_equal(out.Eval(context), np.zeros(7))  # before the first tick
     simulator.AdvanceTo(0.01)
-    expected = policy.act(features, nu[:4])
-    np.testing.assert_allclose(out.Eval(context), expected, rtol=1e-6)
+    # o = (features, nu's box): the probability nu[4] is not an input.
+    expected = numpy_mlp(policy, np.concatenate([features, nu[:4]]))
+    assert np.abs(expected).max() > 0.1
+    np.testing.assert_allclose(out.Eval(context), expected, rtol=1e-5, atol=1e-6)
     system.get_robot_features_input_port().FixValue(context, features * 0.5)
+    system.get_nu_input_port().FixValue(context, np.array([0.2, 0.3, 0.4, 0.5, 0.1]))
     simulator.AdvanceTo(0.03)  # no tick between 0.004 and 0.054: value held
-    np.testing.assert_allclose(out.Eval(context), expected, rtol=1e-6)
-    simulator.AdvanceTo(0.06)
-    np.testing.assert_allclose(out.Eval(context), policy.act(features * 0.5, nu[:4]), rtol=1e-6)
+    np.testing.assert_allclose(out.Eval(context), expected, rtol=1e-5, atol=1e-6)
+    simulator.AdvanceTo(0.06)  # the 0.054 tick: new features, same box, other probability
+    later = numpy_mlp(policy, np.concatenate([features * 0.5, nu[:4]]))
+    np.testing.assert_allclose(out.Eval(context), later, rtol=1e-5, atol=1e-6)
+    assert np.abs(later - expected).max() > 1e-3
+    system.get_nu_input_port().FixValue(context, np.array([0.6, 0.3, 0.8, 0.5, 0.1]))
+    simulator.AdvanceTo(0.11)  # the box moved: the torque follows
+    moved = numpy_mlp(policy, np.concatenate([features * 0.5, [0.6, 0.3, 0.8, 0.5]]))
+    np.testing.assert_allclose(out.Eval(context), moved, rtol=1e-5, atol=1e-6)
+    assert np.abs(moved - later).max() > 1e-3
 
 
 def test_no_vision_policy_has_an_empty_nu_port():
@@ -66,20 +98,77 @@ def test_policy_round_trip_and_errors(tmp_path):
         policy.act(np.zeros(20), np.zeros(4))
 
 
-def test_robot_features_match_the_arm_kinematics():
+# PR2 facts (models/pr2/pr2_facts.yaml): the right shoulder-pan axis is at
+# (-0.05, -0.188) in base_footprint, the torso_lift_link at z = 0.790675 +
+# torso_lift (-0.05 + 0.739675 + base_link 0.051 above the footprint); from
+# the pan axis, the straight arm reaches 0.1 (pan to lift) + 0.4 (upper arm)
+# + 0.321 (forearm) + 0.18 (wrist to tool) = 1.001 m along +x.
+PAN_AXIS_XY = np.array([-0.05, -0.188])
+TORSO_Z_AT_ZERO_LIFT = 0.790675
+PAN_TO_LIFT, LIFT_TO_TOOL = 0.1, 0.901
+
+
+def _features_system(pr2_config=None):
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    if pr2_config is not None:
+        scenario = dataclasses.replace(scenario, pr2=pr2_config)
     arm_model, pr2 = make_counterbalance_plant(scenario, payload=False)
     system = RobotFeatures(arm_model=arm_model, pr2=pr2)
     context = system.CreateDefaultContext()
-    x = np.concatenate([scenario.pr2.right_arm_q0, np.full(7, 0.1)])
-    system.get_arm_state_input_port().FixValue(context, x)
-    features = system.get_robot_features_output_port().Eval(context)
-    plant_context = arm_model.CreateDefaultContext()
-    arm_model.SetPositionsAndVelocities(plant_context, x)
-    tool = pr2.frame(TOOL_FRAME)
-    np.testing.assert_allclose(features[:14], x)
-    np.testing.assert_allclose(features[14:17], arm_model.CalcRelativeTransform(
-        plant_context, arm_model.world_frame(), tool).translation(), atol=1e-12)
-    np.testing.assert_allclose(features[17:], tool.CalcSpatialVelocityInWorld(
-        plant_context).translational(), atol=1e-12)
-    assert np.linalg.norm(features[17:]) > 0.01
+
+    def features(q, v=None):
+        x = np.concatenate([q, np.zeros(7) if v is None else v])
+        system.get_arm_state_input_port().FixValue(context, x)
+        return system.get_robot_features_output_port().Eval(context).copy()
+
+    return scenario, features
+
+
+def test_tool_position_from_the_pr2_link_lengths():
+    scenario, features = _features_system()
+    base_z = TORSO_Z_AT_ZERO_LIFT + scenario.pr2.torso_lift  # base at the origin, yaw 0
+    np.testing.assert_allclose(features(np.zeros(7))[14:17],
+                               [PAN_AXIS_XY[0] + PAN_TO_LIFT + LIFT_TO_TOOL, PAN_AXIS_XY[1],
+                                base_z], atol=1e-9)
+    for pan in (-1.2, 0.5):  # shoulder pan: the straight arm swings about the pan axis
+        q = np.zeros(7)
+        q[0] = pan
+        reach = PAN_TO_LIFT + LIFT_TO_TOOL
+        np.testing.assert_allclose(features(q)[14:17], [
+            PAN_AXIS_XY[0] + reach * np.cos(pan), PAN_AXIS_XY[1] + reach * np.sin(pan), base_z],
+            atol=1e-9)
+    for lift in (-0.4, 0.9):  # shoulder lift, positive = arm down
+        q = np.zeros(7)
+        q[1] = lift
+        np.testing.assert_allclose(features(q)[14:17], [
+            PAN_AXIS_XY[0] + PAN_TO_LIFT + LIFT_TO_TOOL * np.cos(lift), PAN_AXIS_XY[1],
+            base_z - LIFT_TO_TOOL * np.sin(lift)], atol=1e-9)
+    # Rolls of the straight arm about its own axis leave the tool where it is.
+    np.testing.assert_allclose(features(np.array([0, 0, 0.7, 0, -1.1, 0, 2.0]))[14:17],
+                               features(np.zeros(7))[14:17], atol=1e-9)
+
+
+def test_tool_position_follows_the_base_pose_and_torso():
+    scenario, _ = _features_system()
+    x, y, yaw = 0.3, -0.2, 90.0
+    config = dataclasses.replace(scenario.pr2, base_xy_yaw=[x, y, yaw], torso_lift=0.3)
+    _, features = _features_system(config)
+    # yaw 90 deg: base +x is world +y, base +y is world -x.
+    local = np.array([PAN_AXIS_XY[0] + PAN_TO_LIFT + LIFT_TO_TOOL, PAN_AXIS_XY[1]])
+    np.testing.assert_allclose(features(np.zeros(7))[14:17],
+                               [x - local[1], y + local[0], TORSO_Z_AT_ZERO_LIFT + 0.3], atol=1e-9)
+
+
+def test_robot_features_pass_the_state_and_differentiate_the_tool_position():
+    scenario, features = _features_system()
+    q0 = np.asarray(scenario.pr2.right_arm_q0)
+    v = np.array([0.3, -0.2, 0.5, 0.4, -0.6, 0.25, 0.8])
+    out = features(q0, v)
+    np.testing.assert_array_equal(out[:7], q0)
+    np.testing.assert_array_equal(out[7:14], v)
+    np.testing.assert_allclose(out[14:17], features(q0)[14:17], atol=1e-15)  # v does not move p
+    h = 1e-6
+    numeric = (features(q0 + h * v)[14:17] - features(q0 - h * v)[14:17]) / (2 * h)
+    np.testing.assert_allclose(out[17:], numeric, atol=1e-7)
+    assert np.linalg.norm(out[17:]) > 0.1
+    np.testing.assert_allclose(features(q0, 2 * v)[17:], 2 * out[17:], atol=1e-12)  # linear in v
