@@ -57,7 +57,7 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         if attention_model is None or attention_model.config.num_vectors != policy.config.num_vectors:
             raise ValueError("the policy needs an attention model with "
                              f"{policy.config.num_vectors} vectors")
-        _, featurizer = AddPerception(builder, parts, perception)
+        _, featurizer = AddPerception(builder, parts, perception, latch=True)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),
             height=parts.camera_info.height(), period=CONTROL_DT, latch=True))

@@ -195,9 +195,10 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
 
 
 def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
-                  period: float | None = None):
+                  period: float | None = None, latch: bool = False):
     """RegionProposer + ObjectFeaturizer on the head camera, at the camera's
-    rate by default. Returns (proposer, featurizer)."""
+    rate by default (`latch`: f(o) held from the first frame with
+    hypotheses). Returns (proposer, featurizer)."""
     from drake_objattn.systems.object_featurizer import ObjectFeaturizer
     from drake_objattn.systems.region_proposer import RegionProposer
 
@@ -209,7 +210,7 @@ def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
                                            period=period)
     featurizer = ObjectFeaturizer.AddToBuilder(builder=builder, perception=perception,
                                                camera_port=rgb, proposer=proposer, width=width,
-                                               height=height, period=period)
+                                               height=height, period=period, latch=latch)
     return proposer, featurizer
 
 

@@ -41,13 +41,13 @@ def _image(rgb):
     return image
 
 
-def _pipeline(perception, rgb):
+def _pipeline(perception, rgb, *, latch=False):
     """proposer -> featurizer with the rgb frame fixed on both inputs."""
     builder = DiagramBuilder()
     proposer = builder.AddNamedSystem("proposer", RegionProposer(
         perception=perception, width=W, height=H, period=PERIOD))
     featurizer = builder.AddNamedSystem("featurizer", ObjectFeaturizer(
-        perception=perception, width=W, height=H, period=PERIOD))
+        perception=perception, width=W, height=H, period=PERIOD, latch=latch))
     builder.Connect(proposer.get_object_hypotheses_output_port(),
                     featurizer.get_object_hypotheses_input_port())
     builder.Connect(proposer.get_backbone_maps_output_port(),
@@ -97,6 +97,29 @@ def test_pipeline_finds_the_mug_with_unit_features(perception, pour_frame):
     np.testing.assert_allclose(np.linalg.norm(hypotheses.features, axis=1), 1.0, atol=1e-5)
     assert hypotheses.features.shape[1] == perception.feature_dim
     assert np.all(np.diff(hypotheses.scores) <= 0)
+
+
+def test_latched_featurizer_holds_the_first_frame_with_hypotheses(perception, pour_frame):
+    rgb, _ = pour_frame
+    station = MakeObjAttnDiagram(load_scenario(text="held: {kind: none}"))
+    empty, _ = render_now(station, station.diagram.CreateDefaultContext())
+    for latch, expect_held in ((True, True), (False, False)):
+        diagram, simulator = _pipeline(perception, rgb, latch=latch)
+        port = diagram.GetOutputPort("object_hypotheses")
+        simulator.AdvanceTo(3e-3)
+        first = port.Eval(simulator.get_context())
+        assert len(first) >= 1
+        # the table empties: a latched featurizer keeps the mug frame's f(o)
+        context = simulator.get_mutable_context()
+        for name in ("rgb_for_proposer", "rgb_for_featurizer"):
+            diagram.GetInputPort(name).FixValue(context, _image(empty))
+        simulator.AdvanceTo(PERIOD + 3e-3)
+        later = port.Eval(simulator.get_context())
+        if expect_held:
+            np.testing.assert_array_equal(later.boxes, first.boxes)
+            np.testing.assert_array_equal(later.features, first.features)
+        else:
+            assert len(later) == 0
 
 
 def test_empty_table_gives_no_hypotheses(perception):
