@@ -24,12 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "pour.yaml"
-
 
 def _add_scenario_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario_file", type=Path, default=DEFAULT_SCENARIO,
-                        help="scenario YAML file (default: diagrams/pour.yaml)")
+    from drake_objattn.resources import scenario_path
+
+    parser.add_argument("--scenario_file", type=Path, default=scenario_path("pour"),
+                        help="scenario YAML file, relative to the working directory "
+                             "(default: the shipped diagrams/pour.yaml)")
     parser.add_argument("--scenario_name", default=None,
                         help="top-level key of the scenario inside the file, if it holds several")
     parser.add_argument("--scenario_text", default=None,

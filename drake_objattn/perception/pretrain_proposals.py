@@ -20,11 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_objattn import resources
 from drake_objattn.perception.scene_shards import read_shard, render_scene_set
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_WEIGHTS = ROOT / "models" / "perception" / "region_proposer.pt"
-DEFAULT_DATA_DIR = ROOT / "results" / "proposal_data"
+#: The shipped weights (drake_objattn.resources); the default --out, so a
+#: rerun in a source checkout reproduces models/perception/region_proposer.pt.
+DEFAULT_WEIGHTS = resources.region_proposer_path()
+#: Rendered training shards: a scratch folder relative to the working directory.
+DEFAULT_DATA_DIR = Path("results") / "proposal_data"
 
 
 @dataclasses.dataclass(frozen=True)

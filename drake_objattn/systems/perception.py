@@ -14,9 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_PROPOSER_WEIGHTS = ROOT / "models" / "perception" / "region_proposer.pt"
-
 
 @dataclasses.dataclass
 class PerceptionConfig:
@@ -57,9 +54,11 @@ class Perception:
         from drake_objattn.perception.backbone import load_efficientnet_lite0
         from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
         from drake_objattn.perception.proposal_net import load_proposal_net
+        from drake_objattn.resources import region_proposer_path
 
         self.config = config = config or PerceptionConfig()
-        weights = Path(config.proposer_weights or DEFAULT_PROPOSER_WEIGHTS)
+        weights = (Path(config.proposer_weights) if config.proposer_weights
+                   else region_proposer_path())
         self._torch = torch
         self.backbone = load_efficientnet_lite0(num_threads=config.num_threads)
         if config.bf16:

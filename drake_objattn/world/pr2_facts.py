@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models" / "pr2"
-DEFAULT_FACTS_FILE = MODELS_DIR / "pr2_facts.yaml"
+from drake_objattn import resources
+
+MODELS_DIR = resources.pr2_models_dir()
+DEFAULT_FACTS_FILE = resources.pr2_facts_path()
 
 #: The seven torque-controlled right-arm joints, in chain order.
 RIGHT_ARM_JOINTS = (
