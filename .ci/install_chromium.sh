@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Install Debian's chromium + chromium-driver (used by
-# drake_objattn/html_snapshot.py and tests/test_html_snapshot.py).
+# tests/browser.py and tests/test_browser.py).
 # Idempotent: exits immediately when both binaries are already present.
 set -euo pipefail
 

@@ -1,15 +1,13 @@
 """The objattn command: robot-info figures, simulate artifacts, clear errors."""
 
 import json
-import os
 
 import cv2
 import numpy as np
-import pytest
 
 from drake_objattn.cli import main
-from drake_objattn.html_snapshot import find_chromium, image_is_blank, load_rgb, snapshot_html
 
+from browser import image_is_blank, load_rgb, require_browser, screenshot_html
 from conftest import DIAGRAMS
 
 
@@ -45,13 +43,10 @@ def test_simulate_writes_replay_and_image(tmp_path, capsys):
 
 
 def test_recorded_replay_renders_in_headless_chromium(tmp_path):
-    if find_chromium() is None:
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail("CI is set but chromium is not installed")
-        pytest.skip("chromium not installed (run .ci/install_chromium.sh)")
+    require_browser()
     html = tmp_path / "replay.html"
     assert main(["simulate", "--duration", "0.2", "--record", str(html), "--quiet"]) == 0
-    shot = snapshot_html(html, tmp_path / "shot.png", width=640, height=480, wait_s=2.0)
+    shot = screenshot_html(html, tmp_path / "shot.png", width=640, height=480, wait_s=2.0)
     rgb = load_rgb(shot)
     assert not image_is_blank(rgb)
     # The table top colour (0.82, 0.78, 0.70) or its shading shows somewhere.

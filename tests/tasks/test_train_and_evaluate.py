@@ -127,7 +127,7 @@ def test_evaluate_rows_do_not_depend_on_the_number_of_workers(trained):
 
 
 def test_plots_of_the_gps_history_and_the_success(trained, tmp_path):
-    from drake_objattn.html_snapshot import image_is_blank, load_rgb
+    from browser import image_is_blank, load_rgb
     from drake_objattn.plots import plot_gps_history, plot_success
 
     _, _, summary, _ = trained
