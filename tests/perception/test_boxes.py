@@ -100,9 +100,9 @@ def test_nms_matches_brute_force(seed, thr):
         assert nms(boxes, scores, thr, max_output=limit).tolist() == want[:limit]
 
 
-def test_nms_many_duplicates_needs_long_prefix():
-    # 200 near-identical boxes then 20 distinct ones with lower scores: the
-    # prefix shortcut must grow past the duplicates to find top_n boxes.
+def test_nms_many_duplicates_max_output_counts_kept_boxes():
+    # 200 near-identical boxes then 20 distinct ones with lower scores:
+    # max_output caps the kept boxes, not the candidates (OpenCV's top_k).
     dup = torch.tensor([[10.0, 10.0, 60.0, 60.0]]).repeat(200, 1)
     dup[:, :2] += torch.linspace(0, 1, 200)[:, None]
     distinct = torch.stack([torch.tensor([100.0 + 10 * i, 0.0, 105.0 + 10 * i, 5.0])
@@ -112,6 +112,31 @@ def test_nms_many_duplicates_needs_long_prefix():
     got = nms(boxes, scores, 0.5, max_output=10)
     assert got.tolist() == _nms_reference(boxes, scores, 0.5)[:10]
     assert got.tolist() == [0] + list(range(200, 209))
+
+
+def test_nms_iou_convention_float_xyxy_no_plus_one():
+    # [0,0,2,2] vs [1,0,3,2]: IoU 2/6 = 1/3 here; a "+1 pixel" convention
+    # would give 6/12 = 0.5 and suppress at 0.4.
+    boxes = torch.tensor([[0.0, 0.0, 2.0, 2.0], [1.0, 0.0, 3.0, 2.0]])
+    scores = torch.tensor([0.9, 0.8])
+    assert nms(boxes, scores, 0.4).tolist() == [0, 1]
+    assert nms(boxes, scores, 0.3).tolist() == [0]
+    # Sub-pixel boxes are not rounded to integers: IoU 1.5 / 3 = 0.5 (rounded
+    # to whole pixels both would be [0, 0, 1, 1], IoU 1).
+    boxes = torch.tensor([[0.0, 0.0, 1.5, 1.5], [0.5, 0.0, 2.0, 1.5]])
+    assert nms(boxes, scores, 0.6).tolist() == [0, 1]
+    assert nms(boxes, scores, 0.45).tolist() == [0]
+    # IoU exactly at the threshold is kept (suppression needs IoU > thr).
+    assert nms(boxes, scores, 0.5).tolist() == [0, 1]
+
+
+def test_nms_ties_and_non_positive_scores():
+    # Equal scores: lower index first; zero and negative scores are boxes too.
+    boxes = torch.tensor([[0.0, 0.0, 10.0, 10.0], [0.0, 0.0, 10.0, 10.0],
+                          [20.0, 0.0, 30.0, 10.0], [40.0, 0.0, 50.0, 10.0]])
+    assert nms(boxes, torch.tensor([0.0, 0.0, -1.0, 0.0]), 0.5).tolist() == [0, 3, 2]
+    assert nms(boxes, torch.tensor([0.5, 0.5, 0.5, 0.5]), 0.5).tolist() == [0, 2, 3]
+    assert nms(boxes, torch.tensor([0.1, 0.2, 0.5, 0.5]), 0.5).tolist() == [2, 3, 1]
 
 
 def test_nms_empty_and_bad_args():
