@@ -35,6 +35,10 @@ def test_collected_demo_layout_and_motion(pour_demo):
     mug = episode.attrs["objects"]["mug"]
     assert mug["variant"] == "brown"
     assert np.isfinite(episode.gt_boxes["mug"][0]).all()
+    # f(o) is recorded with the demos: the default context crops (1280-d pooled head).
+    assert demos.env_meta["featurizer"] == {"mode": "context", "stages": ["head"],
+                                            "crop_size": 160, "context": 1.3}
+    assert max(h.features.shape[1] for h in episode.hypotheses) == 1280
 
 
 def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
@@ -44,6 +48,7 @@ def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
                  "--names", "mug", "--out", str(out), "--quiet", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["frames"] == 100 and summary["vector_names"] == ["mug"]
+    assert summary["featurizer"]["mode"] == "context"  # the demos' f(o), carried on
     assert main(["eval-attention", "--attention", str(out), "--scenario_file",
                  str(DIAGRAMS / "pour.yaml"), "--episodes", "2", "--quiet", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

@@ -119,6 +119,19 @@ def _apple_mesh(rng: np.random.Generator, R: float) -> tuple[trimesh.Trimesh, fl
     return body, z_top
 
 
+#: The round citrus fruit differ only in these numbers (radius [m], peel
+#: waves, flattening, mesh rings, pore frequency and normal bump, colours,
+#: mass per size_scale^3 [kg]).
+_ROUND_CITRUS = {
+    "orange": dict(radius=0.038, waves=8, z_ratio=0.95, n_lat=28, n_lon=48, pore_freq=60.0,
+                   normal_strength=0.25, colour=(1.0, 0.55, 0.05), dark=(0.95, 0.42, 0.02),
+                   pores=0.08, density=0.19),
+    "lime": dict(radius=0.025, waves=6, z_ratio=1.05, n_lat=24, n_lon=40, pore_freq=70.0,
+                 normal_strength=0.18, colour=(0.35, 0.7, 0.15), dark=(0.2, 0.5, 0.08),
+                 pores=0.06, density=0.067),
+}
+
+
 def make_fruit(kind: str, rng: np.random.Generator, name: str | None = None) -> ProceduralObject:
     """A piece of fruit with a procedural peel.
 
@@ -131,20 +144,16 @@ def make_fruit(kind: str, rng: np.random.Generator, name: str | None = None) -> 
     s = float(rng.uniform(0.92, 1.08))  # size variation
     name = name or kind
     stem: trimesh.Trimesh | None = None
-    if kind == "orange":
-        R = 0.038 * s
-        field = wave_field(rng, 8, 2.5, 0.02)
-        mesh = P.uv_sphere(R, radii=(R, R, 0.95 * R), n_lat=28, n_lon=48, radial_fn=lambda d: field(d)[0])
-        mesh = _perturb_normals(mesh, np.zeros(3), wave_field(rng, 40, 60.0, 1.0 / 60.0), 0.25)
-        tex = _peel_texture(rng, _jitter_colour(rng, (1.0, 0.55, 0.05)), (0.95, 0.42, 0.02), pores=0.08)
-        rgba, mass = (1.0, 0.55, 0.05, 1.0), 0.19 * s**3
-    elif kind == "lime":
-        R = 0.025 * s
-        field = wave_field(rng, 6, 2.5, 0.02)
-        mesh = P.uv_sphere(R, radii=(R, R, 1.05 * R), n_lat=24, n_lon=40, radial_fn=lambda d: field(d)[0])
-        mesh = _perturb_normals(mesh, np.zeros(3), wave_field(rng, 40, 70.0, 1.0 / 70.0), 0.18)
-        tex = _peel_texture(rng, _jitter_colour(rng, (0.35, 0.7, 0.15)), (0.2, 0.5, 0.08), pores=0.06)
-        rgba, mass = (0.35, 0.7, 0.15, 1.0), 0.067 * s**3
+    if kind in _ROUND_CITRUS:
+        c = _ROUND_CITRUS[kind]
+        R = c["radius"] * s
+        field = wave_field(rng, c["waves"], 2.5, 0.02)
+        mesh = P.uv_sphere(R, radii=(R, R, c["z_ratio"] * R), n_lat=c["n_lat"], n_lon=c["n_lon"],
+                           radial_fn=lambda d: field(d)[0])
+        mesh = _perturb_normals(mesh, np.zeros(3), wave_field(rng, 40, c["pore_freq"], 1.0 / c["pore_freq"]),
+                                c["normal_strength"])
+        tex = _peel_texture(rng, _jitter_colour(rng, c["colour"]), c["dark"], pores=c["pores"])
+        rgba, mass = (*c["colour"], 1.0), c["density"] * s**3
     elif kind == "lemon":
         a, b = 0.0425 * s, 0.029 * s
         field = wave_field(rng, 6, 2.5, 0.015)
