@@ -377,11 +377,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num", type=int, default=10, help="number of demonstrations")
     p.add_argument("--out", type=Path, required=True, help="HDF5 file, e.g. demos/pour_brown.hdf5")
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames (PNG)")
-    p.add_argument("--features", default="context:head:160",
+    p.add_argument("--features", default="context:head:224",
                    help="f(o) recorded with the demos (the attention trained on them, and "
                         "everything that runs it, uses the same): context:head:SIZE / "
                         "context:logits:SIZE (square crops of 1.3x the box through the whole "
-                        "network; the default context:head:160 carries the category, see "
+                        "network; the default context:head:224 carries the category, see "
                         "benchmarks/category.py) or shared:16 (the stride-16 map pooled over "
                         "the box: cheap, but it encodes colour more than category)")
     p.add_argument("--json", action="store_true", help="one-line JSON summary")

@@ -37,7 +37,7 @@ def test_collected_demo_layout_and_motion(pour_demo):
     assert np.isfinite(episode.gt_boxes["mug"][0]).all()
     # f(o) is recorded with the demos: the default context crops (1280-d pooled head).
     assert demos.env_meta["featurizer"] == {"mode": "context", "stages": ["head"],
-                                            "crop_size": 160, "context": 1.3}
+                                            "crop_size": 224, "context": 1.3}
     assert max(h.features.shape[1] for h in episode.hypotheses) == 1280
 
 

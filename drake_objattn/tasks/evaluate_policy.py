@@ -95,6 +95,24 @@ def _models(policy_path, attention_path, policy=None):
     return _MODELS[key]
 
 
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> list[float]:
+    """The Wilson score interval (95 % by default) of k successes in n trials."""
+    if n <= 0:
+        raise ValueError(f"n={n!r} trials: an interval needs at least one")
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [round(float(max(0.0, centre - half)), 4), round(float(min(1.0, centre + half)), 4)]
+
+
+def success_cell(rows) -> dict:
+    """k/n successes with their Wilson 95 % interval and the mean almond counts."""
+    k, n = int(sum(bool(r["success"]) for r in rows)), len(rows)
+    return {"k": k, "n": n, "ci95": wilson_interval(k, n),
+            **{f"{key}_mean": round(float(np.mean([r[key] for r in rows])), 2)
+               for key in ("in_mug", "spilled", "in_bottle")}}
+
+
 def _beside_policy(path, policy_path) -> Path:
     """A relative attention path recorded at training time (relative to the
     project root, e.g. attention/pour_brown.pt) also works from another
@@ -187,12 +205,16 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     bar.close()
     per_mug = {mug: round(float(np.mean([r["success"] for r in rows if r["mug"] == mug])), 4)
                for mug in mugs}
+    cells = {mug: success_cell([r for r in rows if r["mug"] == mug]) for mug in mugs}
     return {
         "benchmark": "evaluate_policy", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0, "attention": None if attention is None
         else str(attention), "positions": len(spots), "success": per_mug,
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),
+        "cells": cells,
         "almonds_in_mug_mean": round(float(np.mean([r["in_mug"] for r in rows])), 2),
+        "almonds_spilled_mean": round(float(np.mean([r["spilled"] for r in rows])), 2),
+        "almonds_in_bottle_mean": round(float(np.mean([r["in_bottle"] for r in rows])), 2),
         "realtime_factor_mean": round(float(np.mean([r["realtime_factor"] for r in rows])), 3),
         "overlay": None if overlay is None or attention is None else str(overlay),
         "workers": int(workers),
