@@ -34,6 +34,7 @@ def main() -> None:
     from drake_objattn.scenario import load_scenario
     from drake_objattn.systems.linear_gaussian_controller import LinearGaussianController
     from drake_objattn.tasks.pour import gps as pour_gps
+    from drake_objattn.tasks.pour.conditions import condition_scenario
     from drake_objattn.tasks.pour.success import count_almonds
 
     scenario = load_scenario(filename=args.scenario_file)
@@ -41,7 +42,7 @@ def main() -> None:
     rows = []
     for i, cond in enumerate(problem.conditions):
         policy = problem.initial_controller(i, init_var=MdgpsConfig().init_var)
-        world = pour_gps.condition_scenario(cond.scenario, cond.xy_yaw,
+        world = condition_scenario(cond.scenario, cond.xy_yaw,
                                             num_almonds=scenario.held.num_almonds)
         builder = DiagramBuilder()
         parts = AddObjAttnWorld(builder, world)

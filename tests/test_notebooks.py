@@ -62,7 +62,7 @@ def test_pour_closed_loop_notebook(monkeypatch):
     from drake_objattn.systems.task_attention import nu_from_vector
     from drake_objattn.tasks.collect_demos import gt_boxes_from_label
     from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET
-    from drake_objattn.tasks.pour.gps import condition_positions
+    from drake_objattn.tasks.pour.conditions import condition_positions
 
     ns = run_notebook("pour_closed_loop.ipynb", monkeypatch)
     scenario, episode = ns["scenario"], ns["episode"]

@@ -165,7 +165,7 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
 
     from drake_objattn.executor import map_jobs
     from drake_objattn.gps.policy_net import load_policy
-    from drake_objattn.tasks.pour.gps import condition_positions, condition_scenario
+    from drake_objattn.tasks.pour.conditions import condition_positions, condition_scenario
     from drake_objattn.world import shapes
 
     unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]

@@ -70,7 +70,7 @@ def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position
     position 0: more almonds in the mug than spilled (measured: 3 in the mug,
     2 spilled, 3 left in the bottle), and a row that adds up."""
     from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET
-    from drake_objattn.tasks.pour.gps import condition_positions
+    from drake_objattn.tasks.pour.conditions import condition_positions
     from drake_objattn.timing import EPISODE_S
 
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")

@@ -6,6 +6,7 @@ import pytest
 from drake_objattn.gps.policy_net import load_policy
 from drake_objattn.scenario import load_scenario
 from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET, evaluate_policy
+from drake_objattn.tasks.pour import conditions as pc
 from drake_objattn.tasks.pour import gps as pg
 from drake_objattn.world import shapes
 
@@ -28,8 +29,8 @@ def problem(scenario):
 
 def test_condition_positions_cover_the_region(scenario):
     region = next(p for p in scenario.objects if p.name == "mug").region
-    train = np.array(pg.condition_positions(scenario, 8))
-    held_out = np.array(pg.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET))
+    train = np.array(pc.condition_positions(scenario, 8))
+    held_out = np.array(pc.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET))
     for spots in (train, held_out):
         assert spots.shape == (8, 3)
         assert np.all(spots >= np.asarray(region.low) - 1e-9)
@@ -39,7 +40,7 @@ def test_condition_positions_cover_the_region(scenario):
         assert (spots[:, 0] < mid_x).sum() == 4
         quarter = np.floor((spots[:, 1] - region.low[1]) / (region.high[1] - region.low[1]) * 4)
         np.testing.assert_array_equal(np.bincount(quarter.astype(int), minlength=4), [2, 2, 2, 2])
-    assert pg.condition_positions(scenario, 8) == pg.condition_positions(scenario, 8)
+    assert pc.condition_positions(scenario, 8) == pc.condition_positions(scenario, 8)
 
 
 def _min_distance(a, b):
@@ -48,11 +49,11 @@ def _min_distance(a, b):
 
 
 def test_held_out_positions_are_far_from_every_training_position(scenario):
-    held_out = pg.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET)
+    held_out = pc.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET)
     for n in (1, 2, 4, 8):  # train-policy --conditions n
-        assert _min_distance(pg.condition_positions(scenario, n), held_out) >= MIN_HELD_OUT_DISTANCE
+        assert _min_distance(pc.condition_positions(scenario, n), held_out) >= MIN_HELD_OUT_DISTANCE
     # The shipped policies were trained on exactly these 8 training positions.
-    train = pg.condition_positions(scenario, 8)
+    train = pc.condition_positions(scenario, 8)
     for name in ("pour.pt", "pour_novision.pt"):
         recorded = [c["mug_xy_yaw"] for c in load_policy(ROOT / "policies" / name).extra["gps"]
                     ["conditions"]]
@@ -73,7 +74,7 @@ def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypa
     monkeypatch.setattr("drake_objattn.executor.map_jobs", fake_map_jobs)
     result = evaluate_policy(ROOT / "policies" / "pour_novision.pt", scenario,
                              mugs=["brown", "pink"], positions=3, progress=False)
-    held_out = pg.condition_positions(scenario, 3, seed_offset=EVAL_POSITION_OFFSET)
+    held_out = pc.condition_positions(scenario, 3, seed_offset=EVAL_POSITION_OFFSET)
     assert result["positions"] == 3 and len(jobs) == 6
     assert [(j.mug, j.position) for j in jobs] == [(m, k) for m in ("brown", "pink")
                                                    for k in range(3)]
@@ -83,20 +84,20 @@ def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypa
         mug = next(p for p in job.scenario.objects if p.name == "mug")
         assert mug.region is None and mug.variant == job.mug
         np.testing.assert_allclose(mug.xy_yaw, expected)
-    assert _min_distance([j.mug_xy_yaw for j in jobs], pg.condition_positions(scenario, 8)) \
+    assert _min_distance([j.mug_xy_yaw for j in jobs], pc.condition_positions(scenario, 8)) \
         >= MIN_HELD_OUT_DISTANCE
 
 
 def test_condition_scenario_fixes_the_mug_and_checks_the_preset(scenario):
-    cond = pg.condition_scenario(scenario, (0.6, -0.2, 90.0), mug_variant="pink", num_almonds=0)
+    cond = pc.condition_scenario(scenario, (0.6, -0.2, 90.0), mug_variant="pink", num_almonds=0)
     mug = next(p for p in cond.objects if p.name == "mug")
     assert mug.region is None and mug.xy_yaw == [0.6, -0.2, 90.0] and mug.variant == "pink"
     assert cond.held.num_almonds == 0
     assert next(p for p in scenario.objects if p.name == "mug").region is not None  # a copy
     with pytest.raises(ValueError, match="unknown mug 'teal'.*brown"):
-        pg.condition_scenario(scenario, (0.6, -0.2, 90.0), mug_variant="teal")
+        pc.condition_scenario(scenario, (0.6, -0.2, 90.0), mug_variant="teal")
     with pytest.raises(ValueError, match="positive integer"):
-        pg.condition_positions(scenario, 0)
+        pc.condition_positions(scenario, 0)
 
 
 def test_nominal_passes_through_the_keyframes_with_inverse_dynamics_torques(problem):

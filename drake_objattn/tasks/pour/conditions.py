@@ -1,0 +1,69 @@
+"""Pouring conditions: where the target mug stands in each GPS condition and
+each evaluation rollout (tasks/pour/gps.py trains on them, tasks/evaluate_policy.py
+evaluates on another seed's)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+
+def _target_mug(scenario):
+    mugs = [p for p in scenario.objects if p.kind == "mug" and p.role == "target"]
+    if len(mugs) != 1:
+        raise ValueError(f"a pour scenario needs exactly one target mug, found {len(mugs)}")
+    return mugs[0]
+
+
+def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tuple]:
+    """`num` mug placements (x, y, yaw_deg) over the target mug's region.
+
+    A grid of about sqrt(num) x sqrt(num) cells (more columns along the
+    longer side), one uniform draw inside each cell, cells taken in a seeded
+    random order; seed = (scenario.random_seed, seed_offset). Training and
+    evaluation use different offsets, so they get different positions that
+    cover the same region.
+    """
+    if int(num) != num or num < 1:
+        raise ValueError(f"num={num!r} must be a positive integer")
+    mug = _target_mug(scenario)
+    if mug.region is None:
+        return [tuple(mug.xy_yaw)] * int(num)
+    low, high = np.asarray(mug.region.low, float), np.asarray(mug.region.high, float)
+    rng = np.random.default_rng([int(scenario.random_seed), int(seed_offset), 5])
+    span = high[:2] - low[:2]
+    rows = max(1, int(np.floor(np.sqrt(num * span[0] / max(span[1], 1e-9)))))
+    cols = int(np.ceil(num / rows))
+    cells = [(i, j) for i in range(rows) for j in range(cols)]
+    order = rng.permutation(len(cells))[:num]
+    out = []
+    for c in order:
+        i, j = cells[c]
+        u = rng.uniform(size=3)
+        x = low[0] + (i + u[0]) / rows * span[0]
+        y = low[1] + (j + u[1]) / cols * span[1]
+        yaw = low[2] + u[2] * (high[2] - low[2])
+        out.append((float(x), float(y), float(yaw)))
+    return out
+
+
+def condition_scenario(scenario, xy_yaw_deg, *, mug_variant: str | None = None,
+                       num_almonds: int | None = None):
+    """The scenario with the target mug fixed at (x, y, yaw_deg) (and, if
+    given, another mug preset or almond count)."""
+    from drake_objattn.world import shapes
+
+    out = copy.deepcopy(scenario)
+    mug = _target_mug(out)
+    mug.region = None
+    mug.xy_yaw = [float(v) for v in xy_yaw_deg]
+    if mug_variant is not None:
+        if mug_variant not in shapes.MUG_PRESETS:
+            raise ValueError(f"unknown mug {mug_variant!r}; choose from "
+                             f"{', '.join(shapes.MUG_PRESETS)}")
+        mug.variant = mug_variant
+        mug.variant_choices = []
+    if num_almonds is not None:
+        out.held.num_almonds = int(num_almonds)
+    return out
