@@ -69,7 +69,7 @@ def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypa
     def fake_map_jobs(fn, items, *, workers, on_done=None):
         jobs.extend(items)
         return [{"mug": j.mug, "position": j.position, "success": 1.0, "in_mug": 8,
-                 "realtime_factor": 1.0} for j in items]
+                 "spilled": 0, "in_bottle": 0, "realtime_factor": 1.0} for j in items]
 
     monkeypatch.setattr("drake_objattn.executor.map_jobs", fake_map_jobs)
     result = evaluate_policy(ROOT / "policies" / "pour_novision.pt", scenario,
