@@ -163,17 +163,54 @@ class UserMesh:
 
 
 def inspect_user_mesh(path: Path, scale: float) -> UserMesh:
-    """Reads the mesh's convex hull to find its resting height and footprint."""
-    hull = Convex(str(path), scale).GetConvexHull()
+    """Loads any mesh file trimesh reads (OBJ, STL, PLY, glTF/GLB, ...), with
+    or without normals, and finds its resting height and footprint. Drake's
+    renderer needs an OBJ with vertex normals, so the mesh is rewritten once
+    as one (normals computed where missing, UVs, materials and textures
+    kept) into the mesh cache, keyed by the file's content; that copy is what
+    the plant sees."""
+    import hashlib
+
+    path = Path(path)
+    digest = hashlib.sha1(path.read_bytes()).hexdigest()[:16]
+    ready = mesh_cache_dir() / f"user_{path.stem}_{digest}" / "mesh.obj"
+    if not ready.exists():
+        _write_render_ready_obj(path, ready)
+    hull = Convex(str(ready), scale).GetConvexHull()
     vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
     if vertices.size == 0:
         raise ValueError(f"mesh {path} has no vertices")
     return UserMesh(
-        path=path,
+        path=ready,
         scale=scale,
         lowest_z=float(vertices[:, 2].min()),
         half_extent_xy=float(np.linalg.norm(vertices[:, :2], axis=1).max()),
     )
+
+
+def _write_render_ready_obj(source: Path, target: Path) -> None:
+    """`source` as an OBJ with normals (+ MTL/PNG) in `target`'s folder, atomically."""
+    import shutil
+    import tempfile
+
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(source), force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise ValueError(f"mesh {source}: not a mesh file trimesh can read ({exc})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"mesh {source} has no faces")
+    target.parent.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".user_", dir=target.parent.parent))
+    try:
+        mesh.export(str(tmp / target.name), file_type="obj", include_normals=True)
+        try:
+            tmp.rename(target.parent)
+        except OSError:  # another process wrote the same content first
+            pass
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def add_user_mesh_body(
