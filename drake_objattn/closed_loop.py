@@ -57,6 +57,12 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         if attention_model is None or attention_model.config.num_vectors != policy.config.num_vectors:
             raise ValueError("the policy needs an attention model with "
                              f"{policy.config.num_vectors} vectors")
+        from drake_objattn.attention.pipeline import attention_featurizer_spec
+
+        wanted, have = attention_featurizer_spec(attention_model), perception.featurizer_spec()
+        if wanted != have:
+            raise ValueError(f"the attention was trained on f(o) {wanted}, the perception "
+                             f"computes {have}; build it with attention.pipeline.perception_for")
         _, featurizer = AddPerception(builder, parts, perception, latch=True)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),

@@ -8,6 +8,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_objattn.closed_loop import MakeClosedLoopDiagram
 from drake_objattn.attention.model import load_attention
+from drake_objattn.attention.pipeline import perception_for
 from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
 from drake_objattn.scenario import load_scenario
 from drake_objattn.perception.boxes import box_iou_np
@@ -26,9 +27,9 @@ def _policy(m):
 
 def test_closed_loop_runs_with_the_attention_on_the_mug():
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
-    loop = MakeClosedLoopDiagram(scenario, perception=Perception(),
-                                 attention_model=load_attention(ROOT / "attention" / "pour_brown.pt"),
-                                 policy=_policy(1))
+    attention = load_attention(ROOT / "attention" / "pour_brown.pt")
+    loop = MakeClosedLoopDiagram(scenario, perception=perception_for(attention),
+                                 attention_model=attention, policy=_policy(1))
     names = {s.get_name() for s in loop.diagram.GetSystems()}
     assert {"camera", "region_proposer", "object_featurizer", "task_attention", "policy",
             "torque_output", "robot_features", "plant"} <= names
@@ -88,3 +89,12 @@ def test_policy_and_attention_must_agree():
         MakeClosedLoopDiagram(scenario, perception=Perception(),
                               attention_model=load_attention(ROOT / "attention" / "pour_brown.pt"),
                               policy=_policy(2))
+
+
+def test_perception_must_compute_the_f_o_the_attention_was_trained_on():
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    attention = load_attention(ROOT / "attention" / "pour_brown.pt")
+    assert attention.extra["featurizer"]["mode"] == "context"
+    with pytest.raises(ValueError, match=r"trained on f\(o\).*'context'.*computes.*'shared'"):
+        MakeClosedLoopDiagram(scenario, perception=Perception(), attention_model=attention,
+                              policy=_policy(1))
