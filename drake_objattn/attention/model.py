@@ -37,7 +37,7 @@ data) lives in buffers of the model, so it is saved with the weights and
 applied identically at run time: :meth:`TaskAttentionModel.forward` takes the
 raw state and returns the prediction in raw target units.
 
-Torch and numpy only (no pydrake).
+Torch and numpy only (no Drake imports).
 """
 
 from __future__ import annotations
