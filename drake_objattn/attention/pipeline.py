@@ -34,20 +34,41 @@ def dataset_from_demos(paths) -> tuple:
             state = robot_state(episode)
             for t, hypotheses in enumerate(episode.hypotheses):
                 frames.append((hypotheses, state[t], episode.next_ee_displacement[t]))
-    specs = {json.dumps(demo_featurizer_spec(s), sort_keys=True) for s in sets}
-    if len(specs) > 1:
-        raise ValueError(f"the demo files {[str(s.path) for s in sets]} were featurized "
-                         f"differently ({sorted(specs)}); collect them with one f(o)")
+    common_featurizer_spec([demo_featurizer_spec(s.env_meta) for s in sets],
+                           [s.path for s in sets])
     dim = sets[0].episodes[0].feature_dim if sets and sets[0].episodes else None
     return AttentionDataset.from_frames(frames, feature_dim=dim), sets
 
 
-def demo_featurizer_spec(demos) -> dict:
-    """The f(o) a demo file was recorded with (files from before it was
-    recorded used the stride-16 shared f(o))."""
+def demo_featurizer_spec(env_meta: dict) -> dict:
+    """The f(o) a demo file was recorded with, from its env_meta (files from
+    before it was recorded used the stride-16 shared f(o))."""
     from drake_objattn.systems.perception import LEGACY_FEATURIZER_SPEC
 
-    return dict(demos.env_meta.get("featurizer") or LEGACY_FEATURIZER_SPEC)
+    return dict(env_meta.get("featurizer") or LEGACY_FEATURIZER_SPEC)
+
+
+def common_featurizer_spec(specs: list[dict], paths) -> dict:
+    """The one f(o) of several demo files (ValueError naming them if they differ)."""
+    distinct = {json.dumps(spec, sort_keys=True) for spec in specs}
+    if len(distinct) != 1:
+        raise ValueError(f"the demo files {[str(p) for p in paths]} were featurized "
+                         f"differently ({sorted(distinct)}); collect them with one f(o)")
+    return json.loads(distinct.pop())
+
+
+def _demo_file_env_meta(path) -> dict:
+    """env_meta of a demo file from its attributes alone (no episode is read);
+    a file that is not a demo file gets read_demos' one-line error."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return dict(json.loads(f["data"].attrs["env_args"]).get("env_meta", {}))
+    except Exception:  # noqa: BLE001  (h5py/JSON raise many types; read_demos names the problem)
+        from drake_objattn.attention.demos import read_demos
+
+        return read_demos(path, load_rgb=False).env_meta
 
 
 def attention_featurizer_spec(model) -> dict:
@@ -66,15 +87,11 @@ def perception_for(model, *, base=None):
 
 def perception_for_demos(demo_paths):
     """Perception whose f(o) is the one the demo files were recorded with."""
-    from drake_objattn.attention.demos import read_demos
     from drake_objattn.systems.perception import Perception, config_for_spec
 
-    specs = {json.dumps(demo_featurizer_spec(read_demos(p, load_rgb=False)), sort_keys=True)
-             for p in demo_paths}
-    if len(specs) != 1:
-        raise ValueError(f"the demo files {[str(p) for p in demo_paths]} were featurized "
-                         f"differently ({sorted(specs)}); collect them with one f(o)")
-    return Perception(config_for_spec(json.loads(specs.pop())))
+    spec = common_featurizer_spec(
+        [demo_featurizer_spec(_demo_file_env_meta(p)) for p in demo_paths], demo_paths)
+    return Perception(config_for_spec(spec))
 
 
 def feature_of_box(rgb: np.ndarray, box, *, perception) -> np.ndarray:
@@ -114,7 +131,7 @@ def train_attention_from_demos(
     start = time.perf_counter()
     dataset, sets = dataset_from_demos(demo_paths)
     init_model = load_attention(init) if init is not None else None
-    spec = demo_featurizer_spec(sets[0])
+    spec = demo_featurizer_spec(sets[0].env_meta)
     if init_model is not None and attention_featurizer_spec(init_model) != spec:
         raise ValueError(f"--init {init} was trained on f(o) {attention_featurizer_spec(init_model)}"
                          f", the demos were featurized with {spec}")
