@@ -61,13 +61,12 @@ def test_pour_world_notebook(monkeypatch):
 def test_pour_closed_loop_notebook(monkeypatch):
     from drake_objattn.systems.task_attention import nu_from_vector
     from drake_objattn.tasks.collect_demos import gt_boxes_from_label
-    from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET
-    from drake_objattn.tasks.pour.conditions import condition_positions
+    from drake_objattn.tasks.pour.conditions import heldout_positions
 
     ns = run_notebook("pour_closed_loop.ipynb", monkeypatch)
     scenario, episode = ns["scenario"], ns["episode"]
     # The pink mug at held-out position 0.
-    assert ns["spot"] == condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET)[0]
+    assert ns["spot"] == heldout_positions(scenario, 8)[0]
     mug = next(p for p in episode.objects if p.name == "mug")
     assert mug.variant == "pink" and mug.xy_yaw == list(ns["spot"])
     assert len(ns["policy"].extra["gps"]["conditions"]) == 8

@@ -87,7 +87,7 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None) -> 
     builder = DiagramBuilder()
     parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
     export_world_ports(builder, parts, export_actuation=False)
-    _, featurizer = AddPerception(builder, parts, perception)
+    featurizer = None if perception is None else AddPerception(builder, parts, perception)[1]
     plan = plan_for(scenario, parts.world, pour_style=pour_style)
     arm_model, _ = make_counterbalance_plant(scenario, payload=False)
     controller = builder.AddNamedSystem("expert_controller", InverseDynamicsController(
@@ -99,8 +99,9 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None) -> 
     builder.Connect(arm_state, controller.get_input_port_estimated_state())
     builder.Connect(reference.get_output_port(), controller.get_input_port_desired_state())
     builder.Connect(controller.get_output_port_control(), parts.actuation_input)
-    builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
-                         "perception.object_hypotheses")
+    if featurizer is not None:
+        builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
+                             "perception.object_hypotheses")
     builder.ExportOutput(controller.get_output_port_control(), "pr2.actuation_command")
     diagram = builder.Build()
     diagram.set_name(f"expert_{scenario.task}")

@@ -4,9 +4,10 @@ Each rollout is the paper's loop in one Diagram (closed_loop.py): the head
 camera at 10 Hz, RegionProposer, ObjectFeaturizer, the frozen TaskAttention
 (nu latched on the first frame), the 4x80 PolicyMlp at 20 Hz, TorqueOutput,
 and the PR2 with the bottle and its 8 simulated almonds. The mug stands at
-held-out positions: the same grid over the pouring region as training, but
-drawn with another seed (EVAL_POSITION_OFFSET), so no position repeats a
-training condition. After the 5 s horizon the almonds are counted
+held-out positions drawn uniformly over the whole pouring region from their
+own seed (conditions.heldout_positions); each row records how far that is
+from the nearest training position of the policy. After the 5 s horizon the
+almonds are counted
 (tasks/pour/success.py): success = more almonds in the mug than spilled.
 """
 
@@ -17,10 +18,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-#: Seed offset of the evaluation positions (training uses 0).
-EVAL_POSITION_OFFSET = 10_000
-
 
 def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
             duration: float | None = None) -> dict:
@@ -70,6 +67,7 @@ class RolloutJob:
     mug: str
     position: int
     mug_xy_yaw: tuple
+    nearest_training_mm: float | None = None  # to the policy's training positions
     replay: str | None = None  # write a Meshcat replay here
     overlay: str | None = None  # write the first frame's attention overlay here
 
@@ -113,6 +111,15 @@ def success_cell(rows) -> dict:
                for key in ("in_mug", "spilled", "in_bottle")}}
 
 
+def _summary(values, scale: float = 1.0) -> dict | None:
+    """min / median / max of `values` x `scale`, rounded (None when empty)."""
+    if not values:
+        return None
+    v = np.asarray(values, float) * scale
+    return {"min": round(float(v.min()), 1), "median": round(float(np.median(v)), 1),
+            "max": round(float(v.max()), 1)}
+
+
 def _beside_policy(path, policy_path) -> Path:
     """A relative attention path recorded at training time (relative to the
     project root, e.g. attention/pour_brown.pt) also works from another
@@ -144,6 +151,7 @@ def run_rollout_job(job: RolloutJob) -> dict:
                        meshcat=meshcat)
     row = {"mug": job.mug, "position": job.position,
            "mug_xy_yaw": [round(v, 4) for v in job.mug_xy_yaw],
+           "nearest_training_mm": job.nearest_training_mm,
            **rollout(job.scenario, policy=policy, attention_model=attention_model,
                      perception=perception, meshcat=meshcat)}
     if meshcat is not None:
@@ -165,7 +173,12 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
 
     from drake_objattn.executor import map_jobs
     from drake_objattn.gps.policy_net import load_policy
-    from drake_objattn.tasks.pour.conditions import condition_positions, condition_scenario
+    from drake_objattn.tasks.pour.conditions import (
+        condition_scenario,
+        HELDOUT_STREAM,
+        heldout_positions,
+        nearest_distance_m,
+    )
     from drake_objattn.world import shapes
 
     unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]
@@ -191,11 +204,14 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
         from drake_objattn.attention.model import load_attention
 
         load_attention(attention)  # a bad file fails here, not in a worker
-    spots = condition_positions(scenario, positions, seed_offset=EVAL_POSITION_OFFSET)
+    spots = heldout_positions(scenario, positions)
+    trained_at = [c["mug_xy_yaw"] for c in policy.extra.get("gps", {}).get("conditions", [])]
+    nearest = [nearest_distance_m(spot, trained_at) for spot in spots]
     jobs = [RolloutJob(
         policy=str(policy_path), attention=attention,
         scenario=condition_scenario(scenario, spot, mug_variant=mug), mug=mug, position=k,
         mug_xy_yaw=tuple(spot),
+        nearest_training_mm=None if nearest[k] is None else round(1000 * nearest[k], 1),
         replay=(str(Path(replay_dir) / f"pour_{mug}.html")
                 if replay_dir is not None and k == 0 else None),
         overlay=str(overlay) if overlay is not None and m == 0 and k == 0 else None)
@@ -209,7 +225,10 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     return {
         "benchmark": "evaluate_policy", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0, "attention": None if attention is None
-        else str(attention), "positions": len(spots), "success": per_mug,
+        else str(attention), "positions": len(spots),
+        "position_seed": [int(scenario.random_seed), HELDOUT_STREAM],
+        "nearest_training_mm": _summary([n for n in nearest if n is not None], 1000.0),
+        "success": per_mug,
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),
         "cells": cells,
         "almonds_in_mug_mean": round(float(np.mean([r["in_mug"] for r in rows])), 2),

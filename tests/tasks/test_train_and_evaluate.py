@@ -69,8 +69,7 @@ def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position
     """The shipped no-vision policy, closed loop, brown mug at held-out
     position 0: more almonds in the mug than spilled (measured: 3 in the mug,
     2 spilled, 3 left in the bottle), and a row that adds up."""
-    from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET
-    from drake_objattn.tasks.pour.conditions import condition_positions
+    from drake_objattn.tasks.pour.conditions import heldout_positions
     from drake_objattn.timing import EPISODE_S
 
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
@@ -82,7 +81,7 @@ def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position
     assert result["no_vision"] and result["positions"] == 1 and len(result["rollouts"]) == 1
     row = result["rollouts"][0]
     assert row["mug"] == "brown" and row["position"] == 0
-    held_out = condition_positions(scenario, 1, seed_offset=EVAL_POSITION_OFFSET)[0]
+    held_out = heldout_positions(scenario, 1)[0]
     assert row["mug_xy_yaw"] == pytest.approx(held_out, abs=1e-4)
     assert row["in_mug"] + row["spilled"] + row["in_bottle"] == scenario.held.num_almonds == 8
     assert row["in_mug"] > row["spilled"], row

@@ -1,6 +1,8 @@
-"""Pouring conditions: where the target mug stands in each GPS condition and
-each evaluation rollout (tasks/pour/gps.py trains on them, tasks/evaluate_policy.py
-evaluates on another seed's)."""
+"""Pouring conditions: where the target mug stands in each GPS condition
+(`condition_positions`, a jittered grid that covers the region with few
+positions; tasks/pour/gps.py trains on them) and in each evaluation rollout
+(`heldout_positions`, uniform over the whole region from their own seed;
+tasks/evaluate_policy.py)."""
 
 from __future__ import annotations
 
@@ -46,6 +48,36 @@ def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tup
         yaw = low[2] + u[2] * (high[2] - low[2])
         out.append((float(x), float(y), float(yaw)))
     return out
+
+
+#: Third entry of the held-out positions' seed (the training grid uses 5).
+HELDOUT_STREAM = 17
+
+
+def heldout_positions(scenario, num: int) -> list[tuple]:
+    """`num` evaluation placements (x, y, yaw_deg) of the target mug, each
+    drawn independently and uniformly over its whole region (x, y and yaw)
+    from their own seed (scenario.random_seed, HELDOUT_STREAM). Unlike the
+    training grid, nothing ties them to its cells: some fall near a training
+    position, some between or beyond them (evaluate reports the distance to
+    the nearest one)."""
+    if int(num) != num or num < 1:
+        raise ValueError(f"num={num!r} must be a positive integer")
+    mug = _target_mug(scenario)
+    if mug.region is None:
+        return [tuple(mug.xy_yaw)] * int(num)
+    low, high = np.asarray(mug.region.low, float), np.asarray(mug.region.high, float)
+    rng = np.random.default_rng([int(scenario.random_seed), HELDOUT_STREAM])
+    draws = low + rng.uniform(size=(int(num), 3)) * (high - low)
+    return [tuple(float(v) for v in row) for row in draws]
+
+
+def nearest_distance_m(spot, positions) -> float | None:
+    """Distance in the table plane from `spot` to the nearest of `positions` [m]."""
+    if not positions:
+        return None
+    xy = np.asarray(positions, float)[:, :2]
+    return float(np.linalg.norm(xy - np.asarray(spot, float)[:2], axis=1).min())
 
 
 def condition_scenario(scenario, xy_yaw_deg, *, mug_variant: str | None = None,

@@ -5,17 +5,12 @@ import pytest
 
 from drake_objattn.gps.policy_net import load_policy
 from drake_objattn.scenario import load_scenario
-from drake_objattn.tasks.evaluate_policy import EVAL_POSITION_OFFSET, evaluate_policy
+from drake_objattn.tasks.evaluate_policy import evaluate_policy
 from drake_objattn.tasks.pour import conditions as pc
 from drake_objattn.tasks.pour import gps as pg
 from drake_objattn.world import shapes
 
 from conftest import DIAGRAMS, ROOT
-
-#: Closest a held-out mug position may come to a training one (x, y) [m].
-#: Measured for the default 8 + 8 positions of pour.yaml: 17.7 mm.
-MIN_HELD_OUT_DISTANCE = 0.015
-
 
 @pytest.fixture(scope="module")
 def scenario():
@@ -29,36 +24,45 @@ def problem(scenario):
 
 def test_condition_positions_cover_the_region(scenario):
     region = next(p for p in scenario.objects if p.name == "mug").region
-    train = np.array(pc.condition_positions(scenario, 8))
-    held_out = np.array(pc.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET))
-    for spots in (train, held_out):
-        assert spots.shape == (8, 3)
-        assert np.all(spots >= np.asarray(region.low) - 1e-9)
-        assert np.all(spots <= np.asarray(region.high) + 1e-9)
-        # One position per grid cell (2 x 4): both halves of x, all quarters of y.
-        mid_x = np.mean([region.low[0], region.high[0]])
-        assert (spots[:, 0] < mid_x).sum() == 4
-        quarter = np.floor((spots[:, 1] - region.low[1]) / (region.high[1] - region.low[1]) * 4)
-        np.testing.assert_array_equal(np.bincount(quarter.astype(int), minlength=4), [2, 2, 2, 2])
+    spots = np.array(pc.condition_positions(scenario, 8))
+    assert spots.shape == (8, 3)
+    assert np.all(spots >= np.asarray(region.low) - 1e-9)
+    assert np.all(spots <= np.asarray(region.high) + 1e-9)
+    # One position per grid cell (2 x 4): both halves of x, all quarters of y.
+    mid_x = np.mean([region.low[0], region.high[0]])
+    assert (spots[:, 0] < mid_x).sum() == 4
+    quarter = np.floor((spots[:, 1] - region.low[1]) / (region.high[1] - region.low[1]) * 4)
+    np.testing.assert_array_equal(np.bincount(quarter.astype(int), minlength=4), [2, 2, 2, 2])
     assert pc.condition_positions(scenario, 8) == pc.condition_positions(scenario, 8)
 
 
-def _min_distance(a, b):
-    a, b = np.asarray(a, float)[:, :2], np.asarray(b, float)[:, :2]
-    return np.linalg.norm(a[:, None] - b[None], axis=2).min()
+def test_heldout_positions_are_uniform_over_the_whole_region(scenario):
+    region = next(p for p in scenario.objects if p.name == "mug").region
+    low, high = np.asarray(region.low), np.asarray(region.high)
+    many = np.array(pc.heldout_positions(scenario, 4000))
+    assert np.all(many >= low) and np.all(many <= high)
+    # Each coordinate uniform: every tenth of its range holds ~10 % of the draws.
+    u = (many - low) / (high - low)
+    for column in u.T:
+        counts = np.bincount(np.minimum((column * 10).astype(int), 9), minlength=10)
+        assert counts.min() > 330 and counts.max() < 470, counts
+    # Independent draws, not a grid: the first n of any longer list are the
+    # same n, and they do not depend on the training grid's seed offset.
+    assert pc.heldout_positions(scenario, 16)[:5] == pc.heldout_positions(scenario, 5)
+    assert pc.heldout_positions(scenario, 8) != pc.condition_positions(scenario, 8)
+    # Their own seed: another scenario seed moves them, the same one repeats them.
+    other = pc.condition_scenario(scenario, (0.6, -0.2, 90.0))
+    assert pc.heldout_positions(scenario, 8) == pc.heldout_positions(scenario, 8)
+    other.random_seed = scenario.random_seed + 1
+    other.objects = scenario.objects
+    assert pc.heldout_positions(other, 8) != pc.heldout_positions(scenario, 8)
 
 
-def test_held_out_positions_are_far_from_every_training_position(scenario):
-    held_out = pc.condition_positions(scenario, 8, seed_offset=EVAL_POSITION_OFFSET)
-    for n in (1, 2, 4, 8):  # train-policy --conditions n
-        assert _min_distance(pc.condition_positions(scenario, n), held_out) >= MIN_HELD_OUT_DISTANCE
-    # The shipped policies were trained on exactly these 8 training positions.
-    train = pc.condition_positions(scenario, 8)
-    for name in ("pour.pt", "pour_novision.pt"):
-        recorded = [c["mug_xy_yaw"] for c in load_policy(ROOT / "policies" / name).extra["gps"]
-                    ["conditions"]]
-        np.testing.assert_allclose(recorded, train, atol=1e-4)
-        assert _min_distance(recorded, held_out) >= MIN_HELD_OUT_DISTANCE
+def test_nearest_distance_is_the_plane_distance_to_the_closest_position():
+    spots = [(0.6, -0.2, 90.0), (0.7, -0.1, 10.0)]
+    assert pc.nearest_distance_m((0.6, -0.23, 0.0), spots) == pytest.approx(0.03)
+    assert pc.nearest_distance_m((0.7, -0.1, 0.0), spots) == 0.0
+    assert pc.nearest_distance_m((0.7, -0.1, 0.0), []) is None
 
 
 def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypatch):
@@ -74,7 +78,7 @@ def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypa
     monkeypatch.setattr("drake_objattn.executor.map_jobs", fake_map_jobs)
     result = evaluate_policy(ROOT / "policies" / "pour_novision.pt", scenario,
                              mugs=["brown", "pink"], positions=3, progress=False)
-    held_out = pc.condition_positions(scenario, 3, seed_offset=EVAL_POSITION_OFFSET)
+    held_out = pc.heldout_positions(scenario, 3)
     assert result["positions"] == 3 and len(jobs) == 6
     assert [(j.mug, j.position) for j in jobs] == [(m, k) for m in ("brown", "pink")
                                                    for k in range(3)]
@@ -84,8 +88,14 @@ def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypa
         mug = next(p for p in job.scenario.objects if p.name == "mug")
         assert mug.region is None and mug.variant == job.mug
         np.testing.assert_allclose(mug.xy_yaw, expected)
-    assert _min_distance([j.mug_xy_yaw for j in jobs], pc.condition_positions(scenario, 8)) \
-        >= MIN_HELD_OUT_DISTANCE
+    # Each row's distance to the policy's own training positions.
+    trained_at = [c["mug_xy_yaw"] for c in load_policy(ROOT / "policies" / "pour_novision.pt")
+                  .extra["gps"]["conditions"]]
+    for job in jobs:
+        expected_mm = 1000 * pc.nearest_distance_m(job.mug_xy_yaw, trained_at)
+        assert job.nearest_training_mm == pytest.approx(expected_mm, abs=0.06)
+    assert result["nearest_training_mm"]["min"] == pytest.approx(
+        min(j.nearest_training_mm for j in jobs), abs=0.06)
 
 
 def test_condition_scenario_fixes_the_mug_and_checks_the_preset(scenario):
