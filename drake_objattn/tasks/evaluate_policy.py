@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
             duration: float | None = None) -> dict:
     """One closed-loop episode; returns almond counts, timing and nu."""
@@ -174,8 +175,8 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     from drake_objattn.executor import map_jobs
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.tasks.pour.conditions import (
-        condition_scenario,
         HELDOUT_STREAM,
+        condition_scenario,
         heldout_positions,
         nearest_distance_m,
     )
