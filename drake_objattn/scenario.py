@@ -18,6 +18,8 @@ Example (see diagrams/pour.yaml)::
 
 
 import dataclasses
+import math
+import re
 import types
 import typing
 from dataclasses import field
@@ -235,26 +237,75 @@ def load_scenario(
     if (filename is None) == (text is None):
         raise ScenarioError("give exactly one of filename= or text=")
     where = str(filename) if filename is not None else "<scenario text>"
-    if filename is not None and not Path(filename).is_file():
-        raise ScenarioError(f"scenario file not found: {filename}")
-    raw_text = Path(filename).read_text() if filename is not None else text
-    try:
-        raw = yaml.safe_load(raw_text)
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{where}: not valid YAML: {e}") from None
+    if filename is not None:
+        if Path(filename).is_dir():
+            raise ScenarioError(f"scenario file {filename}: is a directory, not a YAML file")
+        if not Path(filename).is_file():
+            raise ScenarioError(f"scenario file not found: {filename}")
+        try:
+            raw_text = Path(filename).read_text(encoding="utf-8")
+        except UnicodeDecodeError as e:
+            raise ScenarioError(f"{where}: not a text (UTF-8) file: byte {e.start} is "
+                                f"{e.object[e.start:e.start + 1]!r}") from None
+    else:
+        raw_text = text
+    raw = parse_yaml(raw_text, where=where)
     if name is not None:
         if not isinstance(raw, dict) or name not in raw:
             raise ScenarioError(f"{where}: no scenario named {name!r} at the top level")
         raw = raw[name]
-    check_against_schema(raw if raw is not None else {}, Scenario, key="", where=where)
+    raw = raw if raw is not None else {}
+    check_against_schema(raw, Scenario, key="", where=where)
     try:
-        kwargs = {"filename": str(filename)} if filename is not None else {"data": text}
-        scenario = yaml_load_typed(schema=Scenario, child_name=name, **kwargs)
+        # Drake's typed loader reads what our parser read (YAML 1.2 floats,
+        # duplicate keys refused), not the text again.
+        scenario = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(raw))
     except (RuntimeError, TypeError, ValueError, KeyError) as e:
         raise ScenarioError(f"{where}: {e}") from None
     scenario.source_dir = str(Path(filename).resolve().parent) if filename is not None else ""
     validate_scenario(scenario, where=where)
     return scenario
+
+
+class _ScenarioYamlLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with two changes: numbers written as YAML 1.2
+    and most people write them (1e6, 1e-3, 5E+2: YAML 1.1 wants a dot) are
+    floats, and a key given twice in one mapping is an error."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for key_node, _ in node.value:
+                if not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r} (first on line {seen[key] + 1}; "
+                        "the second would silently replace it)", key_node.start_mark)
+                seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
+_ScenarioYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def parse_yaml(text: str, *, where: str):
+    """YAML text -> plain data (see _ScenarioYamlLoader); ScenarioError naming
+    `where` and the line on a syntax error or a duplicate key."""
+    try:
+        return yaml.load(text, Loader=_ScenarioYamlLoader)  # noqa: S506 (a SafeLoader)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        line = f"line {mark.line + 1}: " if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e)
+        if "duplicate key" in str(problem):
+            raise ScenarioError(f"{where}: {line}{problem}") from None
+        detail = " ".join(str(e).split())
+        raise ScenarioError(f"{where}: {line}not valid YAML: {detail}") from None
 
 
 def check_against_schema(value, schema, *, key: str, where: str) -> None:
@@ -298,6 +349,8 @@ def check_against_schema(value, schema, *, key: str, where: str) -> None:
     elif schema is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             fail(f"expected a number, got {value!r}")
+        if not math.isfinite(value):
+            fail(f"{value!r} is not a finite number")
     elif schema is str:
         if not isinstance(value, str):
             fail(f"expected a string, got {value!r}")
@@ -361,6 +414,136 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
         fail("table.texture", f"{scenario.table.texture!r} is not one of {textures}")
     if len(scenario.lighting.key_direction) != 3 or not any(scenario.lighting.key_direction):
         fail("lighting.key_direction", f"{scenario.lighting.key_direction!r} must be a nonzero 3-vector")
+    check_ranges(scenario, fail)
+
+
+#: Upper bounds on sizes, each with the reason given in its error message.
+MAX_ALMONDS = 100  # about 130 almonds of 6 mm fill the bottle's body below its shoulder
+MAX_OBJECTS = 20
+MAX_CLUTTER = 20
+MAX_IMAGE = (1280, 960)
+MAX_DURATION = 600.0
+TASKS = ("pour", "sweep")
+ROLES = ("target", "distractor", "clutter")
+#: Kinds whose `variant` names a preset (checked); the others ignore it.
+_VARIANT_KINDS = ("mug", "cup", "fruit")
+
+
+def _variants_of(kind: str) -> tuple:
+    from drake_objattn.world import shapes
+
+    return tuple({"mug": shapes.MUG_PRESETS, "cup": shapes.CUP_PRESETS,
+                  "fruit": shapes.FRUIT_KINDS}[kind])
+
+
+def check_ranges(scenario: Scenario, fail) -> None:
+    """Enumerations, lengths, ranges and size bounds of every field (the
+    schema walk has already refused non-finite numbers)."""
+
+    def within(key, value, low, high, unit="", why="", low_open=False):
+        below = value <= low if low_open else value < low
+        if below or value > high:
+            interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+            fail(key, f"{value!r} must be in {interval}{' ' + unit if unit else ''}"
+                      + (f" ({why})" if why else ""))
+
+    def vector(key, value, length, low=None, high=None):
+        if len(value) != length:
+            fail(key, f"{value!r} needs {length} numbers, got {len(value)}")
+        for i, v in enumerate(value):
+            if low is not None:
+                within(f"{key}[{i}]", v, low, high)
+
+    if scenario.task not in TASKS:
+        fail("task", f"{scenario.task!r} is not one of {', '.join(TASKS)}")
+    if not 0 <= scenario.random_seed < 2**31:
+        fail("random_seed", f"{scenario.random_seed!r} must be in [0, 2**31)")
+    within("plant_time_step", scenario.plant_time_step, 1e-5, 0.05, "s",
+           "at most the 0.05 s control period; below 1e-5 s a rollout takes hours")
+    within("simulation_duration", scenario.simulation_duration, 0.0, MAX_DURATION, "s")
+    pr2 = scenario.pr2
+    vector("pr2.base_xy_yaw", pr2.base_xy_yaw, 3)
+    within("pr2.finger_angle", pr2.finger_angle, 0.0, 0.548, "rad", "0 = closed, 0.548 = open")
+    cam = scenario.camera
+    max_w, max_h = MAX_IMAGE
+    if not (16 <= cam.width <= max_w and 16 <= cam.height <= max_h):
+        fail("camera", f"size {cam.width}x{cam.height} must be within 16x16 .. {max_w}x{max_h} "
+                       "(every frame is rendered and goes through the region proposer; the "
+                       "shipped models were trained at 320x240)")
+    within("camera.horizontal_fov_deg", cam.horizontal_fov_deg, 1.0, 170.0, "deg",
+           "a pinhole camera")
+    within("camera.clip_near", cam.clip_near, 0.0, 10.0, "m", low_open=True)
+    within("camera.clip_far", cam.clip_far, 0.0, 100.0, "m", low_open=True)
+    if cam.clip_near >= cam.clip_far:
+        fail("camera.clip_near", f"{cam.clip_near!r} must be below clip_far {cam.clip_far!r}")
+    within("camera.fps", cam.fps, 0.0, 60.0, "Hz", "the policy acts at 20 Hz", low_open=True)
+    table = scenario.table
+    vector("table.center_xy", table.center_xy, 2)
+    vector("table.size_xy", table.size_xy, 2)
+    for i, v in enumerate(table.size_xy):
+        within(f"table.size_xy[{i}]", v, 0.1, 5.0, "m")
+    within("table.top_height", table.top_height, 0.1, 2.0, "m")
+    within("table.thickness", table.thickness, 0.0, 1.0, "m", low_open=True)
+    vector("table.rgba", table.rgba, 4, 0.0, 1.0)
+    vector("table.texture_rgb", table.texture_rgb, 3, 0.0, 1.0)
+    light = scenario.lighting
+    within("lighting.key_intensity", light.key_intensity, 0.0, 10.0)
+    within("lighting.camera_intensity", light.camera_intensity, 0.0, 10.0)
+    if light.key_intensity + light.camera_intensity <= 0:
+        fail("lighting", "key_intensity and camera_intensity are both 0: the images would be black")
+    held = scenario.held
+    within("held.num_almonds", held.num_almonds, 0, MAX_ALMONDS, "",
+           "each almond is a simulated body; about 130 of 6 mm fill the bottle's body")
+    within("held.almond_radius", held.almond_radius, 0.0, 0.015, "m",
+           "the bottle's mouth has a radius of 18 mm", low_open=True)
+    within("held.almond_mass", held.almond_mass, 0.0, 0.1, "kg", low_open=True)
+    if len(scenario.objects) > MAX_OBJECTS:
+        fail("objects", f"{len(scenario.objects)} objects: at most {MAX_OBJECTS} fit on the table")
+    if scenario.clutter.count_max > MAX_CLUTTER:
+        fail("clutter.count_max", f"{scenario.clutter.count_max!r} must be <= {MAX_CLUTTER} "
+                                  "(shapes are placed without overlap on the table)")
+    top = _table_top(scenario)
+    for i, obj in enumerate(scenario.objects):
+        key = f"objects[{i}]"
+        if obj.role not in ROLES:
+            fail(f"{key}.role", f"{obj.role!r} is not one of {', '.join(ROLES)}")
+        if obj.mesh is not None and obj.kind != "mesh":
+            fail(f"{key}.mesh", f"a mesh block on kind {obj.kind!r} would be ignored; "
+                                "it belongs to kind: mesh")
+        if obj.kind in _VARIANT_KINDS:
+            allowed = _variants_of(obj.kind)
+            for j, variant in ([(None, obj.variant)] if not obj.variant_choices else
+                               list(enumerate(obj.variant_choices))):
+                sub = f"{key}.variant" if j is None else f"{key}.variant_choices[{j}]"
+                if variant not in allowed:
+                    fail(sub, f"{variant!r} is not a {obj.kind} variant ({', '.join(allowed)})")
+        elif obj.variant_choices:
+            fail(f"{key}.variant_choices", f"kind {obj.kind!r} has no variants")
+        if obj.region is None:
+            points = [obj.xy_yaw[:2]]
+            where_key = f"{key}.xy_yaw"
+        else:
+            points = [obj.region.low[:2], obj.region.high[:2]]
+            where_key = f"{key}.region"
+        for x, y in points:
+            if not (top[0] <= x <= top[1] and top[2] <= y <= top[3]):
+                fail(where_key, f"({x:g}, {y:g}) is off the table top (x in [{top[0]:g}, "
+                                f"{top[1]:g}], y in [{top[2]:g}, {top[3]:g}] m)")
+        if obj.kind == "mesh" and obj.mesh is not None:
+            within(f"{key}.mesh.scale", obj.mesh.scale, 0.0, 100.0, "",
+                   "1 for a file in metres, 0.001 for one in millimetres", low_open=True)
+            within(f"{key}.mesh.mass", obj.mesh.mass, 0.0, 20.0, "kg", low_open=True)
+            vector(f"{key}.mesh.rgba", obj.mesh.rgba, 4, 0.0, 1.0)
+    region = scenario.clutter.region
+    for x, y in (region.low[:2], region.high[:2]):
+        if not (top[0] <= x <= top[1] and top[2] <= y <= top[3]):
+            fail("clutter.region", f"({x:g}, {y:g}) is off the table top")
+
+
+def _table_top(scenario: Scenario) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of the table top [m]."""
+    (cx, cy), (sx, sy) = scenario.table.center_xy, scenario.table.size_xy
+    return cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2
 
 
 def _check_region(region: PlacementRegion, key: str, fail) -> None:
