@@ -24,6 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_objattn.errors import (
+    UserError,
+    check_input_file,
+    check_output_dir,
+    check_output_file,
+    finite_float,
+    int_at_least,
+)
+
 
 def _add_scenario_args(parser: argparse.ArgumentParser) -> None:
     from drake_objattn.resources import scenario_path
@@ -102,7 +111,7 @@ def cmd_draw_diagram(args) -> int:
 
     dot = shutil.which("dot")
     if dot is None:
-        raise SystemExit("draw-diagram needs Graphviz's `dot` (apt-get install graphviz)")
+        raise UserError("draw-diagram needs Graphviz's `dot` (apt-get install graphviz)")
     station = MakeObjAttnDiagram(_load(args))
     graph = station.diagram.GetGraphvizString(max_depth=1)
     svg = subprocess.run([dot, "-Tsvg"], input=graph.encode(), capture_output=True, check=True)
@@ -147,18 +156,9 @@ def cmd_collect_demos(args) -> int:
 
     scenario = _load(args)
     text = args.scenario_text if args.scenario_text is not None else args.scenario_file.read_text()
-    from drake_objattn.systems.perception import Perception, PerceptionConfig
+    from drake_objattn.systems.perception import Perception
 
-    mode, _, rest = args.features.partition(":")
-    stage, _, size = rest.partition(":")
-    if mode == "shared":
-        config = PerceptionConfig(feature_mode="shared", feature_stages=[int(stage or 16)])
-    elif mode == "context" and stage in ("head", "logits") and size.isdigit():
-        config = PerceptionConfig(feature_mode="context", feature_stages=[stage],
-                                  feature_crop_size=int(size))
-    else:
-        raise SystemExit(f"--features {args.features!r} must be shared[:16] or "
-                         "context:head|logits:SIZE (e.g. context:head:160)")
+    config = _feature_config(args.features)
     summary = collect_demos(scenario, num=args.num, out=args.out, scenario_text=text,
                             perception=Perception(config), with_rgb=args.rgb,
                             progress=not args.quiet)
@@ -166,13 +166,31 @@ def cmd_collect_demos(args) -> int:
     return 0
 
 
+def _feature_config(features: str):
+    """--features -> PerceptionConfig (UserError naming the option)."""
+    mode, _, rest = features.partition(":")
+    stage, _, size = rest.partition(":")
+    if mode == "shared" and (stage or "16").isdigit() and not size:
+        from drake_objattn.systems.perception import PerceptionConfig
+
+        return PerceptionConfig(feature_mode="shared", feature_stages=[int(stage or 16)])
+    if mode == "context" and stage in ("head", "logits") and size.isdigit() \
+            and 32 <= int(size) <= 512:
+        from drake_objattn.systems.perception import PerceptionConfig
+
+        return PerceptionConfig(feature_mode="context", feature_stages=[stage],
+                                feature_crop_size=int(size))
+    raise UserError(f"--features {features!r} must be shared[:16] or "
+                    "context:head|logits:SIZE with SIZE in [32, 512] (e.g. context:head:224)")
+
+
 def _parse_box(text: str):
     try:
         box = [float(v) for v in text.split(",")]
     except ValueError:
-        raise SystemExit(f"--box {text!r} must be x0,y0,x1,y1 (pixels)") from None
+        raise UserError(f"--box {text!r} must be x0,y0,x1,y1 (pixels)") from None
     if len(box) != 4 or box[2] <= box[0] or box[3] <= box[1]:
-        raise SystemExit(f"--box {text!r} must be x0,y0,x1,y1 with x1 > x0 and y1 > y0")
+        raise UserError(f"--box {text!r} must be x0,y0,x1,y1 with x1 > x0 and y1 > y0")
     return box
 
 
@@ -188,10 +206,10 @@ def _init_features(args, vectors: int):
         perception = perception_for_demos(args.demos)  # loaded once, f(o) of the demos
     if args.init_crop is not None:
         if args.box is None:
-            raise SystemExit("--init_crop needs --box x0,y0,x1,y1")
+            raise UserError("--init_crop needs --box x0,y0,x1,y1")
         bgr = cv2.imread(str(args.init_crop), cv2.IMREAD_COLOR)
         if bgr is None:
-            raise SystemExit(f"--init_crop {args.init_crop}: not a readable image")
+            raise UserError(f"--init_crop {args.init_crop}: not a readable image")
         features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box),
                                      perception=perception)
     if args.init_object:
@@ -201,14 +219,14 @@ def _init_features(args, vectors: int):
         rgb, label, station, _ = scene_frame(_load(args), perception)
         for name in args.init_object:
             if name not in station.world.objects:
-                raise SystemExit(f"--init_object {name!r} is not in the scenario "
+                raise UserError(f"--init_object {name!r} is not in the scenario "
                                  f"(objects: {sorted(station.world.objects)})")
             box = gt_boxes_from_label(label, {name: station.world.objects[name]})[name]
             if np.isnan(box).any():
-                raise SystemExit(f"--init_object {name!r} is not visible in the head camera")
+                raise UserError(f"--init_object {name!r} is not visible in the head camera")
             features[len(features)] = feature_of_box(rgb, box, perception=perception)
     if len(features) > vectors:
-        raise SystemExit(f"{len(features)} init crops/objects for --vectors {vectors}")
+        raise UserError(f"{len(features)} init crops/objects for --vectors {vectors}")
     return features or None
 
 
@@ -228,7 +246,9 @@ def cmd_eval_attention(args) -> int:
 
     result = evaluate_attention(args.attention, _load(args), episodes=args.episodes,
                                 targets=args.targets.split(",") if args.targets else None,
-                                progress=not args.quiet)
+                                progress=not args.quiet,
+                                warn=lambda m: print(f"objattn eval-attention: warning: {m}",
+                                                     file=sys.stderr))
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
 
@@ -255,12 +275,16 @@ def cmd_train_policy(args) -> int:
     from drake_objattn.tasks.train_policy import train_policy
 
     if args.task != "pour":
-        raise SystemExit(f"objattn train-policy: --task {args.task!r} is not supported (pour)")
+        raise UserError(f"--task {args.task!r} is not supported (pour)")
     if (args.attention is None) != args.no_vision:
-        raise SystemExit("objattn train-policy: give --attention FILE, or --no_vision for the "
+        raise UserError("give --attention FILE, or --no_vision for the "
                          "baseline without nu")
+    from drake_objattn.tasks.evaluate_policy import check_pour_scenario
+
+    scenario = _load(args)
+    check_pour_scenario(scenario)
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
-    summary = train_policy(_load(args), out=args.out, attention=args.attention,
+    summary = train_policy(scenario, out=args.out, attention=args.attention,
                            conditions=args.conditions, seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))
     if args.plot:
@@ -310,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="simulate a scenario with zero arm torque")
     _add_scenario_args(p)
-    p.add_argument("--duration", type=float, default=None,
+    p.add_argument("--duration", type=finite_float, default=None,
                    help="simulated seconds (default: the scenario's simulation_duration)")
     p.add_argument("--meshcat", action="store_true", help="serve the scene in Meshcat live")
     p.add_argument("--record", type=Path, default=None,
@@ -344,11 +368,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data_dir", type=Path, default=DEFAULT_DATA_DIR,
                    help="where rendered scene shards are cached (a rerun resumes)")
     p.add_argument("--seed", type=int, default=defaults.seed, help="the one random seed")
-    p.add_argument("--num_worlds", type=int, default=defaults.num_worlds,
+    p.add_argument("--num_worlds", type=int_at_least(1), default=defaults.num_worlds,
                    help="rendered worlds (table, lights, camera, object pool)")
-    p.add_argument("--frames_per_world", type=int, default=defaults.frames_per_world)
-    p.add_argument("--epochs", type=int, default=defaults.epochs)
-    p.add_argument("--threads", type=int, default=defaults.num_threads, help="torch threads")
+    p.add_argument("--frames_per_world", type=int_at_least(1), default=defaults.frames_per_world)
+    p.add_argument("--epochs", type=int_at_least(1), default=defaults.epochs)
+    p.add_argument("--threads", type=int_at_least(1, 64), default=defaults.num_threads,
+                   help="torch threads")
     p.add_argument("--json", action="store_true", help="one-line JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_pretrain_proposals)
@@ -358,9 +383,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS)
     p.add_argument("--data_dir", type=Path, default=DEFAULT_DATA_DIR)
     p.add_argument("--seed", type=int, default=1000, help="seed of the held-out scenes")
-    p.add_argument("--num_worlds", type=int, default=10)
-    p.add_argument("--frames_per_world", type=int, default=20)
-    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--num_worlds", type=int_at_least(1), default=10)
+    p.add_argument("--frames_per_world", type=int_at_least(1), default=20)
+    p.add_argument("--threads", type=int_at_least(1, 64), default=1, help="torch threads")
     p.add_argument("--json", action="store_true", help="one-line JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_eval_proposals)
@@ -374,7 +399,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("collect-demos", help="record scripted demonstrations (HDF5, robomimic layout)")
     _add_scenario_args(p)
-    p.add_argument("--num", type=int, default=10, help="number of demonstrations")
+    p.add_argument("--num", type=int_at_least(1, 1000), default=10,
+                   help="number of demonstrations")
     p.add_argument("--out", type=Path, required=True, help="HDF5 file, e.g. demos/pour_brown.hdf5")
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames (PNG)")
     p.add_argument("--features", default="context:head:224",
@@ -392,10 +418,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p)
     p.add_argument("--demos", type=Path, nargs="+", required=True, help="HDF5 demo file(s)")
     p.add_argument("--out", type=Path, required=True, help="attention file, e.g. attention/pour_brown.pt")
-    p.add_argument("--vectors", type=int, default=1, help="M, one per object the task needs")
+    p.add_argument("--vectors", type=int_at_least(1, 16), default=1, help="M, one per object the task needs")
     p.add_argument("--names", default=None, help="comma-separated names of the vectors")
-    p.add_argument("--seed", type=int, default=0, help="the one random seed")
-    p.add_argument("--steps", type=int, default=None, help="optimisation steps (default 3000)")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="the one random seed")
+    p.add_argument("--steps", type=int_at_least(1, 10**6, "0 steps would write an untrained file"),
+                   default=None, help="optimisation steps (default 3000)")
     p.add_argument("--init", type=Path, default=None, help="finetune from this attention file")
     p.add_argument("--init_crop", type=Path, default=None, help="image whose --box initialises w_0")
     p.add_argument("--box", default=None, help="x0,y0,x1,y1 pixel box in --init_crop")
@@ -408,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval-attention", help="argmax accuracy of an attention file per variant")
     _add_scenario_args(p)
     p.add_argument("--attention", type=Path, required=True)
-    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--episodes", type=int_at_least(1, 10_000), default=50)
     p.add_argument("--targets", default=None,
                    help="object names for the vectors (default: the scenario's targets in order)")
     p.add_argument("--json", action="store_true", help="one-line JSON")
@@ -430,12 +457,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--conditions", type=int, default=8, help="mug positions to train on")
-    p.add_argument("--iterations", type=int, default=12)
-    p.add_argument("--samples", type=int, default=5, help="rollouts per condition and iteration")
+    p.add_argument("--conditions", type=int_at_least(1, 64), default=8,
+                   help="mug positions to train on")
+    p.add_argument("--iterations", type=int_at_least(1, 1000), default=12)
+    p.add_argument("--samples", type=int_at_least(1, 100), default=5,
+                   help="rollouts per condition and iteration")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
-    p.add_argument("--seed", type=int, default=None, help="default: the scenario's random_seed")
+    p.add_argument("--seed", type=int_at_least(0), default=None,
+                   help="default: the scenario's random_seed")
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train_policy)
@@ -446,7 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--attention", type=Path, default=None,
                    help="default: the attention file the policy was trained with")
     p.add_argument("--mugs", default="brown", help="comma-separated mug presets")
-    p.add_argument("--positions", type=int, default=8, help="held-out mug positions per mug")
+    p.add_argument("--positions", type=int_at_least(1, 1000), default=8,
+                   help="held-out mug positions per mug")
     p.add_argument("--replay_dir", default="results/eval",
                    help="write a Meshcat replay of one rollout per mug here "
                         "(default results/eval; 'none' for no replays)")
@@ -454,24 +485,135 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the first rollout's attention overlay (PNG) here")
     p.add_argument("--plot", type=Path, default=None,
                    help="write the success per mug as a bar chart (PNG) here")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=int_at_least(1, 64), default=1,
                    help="rollouts in this many processes (2 on this machine's 2 cores)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
+    for p in sub.choices.values():
+        p.add_argument("--debug", action="store_true",
+                       help="show the Python traceback of an error (for bug reports)")
     return parser
+
+
+#: (option attribute, "file" | "dir") of each command's outputs: checked
+#: before any work starts, so that a bad location loses no results.
+OUTPUTS = {
+    "simulate": [("record", "file"), ("save_image", "file")],
+    "draw-diagram": [("out", "file")],
+    "pretrain-proposals": [("out", "file"), ("data_dir", "dir")],
+    "show-proposals": [("out", "file")],
+    "collect-demos": [("out", "file")],
+    "train-attention": [("out", "file")],  # and its checkpoint <out>.checkpoint beside it
+    "show-attention": [("out", "file"), ("record", "file")],
+    "train-policy": [("out", "file"), ("plot", "file")],
+    "evaluate": [("replay_dir", "dir"), ("overlay", "file"), ("plot", "file")],
+}
+#: Input files of each command (must exist and be files).
+INPUTS = {
+    "eval-proposals": ["weights"],
+    "show-proposals": ["weights"],
+    "train-attention": ["demos", "init", "init_crop"],
+    "eval-attention": ["attention"],
+    "show-attention": ["attention"],
+    "train-policy": ["attention"],
+    "evaluate": ["policy", "attention"],
+}
+
+
+def _interrupted_note(args) -> str:
+    """What a Ctrl-C keeps, and how to go on."""
+    cmd = args.command
+    if cmd == "train-attention":
+        return (f"the training checkpoint {args.out}.checkpoint (saved every 500 steps) is kept; "
+                "run the same command again to resume from it")
+    if cmd == "train-policy":
+        return (f"the finished MDGPS iterations are kept in {args.out}.gps_state.pt; "
+                "run the same command again to continue")
+    if cmd == "pretrain-proposals":
+        return (f"the rendered shards and the last epoch's checkpoint in {args.data_dir} are "
+                "kept; run the same command again to resume")
+    if cmd == "collect-demos":
+        return f"{args.out} was not written (demos are written when all are recorded)"
+    return "nothing was written"
+
+
+def precheck(args) -> None:
+    """Checks that need no scenario and no model: option combinations, and
+    that inputs exist and outputs can be written (before any work starts)."""
+    cmd = args.command
+    if cmd == "evaluate" and str(args.replay_dir).lower() == "none":
+        args.replay_dir = None
+    if cmd == "simulate" and args.duration is not None:
+        from drake_objattn.scenario import MAX_DURATION
+
+        if not 0 <= args.duration <= MAX_DURATION:
+            raise UserError(f"--duration {args.duration:g} must be in [0, {MAX_DURATION:g}] s")
+    if cmd == "collect-demos":
+        _feature_config(args.features)
+    if cmd == "train-attention":
+        if args.names is not None:
+            names = args.names.split(",")
+            if len(names) != args.vectors or not all(names) or len(set(names)) != len(names):
+                raise UserError(f"--names {args.names!r} must be {args.vectors} distinct non-empty "
+                                f"name(s), one per vector (--vectors {args.vectors})")
+        if args.init_crop is not None:
+            if args.box is None:
+                raise UserError("--init_crop needs --box x0,y0,x1,y1")
+            _parse_box(args.box)
+        elif args.box is not None:
+            raise UserError(f"--box {args.box!r} is used with --init_crop only")
+        wanted = (args.init_crop is not None) + len(args.init_object or [])
+        if wanted > args.vectors:
+            raise UserError(f"{wanted} init crops/objects for --vectors {args.vectors}")
+    if cmd == "train-policy":
+        if args.task != "pour":
+            raise UserError(f"--task {args.task!r} is not supported (pour)")
+        if (args.attention is None) != args.no_vision:
+            raise UserError("give --attention FILE, or --no_vision for the baseline without nu")
+    if cmd in ("eval-attention", "evaluate") and getattr(args, "targets", None) is not None:
+        targets = args.targets.split(",")
+        if not all(targets) or len(set(targets)) != len(targets):
+            raise UserError(f"--targets {args.targets!r} must be distinct non-empty object names")
+    for attr in INPUTS.get(cmd, []):
+        value = getattr(args, attr, None)
+        for path in value if isinstance(value, list) else [value]:
+            if path is not None:
+                check_input_file(path, f"--{attr}")
+    for attr, kind in OUTPUTS.get(cmd, []):
+        value = getattr(args, attr, None)
+        if value is not None:
+            (check_output_file if kind == "file" else check_output_dir)(value, f"--{attr}")
 
 
 def main(argv: list[str] | None = None) -> int:
     from drake_objattn.scenario import ScenarioError
 
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     args = build_parser().parse_args(argv)
-    try:
+    if debug:  # tracebacks shown: nothing is caught
+        precheck(args)
         return args.func(args)
-    except (ScenarioError, FileNotFoundError, ValueError) as e:
-        print(f"objattn {args.command}: error: {e}", file=sys.stderr)
+    try:
+        precheck(args)
+        return args.func(args)
+    except KeyboardInterrupt:
+        print(f"\nobjattn {args.command}: interrupted: {_interrupted_note(args)}", file=sys.stderr)
+        return 130
+    except (ScenarioError, UserError, FileNotFoundError, ValueError) as e:
+        print(f"objattn {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return 2
+    except OSError as e:  # permission, disk full, ... while writing or reading a file
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        print(f"objattn {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 if __name__ == "__main__":

@@ -33,4 +33,4 @@ $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file 
 # 3. orange attention on lemons/limes (with an apple and a cup about), before and after citrus demos
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
 $O train-attention --init attention/sweep_orange_dustpan.pt --demos demos/sweep_citrus.hdf5 --vectors 2 --names citrus,dustpan --out attention/sweep_citrus_dustpan.pt --quiet --json
-$O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
+$O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --targets fruit,dustpan --episodes 60 --quiet --json

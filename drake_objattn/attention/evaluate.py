@@ -36,8 +36,47 @@ def scene_frame(scenario, perception):
     return rgb, label, station, perception.hypotheses(rgb)
 
 
+def pair_targets(attention_path, names, scenario, targets, m: int, *, warn=None) -> list[str]:
+    """The scenario object each of the m vectors is scored on: --targets, or
+    the scenario's role-target objects in order (as many as there are
+    vectors). A vector named after another target (swapped order) is an
+    error; a name that matches neither its target's name, kind nor variants
+    is an error unless --targets pairs them explicitly (then a warning)."""
+    objects = {o.name: o for o in scenario.objects}
+    given = targets is not None
+    if targets is None:
+        targets = [o.name for o in scenario.objects if o.role == "target"]
+    if len(targets) != m:
+        source = "--targets" if given else "the scenario's role-target objects"
+        raise ValueError(f"{attention_path} has {m} vector(s) {names or ''} but {source} are "
+                         f"{len(targets)}: {targets!r}; give --targets with {m} object name(s)")
+    unknown = [t for t in targets if t not in objects]
+    if unknown:
+        raise ValueError(f"--targets {unknown!r} are not objects of the scenario "
+                         f"(objects: {sorted(objects)})")
+    if names and len(names) == m:
+        for j, (name, target) in enumerate(zip(names, targets)):
+            obj = objects[target]
+            aliases = {obj.name, obj.kind, obj.variant, *obj.variant_choices}
+            if name in aliases:
+                continue
+            if name in targets:
+                raise ValueError(f"{attention_path}: vector {j} is named {name!r} but would be "
+                                 f"scored on {target!r}; give --targets in the vectors' order "
+                                 f"{list(names)}")
+            what = f"{target!r} ({obj.kind} {obj.variant or ', '.join(obj.variant_choices)})"
+            if not given:
+                raise ValueError(f"{attention_path}: vector {j} is named {name!r}, the scenario's "
+                                 f"target {j} is {what}: not the object it was trained on? Give "
+                                 f"--targets {','.join(targets)} to score it on them anyway")
+            if warn is not None:
+                warn(f"vector {j} {name!r} of {attention_path} is scored on {what} as --targets "
+                     "says (the names differ)")
+    return list(targets)
+
+
 def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=None,
-                       perception=None, progress: bool = True) -> dict:
+                       perception=None, progress: bool = True, warn=None) -> dict:
     from tqdm import tqdm
 
     from drake_objattn.attention.model import load_attention
@@ -49,11 +88,8 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
     model = load_attention(attention_path)
     perception = perception or perception_for(model)
     m = model.config.num_vectors
-    if targets is None:
-        targets = [o.name for o in scenario.objects if o.role == "target"][:m]
-    if len(targets) != m:
-        raise ValueError(f"{attention_path} has {m} vectors but {len(targets)} targets "
-                         f"{targets!r} (give --targets name,...)")
+    targets = pair_targets(attention_path, model.extra.get("vector_names"), scenario, targets, m,
+                           warn=warn)
     correct = defaultdict(int)
     total = defaultdict(int)
     confusions = defaultdict(int)
@@ -78,6 +114,10 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
             for other, obj in objects.items():
                 if other != name and not np.isnan(gt[other]).any() and _iou(box, gt[other]) >= IOU:
                     confusions[f"{name}->{obj.variant or obj.kind}"] += 1
+    if not total:
+        raise ValueError(f"no target ({', '.join(targets)}) was visible in the head camera's first "
+                         f"frame of any of the {episodes} episode(s): nothing to score (is the "
+                         "target on the part of the table the camera sees?)")
     per_variant = {k: round(correct[k] / total[k], 4) for k in sorted(total)}
     return {
         "benchmark": "eval_attention",

@@ -418,7 +418,7 @@ def train_attention(
             "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
             "optimizer": optimizer.state_dict(), "step": step, "history": history,
             "generator_state": generator.get_state(), "order": order.clone(), "pos": pos,
-            "seed": seed, "data": fingerprint, "freeze": frozen,
+            "seed": seed, "data": fingerprint, "freeze": frozen, "total_steps": total_steps,
         })
 
     if resume and os.path.isfile(os.fspath(checkpoint_path)):
@@ -430,6 +430,13 @@ def train_attention(
             raise ValueError(f"{where} was made with seed {ck['seed']!r}, freeze {ck['freeze']!r} on "
                              f"data {ck['data']!r}; this run has seed {seed!r}, freeze {frozen!r}, "
                              f"data {fingerprint!r}")
+        if int(ck["step"]) > total_steps:  # resuming it would return more steps than asked
+            made_for = ck.get("total_steps")  # older checkpoints did not record it
+            raise ValueError(f"{where} is at step {int(ck['step'])}"
+                             + (f" of a {int(made_for)}-step run" if made_for is not None else "")
+                             + f", beyond the {total_steps} steps asked for: give --steps "
+                             f"{int(made_for or ck['step'])} to resume it, or delete it to start "
+                             "afresh")
         load_state_checked(model, ck["state_dict"], where)
         optimizer.load_state_dict(ck["optimizer"])
         generator.set_state(ck["generator_state"])

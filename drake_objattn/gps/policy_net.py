@@ -110,5 +110,11 @@ def load_policy(path) -> PolicyNet:
         net.load_state_dict(payload["state_dict"])
     except (KeyError, TypeError, RuntimeError) as e:
         raise ValueError(f"policy file {path!s} does not fit its config: {e}") from None
+    for key, value in net.state_dict().items():
+        if not bool(torch.isfinite(value).all()):
+            raise ValueError(f"policy file {path!s}: {key} holds non-finite values (NaN or "
+                             "infinity; a diverged training?): refusing to run it")
+    if (net.obs_std <= 0).any():
+        raise ValueError(f"policy file {path!s}: obs_std must be positive")
     net.extra = payload.get("extra", {})
     return net.eval()

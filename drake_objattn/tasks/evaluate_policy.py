@@ -151,6 +151,20 @@ def run_rollout_job(job: RolloutJob) -> dict:
     return row
 
 
+def check_pour_scenario(scenario) -> None:
+    """A scenario the pour success check can judge (ValueError naming the key)."""
+    if scenario.task != "pour":
+        raise ValueError(f"task: {scenario.task!r}: only pour scenarios can be judged (the "
+                         "success check counts almonds in the mug)")
+    if scenario.held.kind != "bottle":
+        raise ValueError(f"held.kind: {scenario.held.kind!r}: the pour success check counts the "
+                         "almonds poured from the held bottle; needs held.kind bottle")
+    if scenario.held.num_almonds < 1:
+        raise ValueError(f"held.num_almonds: {scenario.held.num_almonds!r}: the pour success check "
+                         "cannot judge a pour without almonds (more in the mug than spilled); "
+                         "needs >= 1")
+
+
 def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1) -> dict:
@@ -174,9 +188,11 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
                          f"{', '.join(shapes.MUG_PRESETS)}")
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
-    if scenario.task != "pour":
-        raise ValueError(f"evaluate supports pour scenarios, got task {scenario.task!r}")
+    check_pour_scenario(scenario)
     policy = load_policy(policy_path)
+    if policy.config.num_vectors == 0 and attention is not None:
+        raise ValueError(f"--attention {attention}: {policy_path} is a no-vision policy (it sees "
+                         "no attention box nu); leave --attention out")
     if policy.config.num_vectors > 0:
         attention = attention if attention is not None else policy.extra.get("gps", {}).get(
             "attention")
@@ -187,10 +203,13 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
         attention = None
     if workers == 1:
         _models(str(policy_path), attention, policy)  # loaded once, here; the jobs reuse it
-    elif attention is not None:
+    if attention is not None:
         from drake_objattn.attention.model import load_attention
 
-        load_attention(attention)  # a bad file fails here, not in a worker
+        vectors = load_attention(attention).config.num_vectors  # a bad file fails here
+        if vectors != policy.config.num_vectors:
+            raise ValueError(f"attention file {attention} has {vectors} vector(s); the policy "
+                             f"{policy_path} was trained on {policy.config.num_vectors}")
     spots = condition_positions(scenario, positions, seed_offset=EVAL_POSITION_OFFSET)
     jobs = [RolloutJob(
         policy=str(policy_path), attention=attention,

@@ -93,11 +93,12 @@ def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position
     assert (tmp_path / "pour_brown.html").stat().st_size > 10_000
 
 
-def test_train_policy_cli_needs_attention_or_no_vision(tmp_path):
-    with pytest.raises(SystemExit, match="--attention FILE, or --no_vision"):
-        main(["train-policy", "--out", str(tmp_path / "p.pt")])
-    with pytest.raises(SystemExit, match="not supported"):
-        main(["train-policy", "--task", "sweep", "--no_vision", "--out", str(tmp_path / "p.pt")])
+def test_train_policy_cli_needs_attention_or_no_vision(tmp_path, capsys):
+    assert main(["train-policy", "--out", str(tmp_path / "p.pt")]) == 2
+    assert "--attention FILE, or --no_vision" in capsys.readouterr().err
+    assert main(["train-policy", "--task", "sweep", "--no_vision",
+                 "--out", str(tmp_path / "p.pt")]) == 2
+    assert "not supported" in capsys.readouterr().err
 
 
 def test_shipped_policy_pours_into_the_unseen_pink_mug(capsys, tmp_path):
@@ -119,10 +120,12 @@ def test_evaluate_rejects_bad_inputs_before_simulating(tmp_path, capsys):
     shipped = str(DIAGRAMS.parent / "policies" / "pour_novision.pt")
     assert main(["evaluate", "--policy", shipped, "--mugs", "brown,teal", "--quiet"]) == 2
     assert "unknown mug(s) ['teal']; choose from brown" in capsys.readouterr().err
-    assert main(["evaluate", "--policy", shipped, "--positions", "0", "--quiet"]) == 2
-    assert "--positions 0 must be a positive integer" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # argparse's own error
+        main(["evaluate", "--policy", shipped, "--positions", "0", "--quiet"])
+    assert exit_info.value.code == 2
+    assert "--positions: 0 must be in [1, 1000]" in capsys.readouterr().err
     assert main(["evaluate", "--policy", str(tmp_path / "nope.pt"), "--quiet"]) == 2
-    assert "policy file not found" in capsys.readouterr().err
+    assert "nope.pt: file not found" in capsys.readouterr().err
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a policy")
     assert main(["evaluate", "--policy", str(bad), "--quiet"]) == 2
