@@ -523,20 +523,27 @@ INPUTS = {
 
 
 def _interrupted_note(args) -> str:
-    """What a Ctrl-C keeps, and how to go on."""
+    """What a Ctrl-C kept, and how to go on (from what is on disk now)."""
     cmd = args.command
     if cmd == "train-attention":
-        return (f"the training checkpoint {args.out}.checkpoint (saved every 500 steps) is kept; "
-                "run the same command again to resume from it")
+        checkpoint = Path(f"{args.out}.checkpoint")
+        if checkpoint.is_file():
+            return (f"the training checkpoint {checkpoint} (saved every 500 steps) is kept; run "
+                    "the same command again to resume from it")
+        return (f"{args.out} was not written and no checkpoint was saved yet (one is saved "
+                "every 500 steps); running the command again starts afresh")
     if cmd == "train-policy":
-        return (f"the finished MDGPS iterations are kept in {args.out}.gps_state.pt; "
-                "run the same command again to continue")
+        state = Path(f"{args.out}.gps_state.pt")
+        if state.is_file():
+            return (f"the finished MDGPS iterations are kept in {state}; run the same command "
+                    "again to continue")
+        return f"{args.out} was not written and no iteration had finished; nothing to resume"
     if cmd == "pretrain-proposals":
-        return (f"the rendered shards and the last epoch's checkpoint in {args.data_dir} are "
-                "kept; run the same command again to resume")
+        return (f"the rendered shards and the last epoch's checkpoint in {args.data_dir} (if any) "
+                "are kept; run the same command again to resume")
     if cmd == "collect-demos":
-        return f"{args.out} was not written (demos are written when all are recorded)"
-    return "nothing was written"
+        return f"{args.out} was not written (the demos are written when all are recorded)"
+    return "no output was written; run the command again to start over"
 
 
 def precheck(args) -> None:

@@ -534,6 +534,9 @@ def check_ranges(scenario: Scenario, fail) -> None:
                    "1 for a file in metres, 0.001 for one in millimetres", low_open=True)
             within(f"{key}.mesh.mass", obj.mesh.mass, 0.0, 20.0, "kg", low_open=True)
             vector(f"{key}.mesh.rgba", obj.mesh.rgba, 4, 0.0, 1.0)
+            path = resolve_path(scenario, obj.mesh.path)
+            if path.suffix.lower() == ".obj" and b"\0" in path.read_bytes()[:65536]:
+                fail(f"{key}.mesh.path", f"{path} is a binary file, not an OBJ (a text format)")
     region = scenario.clutter.region
     for x, y in (region.low[:2], region.high[:2]):
         if not (top[0] <= x <= top[1] and top[2] <= y <= top[3]):

@@ -86,10 +86,10 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r} must be > 0")
     model = load_attention(attention_path)
-    perception = perception or perception_for(model)
     m = model.config.num_vectors
     targets = pair_targets(attention_path, model.extra.get("vector_names"), scenario, targets, m,
                            warn=warn)
+    perception = perception or perception_for(model)
     correct = defaultdict(int)
     total = defaultdict(int)
     confusions = defaultdict(int)

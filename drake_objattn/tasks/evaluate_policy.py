@@ -177,8 +177,6 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     rows do not depend on it."""
     from tqdm import tqdm
 
-    from drake_objattn.executor import map_jobs
-    from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.tasks.pour.conditions import condition_positions, condition_scenario
     from drake_objattn.world import shapes
 
@@ -189,6 +187,9 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
     check_pour_scenario(scenario)
+    from drake_objattn.executor import map_jobs
+    from drake_objattn.gps.policy_net import load_policy  # torch: after the cheap checks
+
     policy = load_policy(policy_path)
     if policy.config.num_vectors == 0 and attention is not None:
         raise ValueError(f"--attention {attention}: {policy_path} is a no-vision policy (it sees "
