@@ -29,12 +29,28 @@ def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callabl
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=int(workers),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=int(workers), initializer=_ignore_ctrl_c,
+                               mp_context=multiprocessing.get_context("spawn"))
+    try:
         futures = [pool.submit(fn, job) for job in jobs]
         results = []
         for future in futures:
             results.append(future.result())
             if on_done:
                 on_done(results[-1])
-        return results
+    except KeyboardInterrupt:
+        # Ctrl-C: the workers ignore it (no traceback from each); end them now.
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return results
+
+
+def _ignore_ctrl_c() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group; only the
+    parent handles it (and ends the workers)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -108,6 +108,7 @@ CASES = [
     scene("table-thickness-zero", "table: {thickness: 0}", r"table\.thickness: 0\.0 must be in"),
     scene("table-texture-rgb", "table: {texture_rgb: [1, 1]}", r"table\.texture_rgb: .* needs 3"),
     scene("table-texture-unknown", "table: {texture: plaid}", r"table\.texture: 'plaid' is not one of"),
+    scene("obj-without-normals-loads", mesh(), "", cmd=SIM0, code=0),  # as most downloads
     scene("obj-no-faces", mesh(path="{tmp}/noface.obj"), r"noface\.obj has no faces", cmd=SIM0),
     scene("obj-not-a-mesh", mesh(path="{tmp}/garbage.obj"),
           r"objects\[0\]\.mesh\.path: .*garbage\.obj is a binary file, not an OBJ"),
