@@ -71,9 +71,11 @@ def evaluate_proposals(
     from tqdm import tqdm
 
     from drake_objattn.perception.depth_segmentation import propose_from_depth
+    from drake_objattn.perception.proposal_net import load_proposal_net
     from drake_objattn.systems.perception import Perception, PerceptionConfig
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
+    load_proposal_net(weights)  # a wrong or broken file fails before any rendering
     scenes = SceneSetConfig(seed=seed, num_worlds=num_worlds, frames_per_world=frames_per_world,
                             task_objects=True)
     paths = render_scene_set(Path(data_dir) / f"eval_{scene_set_key(scenes)}", scenes,

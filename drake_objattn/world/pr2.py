@@ -82,9 +82,18 @@ class Pr2Model:
     collision_bodies: tuple  # bodies carrying collision boxes (self-contact is filtered)
 
     def frame(self, name: str) -> Frame:
-        if name not in self.frames:
-            raise KeyError(f"the PR2 model has no frame {name!r}")
+        if name not in self.frames:  # a ValueError: a scenario's camera.frame names it
+            optical = sorted(f for f in self.frames if f.endswith("optical_frame"))
+            raise UnknownFrameError(f"the PR2 model has no frame {name!r} (camera.frame: one of "
+                                    f"{', '.join(optical)})")
         return self.frames[name]
+
+
+class UnknownFrameError(KeyError, ValueError):
+    """A frame name the PR2 model does not have."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
 
 
 def joint_motion(joint, q: float) -> RigidTransform:
