@@ -49,16 +49,30 @@ class PlacementRegion:
 
 @dataclasses.dataclass
 class MeshFile:
-    """A user-supplied mesh (OBJ, or anything Drake's Mesh reads)."""
+    """A user-supplied mesh: any file trimesh reads (OBJ with MTL and
+    textures, STL, PLY, glTF/GLB), in metres, z up; it rests on the table by
+    its lowest point."""
 
-    # Path to the mesh file; relative paths are resolved against the YAML file.
+    # Path to the mesh file; relative paths are resolved against the YAML
+    # file; "cache:foreign/<name>/<name>.obj" names a file that
+    # scripts/fetch_foreign_objects.sh put in the cache (cache_paths.py).
     path: str = ""
     # Uniform scale applied to the mesh.
     scale: float = 1.0
     # Colour (r, g, b, a in [0, 1]) used when the file carries no material.
     rgba: list[float] = field(default_factory=lambda: [0.6, 0.6, 0.6, 1.0])
-    # Mass [kg]; the inertia is that of a solid box of the mesh's bounding box.
+    # Mass [kg], spread uniformly over the volume of the collision pieces.
     mass: float = 0.2
+    # Collision: "decomposition" (CoACD convex parts, so hollows stay open)
+    # or "hull" (the convex hull, one piece).
+    collision: str = "decomposition"
+    # At most this many convex parts (more = truer shape, slower contact).
+    max_convex_parts: int = 16
+    # CoACD's concavity threshold (relative to the mesh size; lower = more parts).
+    decomposition_threshold: float = 0.05
+    # The mesh holds things (open at the top): it may be a pour target and
+    # the almonds in its cavity are counted (world/container.py).
+    container: bool = False
 
 
 @dataclasses.dataclass
@@ -74,7 +88,8 @@ class ObjectPlacement:
     # When not empty, the variant is drawn from these with the scenario seed
     # (e.g. [orange, lemon, lime] for citrus demonstrations).
     variant_choices: list[str] = field(default_factory=list)
-    # Role in the task: target, distractor or clutter (used by later issues).
+    # Role in the task: target, distractor or clutter. A pour target is a mug
+    # or a mesh with mesh.container: true.
     role: str = "target"
     # Fixed (x, y, yaw_deg) on the table, used when `region` is not given.
     xy_yaw: list[float] = field(default_factory=lambda: [0.85, -0.1, 0.0])
@@ -350,11 +365,32 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
         if obj.kind == "mesh":
             if obj.mesh is None or not obj.mesh.path:
                 fail(f"{key}.mesh.path", "kind 'mesh' needs a mesh path")
-            path = resolve_path(scenario, obj.mesh.path)
+            try:
+                path = resolve_path(scenario, obj.mesh.path)
+            except ValueError as e:
+                fail(f"{key}.mesh.path", str(e))
             if not path.is_file():
-                fail(f"{key}.mesh.path", f"mesh file not found: {path}")
+                hint = (" (run scripts/fetch_foreign_objects.sh)"
+                        if obj.mesh.path.startswith("cache:foreign/") else "")
+                fail(f"{key}.mesh.path", f"mesh file not found: {path}{hint}")
             if obj.mesh.scale <= 0:
                 fail(f"{key}.mesh.scale", f"{obj.mesh.scale!r} must be > 0")
+            if obj.mesh.mass <= 0:
+                fail(f"{key}.mesh.mass", f"{obj.mesh.mass!r} must be > 0")
+            if obj.mesh.collision not in ("decomposition", "hull"):
+                fail(f"{key}.mesh.collision", f"{obj.mesh.collision!r} is not decomposition|hull")
+            if not 1 <= obj.mesh.max_convex_parts <= 64:
+                fail(f"{key}.mesh.max_convex_parts",
+                     f"{obj.mesh.max_convex_parts!r} must be in [1, 64]")
+            if not 0.01 <= obj.mesh.decomposition_threshold <= 1.0:
+                fail(f"{key}.mesh.decomposition_threshold",
+                     f"{obj.mesh.decomposition_threshold!r} must be in [0.01, 1]")
+            pouring = scenario.task == "pour" and scenario.held.kind == "bottle"
+            if obj.role == "target" and pouring and not obj.mesh.container:
+                fail(f"{key}.mesh.container", "a mesh pour target must hold things: set "
+                                              "mesh.container: true (or give it another role)")
+        elif obj.mesh is not None:
+            fail(f"{key}.mesh", f"only kind 'mesh' takes a mesh file, not kind {obj.kind!r}")
     _check_region(scenario.clutter.region, "clutter.region", fail)
     textures = ("", "stripes", "checker", "dots", "speckle", "noise")
     if scenario.table.texture not in textures:
@@ -371,7 +407,13 @@ def _check_region(region: PlacementRegion, key: str, fail) -> None:
 
 
 def resolve_path(scenario: Scenario, path: str) -> Path:
-    """A path from the scenario, relative to its YAML file's directory."""
+    """A path from the scenario: "cache:..." in the project's cache
+    (cache_paths.resolve_cache_path), else relative to its YAML file's directory."""
+    from drake_objattn.cache_paths import resolve_cache_path
+
+    cached = resolve_cache_path(path)
+    if cached is not None:
+        return cached
     p = Path(path).expanduser()
     if not p.is_absolute() and scenario.source_dir:
         p = Path(scenario.source_dir) / p

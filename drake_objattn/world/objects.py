@@ -6,13 +6,18 @@ and a rebuilt scenario reuses them. Collision is the object's list of
 primitives (concave objects such as mugs and the bottle are many boxes, so
 their cavities stay open for the almonds). Mass properties come from Drake
 (CalcSpatialInertia of the collision shapes, scaled to the object's mass).
+
+A user mesh (scenario `kind: mesh`) is rewritten once into the cache as an
+OBJ with normals, keeping its MTL colours and textures; it collides as the
+convex parts of a CoACD decomposition (world/convex_decomposition.py), one
+Drake `Convex` each, its inertia that of those parts at uniform density, and
+a container also gets its cavity (world/container.py) for the almond count.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import os
 from pathlib import Path
 
 import numpy as np
@@ -25,12 +30,16 @@ from pydrake.geometry import (
     Mesh,
     PerceptionProperties,
     RenderLabel,
+    Rgba,
     Sphere,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import CalcSpatialInertia, RigidBody, SpatialInertia
 
+from drake_objattn.cache_paths import cache_root
+from drake_objattn.world.container import ContainerCavity
+from drake_objattn.world.convex_decomposition import DecompositionOptions
 from drake_objattn.world.mesh import uvs_of, write_obj
 from drake_objattn.world.shapes import (
     BoxPrimitive,
@@ -43,9 +52,9 @@ DEFAULT_FRICTION = CoulombFriction(static_friction=0.7, dynamic_friction=0.5)
 
 
 def mesh_cache_dir() -> Path:
-    """Where generated meshes live: $DRAKE_OBJATTN_CACHE or ~/.cache/drake_objattn."""
-    root = os.environ.get("DRAKE_OBJATTN_CACHE") or Path.home() / ".cache" / "drake_objattn"
-    path = Path(root) / "meshes"
+    """Where generated meshes live: cache_paths.cache_root()/meshes
+    ($DRAKE_OBJATTN_CACHE or ~/.cache/drake_objattn)."""
+    path = cache_root() / "meshes"
     path.mkdir(parents=True, exist_ok=True)
     return path
 
@@ -127,13 +136,18 @@ def register_procedural_geometry(
 
 
 def register_mesh_visual(plant: MultibodyPlant, body: RigidBody, mesh_path: Path, *,
-                         name: str, X_BG: RigidTransform) -> None:
-    """An OBJ as illustration + perception geometry. No diffuse colour is set:
-    the MTL (Kd, map_Kd) carries colour and texture. The label image shows the
-    body index, as for MultibodyPlant's own defaults."""
-    instance = GeometryInstance(X_BG, Mesh(str(mesh_path)), name)
-    instance.set_illustration_properties(IllustrationProperties())
-    perception = PerceptionProperties()
+                         name: str, X_BG: RigidTransform, scale: float = 1.0,
+                         rgba=None) -> None:
+    """An OBJ as illustration + perception geometry. Without `rgba` no diffuse
+    colour is set: the MTL (Kd, map_Kd) carries colour and texture. The label
+    image shows the body index, as for MultibodyPlant's own defaults."""
+    instance = GeometryInstance(X_BG, Mesh(str(mesh_path), scale), name)
+    illustration, perception = IllustrationProperties(), PerceptionProperties()
+    if rgba is not None:
+        colour = Rgba(*np.asarray(rgba, dtype=float))
+        illustration.AddProperty("phong", "diffuse", colour)
+        perception.AddProperty("phong", "diffuse", colour)
+    instance.set_illustration_properties(illustration)
     perception.AddProperty("label", "id", RenderLabel(int(body.index())))
     instance.set_perception_properties(perception)
     plant.RegisterVisualGeometry(body, instance)
@@ -152,40 +166,82 @@ def write_textured_mesh(mesh, *, texture, rgba, stem: str) -> Path:
     return path
 
 
+#: How a user mesh collides: "decomposition" = the convex parts of CoACD
+#: (concave shapes keep their hollows), "hull" = its convex hull.
+USER_MESH_COLLISIONS = ("decomposition", "hull")
+
+
 @dataclasses.dataclass(frozen=True)
 class UserMesh:
-    """A user's mesh file as it sits on the table: bottom at z = 0."""
+    """A user's mesh file as it sits on the table: its lowest collision point at z = 0."""
 
-    path: Path
+    path: Path  # the render-ready OBJ (normals, MTL, textures) in the cache
     scale: float
-    lowest_z: float  # of the scaled mesh, in its own frame
-    half_extent_xy: float  # bounding circle radius, for placement
+    lowest_z: float  # of the scaled collision geometry, in its own frame
+    half_extent_xy: float  # bounding circle radius about the origin, for placement
+    # Collision: (OBJ path, scale) of each convex piece; Drake's Convex of each.
+    collision: tuple[tuple[Path, float], ...] = ()
+    collision_method: str = "hull"  # "coacd" or "hull"
+    # The file brings its own colour or texture (an MTL), so `rgba` is unused.
+    has_material: bool = False
+    # For a container (mesh.container: true): where poured things count as in.
+    cavity: ContainerCavity | None = None
 
 
-def inspect_user_mesh(path: Path, scale: float) -> UserMesh:
+def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decomposition",
+                      options: DecompositionOptions | None = None,
+                      container: bool = False) -> UserMesh:
     """Loads any mesh file trimesh reads (OBJ, STL, PLY, glTF/GLB, ...), with
-    or without normals, and finds its resting height and footprint. Drake's
-    renderer needs an OBJ with vertex normals, so the mesh is rewritten once
-    as one (normals computed where missing, UVs, materials and textures
-    kept) into the mesh cache, keyed by the file's content; that copy is what
-    the plant sees."""
-    import hashlib
+    or without normals, and finds its collision pieces, resting height and
+    footprint. Drake's renderer needs an OBJ with vertex normals, so the
+    mesh is rewritten once as one (normals computed where missing, UVs,
+    materials and textures kept) into the mesh cache, keyed by the file's
+    content; that copy is what the plant sees. `collision`: one of
+    USER_MESH_COLLISIONS (decomposition: world/convex_decomposition.py).
+    `container`: also find its cavity (world/container.py); a mesh without
+    one is a ValueError."""
+    import trimesh
 
+    from drake_objattn.world.convex_decomposition import convex_parts
+
+    if collision not in USER_MESH_COLLISIONS:
+        raise ValueError(f"mesh {path}: collision={collision!r} is not one of "
+                         f"{USER_MESH_COLLISIONS}")
     path = Path(path)
     digest = hashlib.sha1(path.read_bytes()).hexdigest()[:16]
     ready = mesh_cache_dir() / f"user_{path.stem}_{digest}" / "mesh.obj"
     if not ready.exists():
         _write_render_ready_obj(path, ready)
-    hull = Convex(str(ready), scale).GetConvexHull()
-    vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    if collision == "hull":
+        pieces, method = ((ready, float(scale)),), "hull"
+    else:
+        mesh = trimesh.load(str(ready), force="mesh", process=False)
+        parts = convex_parts(mesh, scale=scale, stem=path.stem,
+                             options=options or DecompositionOptions())
+        pieces, method = tuple((p, 1.0) for p in parts.paths), parts.method
+    vertices = np.concatenate([_hull_vertices(p, s) for p, s in pieces])
     if vertices.size == 0:
         raise ValueError(f"mesh {path} has no vertices")
+    hull = _hull_vertices(ready, scale)
+    cavity = None
+    if container:
+        mesh = trimesh.load(str(ready), force="mesh", process=False)
+        cavity = ContainerCavity.from_mesh(mesh, scale=scale, name=str(path))
     return UserMesh(
         path=ready,
         scale=scale,
         lowest_z=float(vertices[:, 2].min()),
-        half_extent_xy=float(np.linalg.norm(vertices[:, :2], axis=1).max()),
+        half_extent_xy=float(np.linalg.norm(hull[:, :2], axis=1).max()),
+        collision=pieces,
+        collision_method=method,
+        has_material="\nmtllib " in "\n" + ready.read_text(),
+        cavity=cavity,
     )
+
+
+def _hull_vertices(path: Path, scale: float) -> np.ndarray:
+    hull = Convex(str(path), scale).GetConvexHull()
+    return np.array([hull.vertex(i) for i in range(hull.num_vertices())]).reshape(-1, 3)
 
 
 def _write_render_ready_obj(source: Path, target: Path) -> None:
@@ -201,6 +257,7 @@ def _write_render_ready_obj(source: Path, target: Path) -> None:
         raise ValueError(f"mesh {source}: not a mesh file trimesh can read ({exc})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"mesh {source} has no faces")
+    _check_textures_loaded(source, mesh)
     target.parent.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".user_", dir=target.parent.parent))
     try:
@@ -213,6 +270,29 @@ def _write_render_ready_obj(source: Path, target: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _check_textures_loaded(source: Path, mesh) -> None:
+    """An OBJ whose MTL names a texture (map_Kd) that trimesh did not load
+    (missing, or outside the OBJ's folder, which trimesh refuses) would render
+    untextured without a word: a ValueError naming the MTL and image instead."""
+    if source.suffix.lower() != ".obj":
+        return
+    wanted = []
+    for line in source.read_text(errors="replace").splitlines():
+        if line.startswith("mtllib "):
+            mtl = source.parent / line.split(maxsplit=1)[1].strip()
+            if mtl.is_file():
+                wanted += [(mtl, row.split(maxsplit=1)[1].strip())
+                           for row in mtl.read_text(errors="replace").splitlines()
+                           if row.strip().startswith("map_Kd ") and len(row.split()) > 1]
+    material = getattr(mesh.visual, "material", None)
+    loaded = getattr(material, "image", None) is not None or getattr(
+        material, "baseColorTexture", None) is not None
+    if wanted and not loaded:
+        mtl, image = wanted[0]
+        raise ValueError(f"mesh {source}: the texture {image!r} named in {mtl} did not load "
+                         f"(it must exist inside {source.parent})")
+
+
 def add_user_mesh_body(
     plant: MultibodyPlant,
     mesh: UserMesh,
@@ -221,15 +301,21 @@ def add_user_mesh_body(
     rgba,
     mass: float,
 ) -> RigidBody:
-    """A body with the user's mesh as visual and its convex hull as collision.
-    Inertia: `mass` spread uniformly over the convex hull (Drake)."""
-    hull = Convex(str(mesh.path), mesh.scale)
+    """A body with the user's mesh as visual (its own MTL colours and
+    textures, else `rgba`) and one `Convex` collision geometry per piece.
+    Inertia: `mass` spread uniformly over the volume of the pieces (Drake's
+    CalcSpatialInertia of each, summed; CoACD's pieces barely overlap)."""
+    if not mesh.collision:
+        raise ValueError(f"mesh {mesh.path}: no collision pieces")
+    total = SpatialInertia.Zero()
+    for path, scale in mesh.collision:
+        total += CalcSpatialInertia(Convex(str(path), scale), 1.0)
     instance = plant.AddModelInstance(instance_name)
-    body = plant.AddRigidBody(instance_name, instance,
-                              _scaled_to_mass(CalcSpatialInertia(hull, 1.0), mass))
-    plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(str(mesh.path), mesh.scale),
-                                 f"{instance_name}_visual", np.asarray(rgba, dtype=float))
-    plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(str(mesh.path), mesh.scale),
-                                    f"{instance_name}_collision", DEFAULT_FRICTION)
+    body = plant.AddRigidBody(instance_name, instance, _scaled_to_mass(total, mass))
+    register_mesh_visual(plant, body, mesh.path, name=f"{instance_name}_visual",
+                         X_BG=RigidTransform(), scale=mesh.scale,
+                         rgba=None if mesh.has_material else rgba)
+    for i, (path, scale) in enumerate(mesh.collision):
+        plant.RegisterCollisionGeometry(body, RigidTransform(), Convex(str(path), scale),
+                                        f"{instance_name}_collision{i}", DEFAULT_FRICTION)
     return body
-

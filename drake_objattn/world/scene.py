@@ -19,6 +19,8 @@ from pydrake.multibody.tree import FixedOffsetFrame, Frame, RigidBody, SpatialIn
 
 from drake_objattn.scenario import ObjectPlacement, Scenario, resolve_path, sample_xy_yaw
 from drake_objattn.world import shapes
+from drake_objattn.world.container import ContainerCavity
+from drake_objattn.world.convex_decomposition import DecompositionOptions
 from drake_objattn.world.objects import (
     DEFAULT_FRICTION,
     add_procedural_body,
@@ -65,6 +67,8 @@ class PlacedObject:
     radius: float  # radius of the footprint circle in the table plane
     footprint_centre: tuple = (0.0, 0.0)  # that circle's centre in the object frame
     origin_radius: float = 0.0  # radius of the circle about the object origin
+    # A container mesh's cavity (world/container.py), in the object frame.
+    cavity: ContainerCavity | None = None
 
     def footprint_in_world(self, x: float, y: float, yaw: float) -> tuple[float, float]:
         """World centre of the footprint circle with the object at (x, y, yaw)."""
@@ -206,7 +210,8 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
             name=placement.name, kind=placement.kind, variant=placement.variant,
             role=placement.role, body=body, X_WO=X_WO, radius=footprint[1],
             footprint_centre=tuple(float(v) for v in footprint[0]),
-            origin_radius=origin_radius)
+            origin_radius=origin_radius,
+            cavity=item.cavity if placement.kind == "mesh" else None)
 
     held_body, mouth_frame, almonds, offsets = _add_held_object(plant, scenario, pr2)
     return World(pr2=pr2, table_top_z=top, objects=objects, held_body=held_body,
@@ -228,8 +233,12 @@ def _draw_layout(scenario: Scenario, rng, top: float) -> list:
             placement = dataclasses.replace(
                 placement, variant=str(rng.choice(placement.variant_choices)))
         if placement.kind == "mesh":
-            item = inspect_user_mesh(resolve_path(scenario, placement.mesh.path),
-                                     placement.mesh.scale)
+            spec = placement.mesh
+            item = inspect_user_mesh(
+                resolve_path(scenario, spec.path), spec.scale, collision=spec.collision,
+                options=DecompositionOptions(threshold=spec.decomposition_threshold,
+                                             max_convex_hull=spec.max_convex_parts),
+                container=spec.container)
             footprint = (np.zeros(2), item.half_extent_xy)
             origin_radius = item.half_extent_xy
             z = top - item.lowest_z
