@@ -276,7 +276,8 @@ def cmd_evaluate(args) -> int:
     from drake_objattn.tasks.evaluate_policy import evaluate_policy
 
     replay_dir = None if str(args.replay_dir).lower() == "none" else Path(args.replay_dir)
-    result = evaluate_policy(args.policy, _load(args), mugs=args.mugs.split(","),
+    mugs = [m for m in args.mugs.split(",") if m] if args.mugs else None
+    result = evaluate_policy(args.policy, _load(args), mugs=mugs,
                              positions=args.positions, attention=args.attention,
                              replay_dir=replay_dir, overlay=args.overlay,
                              progress=not args.quiet, workers=args.workers)
@@ -445,7 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", type=Path, required=True)
     p.add_argument("--attention", type=Path, default=None,
                    help="default: the attention file the policy was trained with")
-    p.add_argument("--mugs", default="brown", help="comma-separated mug presets")
+    p.add_argument("--mugs", default=None,
+                   help="comma-separated mug presets that replace the target mug in turn "
+                        "(default: the scenario's own target, a mug or a container mesh)")
     p.add_argument("--positions", type=int, default=8, help="held-out mug positions per mug")
     p.add_argument("--replay_dir", default="results/eval",
                    help="write a Meshcat replay of one rollout per mug here "

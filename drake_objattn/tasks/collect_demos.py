@@ -33,11 +33,17 @@ def episode_scenario(scenario, index: int):
     return episode
 
 
+def _holds_almonds(placed) -> bool:
+    """A mug, or a container mesh (it has a cavity)."""
+    return placed.kind == "mug" or placed.cavity is not None
+
+
 def _task_objects(world, task: str) -> dict:
     """name -> PlacedObject of the objects the expert acts on."""
     targets = {n: o for n, o in world.objects.items() if o.role == "target"}
-    if task == "pour" and not any(o.kind == "mug" for o in targets.values()):
-        raise ValueError("a pour scenario needs an object of kind mug with role target")
+    if task == "pour" and not any(_holds_almonds(o) for o in targets.values()):
+        raise ValueError("a pour scenario needs a target that holds things: a mug, or a mesh "
+                         "with mesh.container: true, with role target")
     if task == "sweep" and not ({"fruit", "dustpan"} <= {o.kind for o in targets.values()}):
         raise ValueError("a sweep scenario needs a fruit and a dustpan with role target")
     return targets
@@ -53,9 +59,12 @@ def plan_for(scenario, world, *, pour_style=None):
     targets = _task_objects(world, scenario.task)
     q0 = np.asarray(scenario.pr2.right_arm_q0, dtype=float)
     if scenario.task == "pour":
-        mug = next(o for o in targets.values() if o.kind == "mug")
-        height = shapes.MUG_PRESETS[mug.variant].height * next(
-            p.scale for p in scenario.objects if p.name == mug.name)
+        mug = next(o for o in targets.values() if _holds_almonds(o))
+        if mug.kind == "mug":
+            height = shapes.MUG_PRESETS[mug.variant].height * next(
+                p.scale for p in scenario.objects if p.name == mug.name)
+        else:  # a container mesh: its frame is the mesh's, the rim its top
+            height = mug.cavity.rim_z
         return plan_pour(scenario, mug.X_WO, height, q0, pour_style or DEMO_POUR)
     if scenario.task == "sweep":
         fruit = next(o for o in targets.values() if o.kind == "fruit")

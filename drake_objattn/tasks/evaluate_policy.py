@@ -28,6 +28,7 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
+    from drake_objattn.tasks.pour.conditions import target_container
     from drake_objattn.tasks.pour.success import count_almonds
     from drake_objattn.timing import CONTROL_DT, HORIZON
 
@@ -45,7 +46,7 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     wall = time.perf_counter() - start
     context = simulator.get_context()
     plant_context = station.plant.GetMyContextFromRoot(context)
-    mug = next(p.name for p in scenario.objects if p.kind == "mug" and p.role == "target")
+    mug = target_container(scenario).name
     counts = count_almonds(station.plant, plant_context, station.world, mug_name=mug,
                            almond_radius=scenario.held.almond_radius)
     out = {**counts.as_dict(), "simulated_s": round(context.get_time(), 3),
@@ -151,10 +152,14 @@ def run_rollout_job(job: RolloutJob) -> dict:
     return row
 
 
-def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attention=None,
+def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1) -> dict:
     """Success per mug preset over `positions` held-out mug positions.
+
+    `mugs`: mug presets that replace the scenario's target mug in turn; None
+    or empty = the scenario's own target: a mug's `variant` preset, or a
+    container mesh, whose rows ("mug") and cell are keyed by its name.
 
     `replay_dir`: a Meshcat HTML replay of the first rollout of each mug.
     `overlay`: a PNG of the first rollout's first frame with the proposals
@@ -165,17 +170,32 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
 
     from drake_objattn.executor import map_jobs
     from drake_objattn.gps.policy_net import load_policy
-    from drake_objattn.tasks.pour.conditions import condition_positions, condition_scenario
+    from drake_objattn.tasks.pour.conditions import (
+        condition_positions,
+        condition_scenario,
+        target_container,
+    )
     from drake_objattn.world import shapes
 
-    unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]
-    if unknown or not mugs:
-        raise ValueError(f"unknown mug(s) {unknown or mugs!r}; choose from "
-                         f"{', '.join(shapes.MUG_PRESETS)}")
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
     if scenario.task != "pour":
         raise ValueError(f"evaluate supports pour scenarios, got task {scenario.task!r}")
+    target = target_container(scenario)
+    if not mugs and target.kind == "mug":
+        labels = {target.variant: target.variant}  # its own preset (its `variant`)
+    elif not mugs:
+        labels = {target.name: None}  # a container mesh, keyed by its name
+    elif target.kind != "mug":
+        raise ValueError(f"--mugs {','.join(mugs)}: the scenario's target {target.name!r} is a "
+                         f"{target.kind}, not a mug; leave --mugs out to evaluate it")
+    else:
+        unknown = [m for m in mugs if m not in shapes.MUG_PRESETS]
+        if unknown:
+            raise ValueError(f"unknown mug(s) {unknown!r}; choose from "
+                             f"{', '.join(shapes.MUG_PRESETS)}")
+        labels = {m: m for m in mugs}
+    mugs = list(labels)
     policy = load_policy(policy_path)
     if policy.config.num_vectors > 0:
         attention = attention if attention is not None else policy.extra.get("gps", {}).get(
@@ -194,7 +214,8 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     spots = condition_positions(scenario, positions, seed_offset=EVAL_POSITION_OFFSET)
     jobs = [RolloutJob(
         policy=str(policy_path), attention=attention,
-        scenario=condition_scenario(scenario, spot, mug_variant=mug), mug=mug, position=k,
+        scenario=condition_scenario(scenario, spot, mug_variant=labels[mug]), mug=mug,
+        position=k,
         mug_xy_yaw=tuple(spot),
         replay=(str(Path(replay_dir) / f"pour_{mug}.html")
                 if replay_dir is not None and k == 0 else None),

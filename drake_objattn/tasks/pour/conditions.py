@@ -1,4 +1,4 @@
-"""Pouring conditions: where the target mug stands in each GPS condition and
+"""Pouring conditions: where the target (a mug or a container mesh) stands in each GPS condition and
 each evaluation rollout (tasks/pour/gps.py trains on them, tasks/evaluate_policy.py
 evaluates on another seed's)."""
 
@@ -9,15 +9,26 @@ import copy
 import numpy as np
 
 
-def _target_mug(scenario):
-    mugs = [p for p in scenario.objects if p.kind == "mug" and p.role == "target"]
-    if len(mugs) != 1:
-        raise ValueError(f"a pour scenario needs exactly one target mug, found {len(mugs)}")
-    return mugs[0]
+def is_pour_target(placement) -> bool:
+    """A mug, or a mesh that holds things (mesh.container: true), with role target."""
+    if placement.role != "target":
+        return False
+    return placement.kind == "mug" or (placement.kind == "mesh" and placement.mesh is not None
+                                       and placement.mesh.container)
+
+
+def target_container(scenario):
+    """The scenario's one pour target (ObjectPlacement): see is_pour_target."""
+    targets = [p for p in scenario.objects if is_pour_target(p)]
+    if len(targets) != 1:
+        raise ValueError(f"a pour scenario needs exactly one target (a mug, or a mesh with "
+                         f"mesh.container: true, with role target), found {len(targets)}: "
+                         f"{[p.name for p in targets]}")
+    return targets[0]
 
 
 def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tuple]:
-    """`num` mug placements (x, y, yaw_deg) over the target mug's region.
+    """`num` target placements (x, y, yaw_deg) over the target's region.
 
     A grid of about sqrt(num) x sqrt(num) cells (more columns along the
     longer side), one uniform draw inside each cell, cells taken in a seeded
@@ -27,7 +38,7 @@ def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tup
     """
     if int(num) != num or num < 1:
         raise ValueError(f"num={num!r} must be a positive integer")
-    mug = _target_mug(scenario)
+    mug = target_container(scenario)
     if mug.region is None:
         return [tuple(mug.xy_yaw)] * int(num)
     low, high = np.asarray(mug.region.low, float), np.asarray(mug.region.high, float)
@@ -50,15 +61,18 @@ def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tup
 
 def condition_scenario(scenario, xy_yaw_deg, *, mug_variant: str | None = None,
                        num_almonds: int | None = None):
-    """The scenario with the target mug fixed at (x, y, yaw_deg) (and, if
-    given, another mug preset or almond count)."""
+    """The scenario with the target fixed at (x, y, yaw_deg) (and, if given,
+    another mug preset, for a mug target, or almond count)."""
     from drake_objattn.world import shapes
 
     out = copy.deepcopy(scenario)
-    mug = _target_mug(out)
+    mug = target_container(out)
     mug.region = None
     mug.xy_yaw = [float(v) for v in xy_yaw_deg]
     if mug_variant is not None:
+        if mug.kind != "mug":
+            raise ValueError(f"the target {mug.name!r} is a {mug.kind}, not a mug: mug preset "
+                             f"{mug_variant!r} cannot replace it")
         if mug_variant not in shapes.MUG_PRESETS:
             raise ValueError(f"unknown mug {mug_variant!r}; choose from "
                              f"{', '.join(shapes.MUG_PRESETS)}")
