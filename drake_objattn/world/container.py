@@ -9,7 +9,9 @@ A point p (in the container's frame, z up) is in the cavity when
     rays keep out the loop of a handle (rays along the loop's plane escape)
     and the outside of the wall;
   - it is not inside the solid (for a closed mesh: an odd number of
-    crossings along the downward ray), so the wall itself is not cavity.
+    crossings of one connected piece's faces along the downward ray, so that
+    overlapping pieces such as a handle's bars count too), so the wall
+    itself is not cavity.
 
 It is a property of the geometry only, so any mesh that holds things has one;
 ContainerCavity.from_mesh refuses a mesh without any (see has_cavity_error).
@@ -38,6 +40,7 @@ class ContainerCavity:
     """A container's triangles (object frame, scaled) and its rim height."""
 
     triangles: np.ndarray  # (T, 3, 3)
+    piece: np.ndarray  # (T,) index of the connected piece each triangle belongs to
     rim_z: float  # highest point of the mesh
     floor_z: float  # lowest point of the mesh
     closed: bool  # every piece watertight: the inside-the-solid test applies
@@ -48,8 +51,11 @@ class ContainerCavity:
         from drake_objattn.world.convex_decomposition import closed_solid, is_closed
 
         solid = closed_solid(mesh, scale)
+        piece = np.zeros(len(solid.faces), dtype=int)
+        for k, faces in enumerate(_face_groups(solid)):
+            piece[faces] = k
         cavity = ContainerCavity(
-            triangles=np.asarray(solid.triangles, dtype=float),
+            triangles=np.asarray(solid.triangles, dtype=float), piece=piece,
             rim_z=float(solid.bounds[1][2]), floor_z=float(solid.bounds[0][2]),
             closed=is_closed(solid))
         error = cavity.has_cavity_error(solid.bounds)
@@ -71,30 +77,40 @@ class ContainerCavity:
         p = np.atleast_2d(np.asarray(p_O, dtype=float)).copy()
         inside = p[:, 2] <= self.rim_z + RIM_TOLERANCE
         p[:, 2] = np.minimum(p[:, 2], self.rim_z - 1e-3)
-        down_hits = _ray_hits(self.triangles, p, _DOWN)
-        inside &= down_hits > 0
-        if self.closed:
-            inside &= down_hits % 2 == 0
+        down_hits = _ray_hits(self.triangles, p, _DOWN, self.piece)  # (N, pieces)
+        inside &= down_hits.sum(axis=1) > 0
+        if self.closed:  # inside a piece = an odd number of its faces below
+            inside &= ~(down_hits % 2 == 1).any(axis=1)
         for k in range(NUM_SIDE_RAYS):
             if not inside.any():
                 break
             angle = _SIDE_ANGLE_OFFSET + 2 * np.pi * k / NUM_SIDE_RAYS
             direction = np.array([np.cos(angle), np.sin(angle), 0.0])
             rows = np.flatnonzero(inside)
-            inside[rows] &= _ray_hits(self.triangles, p[rows], direction) > 0
+            hits = _ray_hits(self.triangles, p[rows], direction, self.piece)
+            inside[rows] &= hits.sum(axis=1) > 0
         return inside
 
 
+def _face_groups(solid) -> list[np.ndarray]:
+    """Face indices of each connected piece of `solid`."""
+    import trimesh
+
+    return list(trimesh.graph.connected_components(solid.face_adjacency,
+                                                   nodes=np.arange(len(solid.faces))))
+
+
 def _ray_hits(triangles: np.ndarray, origins: np.ndarray, direction: np.ndarray,
-              chunk: int = 256) -> np.ndarray:
-    """(N,) number of triangles each ray origin + t * direction (t > 0) crosses
-    (Moller-Trumbore, vectorised over points and triangles)."""
+              piece: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """(N, pieces): how many triangles of each piece the ray origin + t *
+    direction (t > 0) crosses (Moller-Trumbore, vectorised)."""
     v0, e1, e2 = triangles[:, 0], triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
     pvec = np.cross(direction, e2)  # (T, 3)
     det = np.einsum("ij,ij->i", e1, pvec)
     ok = np.abs(det) > 1e-14
     v0, e1, e2, pvec, inv = v0[ok], e1[ok], e2[ok], pvec[ok], 1.0 / det[ok]
-    counts = np.zeros(len(origins), dtype=int)
+    one_hot = np.eye(int(piece.max()) + 1, dtype=int)[piece[ok]]  # (T, pieces)
+    counts = np.zeros((len(origins), one_hot.shape[1]), dtype=int)
     for start in range(0, len(origins), chunk):
         o = origins[start:start + chunk]
         tvec = o[:, None, :] - v0[None]  # (n, T, 3)
@@ -103,5 +119,5 @@ def _ray_hits(triangles: np.ndarray, origins: np.ndarray, direction: np.ndarray,
         v = (qvec @ direction) * inv
         t = np.einsum("ntj,tj->nt", qvec, e2) * inv
         hit = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
-        counts[start:start + chunk] = hit.sum(axis=1)
+        counts[start:start + chunk] = hit.astype(int) @ one_hot
     return counts

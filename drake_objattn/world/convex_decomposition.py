@@ -35,6 +35,10 @@ import numpy as np
 
 LOGGER = logging.getLogger(__name__)
 
+#: Pieces reaching within SUPPORT_BAND [m] of the lowest point carry the
+#: object; those at least SUPPORT_MIN_SIZE [m] wide are quartered.
+SUPPORT_BAND = 0.002
+SUPPORT_MIN_SIZE = 0.02
 #: A closed solid filling at least this fraction of its convex hull's volume
 #: is collided as its hull (one part).
 NEARLY_CONVEX = 0.93
@@ -109,6 +113,7 @@ def convex_parts(mesh, *, scale: float, stem: str,
     digest.update(np.ascontiguousarray(solid.vertices, dtype=np.float64).tobytes())
     digest.update(np.ascontiguousarray(solid.faces, dtype=np.int64).tobytes())
     digest.update(json.dumps({"scale": float(scale), "nearly_convex": NEARLY_CONVEX,
+                              "support": [SUPPORT_BAND, SUPPORT_MIN_SIZE],
                               **dataclasses.asdict(options)}, sort_keys=True).encode())
     folder = mesh_cache_dir() / "convex" / f"{stem}_{digest.hexdigest()[:16]}"
     if not (folder / "parts.json").is_file():
@@ -129,6 +134,7 @@ def _compute_into(folder: Path, solid, options: DecompositionOptions) -> None:
         pieces, method = [(solid.convex_hull.vertices, solid.convex_hull.faces)], "hull"
     else:
         pieces, method = _run_coacd(solid, options, closed=closed), "coacd"
+    pieces = quarter_support_parts(pieces)
     seconds = time.perf_counter() - start
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}_", dir=folder.parent))
@@ -150,6 +156,57 @@ def _compute_into(folder: Path, solid, options: DecompositionOptions) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
     LOGGER.warning("convex decomposition (%s): %d part(s) in %.1f s, cached in %s",
                    method, len(names), seconds, folder)
+
+
+def quarter_support_parts(pieces: list[tuple[np.ndarray, np.ndarray]]
+                          ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each piece the object stands on (reaching within SUPPORT_BAND of the
+    lowest point) and at least SUPPORT_MIN_SIZE wide in x and y is cut into
+    four convex quarters by the vertical planes through its centre. Drake's
+    point contact gives one contact point per pair of geometries, so a
+    flat-bottomed object standing on a single piece rocks and walks on the
+    table (measured: an exported mug on its one base piece slid 14 mm in 1 s
+    under falling almonds); four pieces give four support points."""
+    import trimesh
+
+    lowest = min(float(v[:, 2].min()) for v, _ in pieces)
+    out = []
+    for vertices, faces in pieces:
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        if lo[2] > lowest + SUPPORT_BAND or min(hi[:2] - lo[:2]) < SUPPORT_MIN_SIZE:
+            out.append((vertices, faces))
+            continue
+        piece = trimesh.Trimesh(vertices, faces, process=True).convex_hull
+        centre = (lo + hi) / 2
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                quarter = _clip_convex(piece, centre, np.array([sx, 0.0, 0.0]))
+                quarter = quarter and _clip_convex(quarter, centre, np.array([0.0, sy, 0.0]))
+                if quarter is not None:
+                    out.append((quarter.vertices, quarter.faces))
+    return out
+
+
+def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
+    """The part of a convex trimesh on the side of the plane (point, normal)
+    that `normal` points to, as a convex hull; None when it has no volume."""
+    import trimesh
+
+    side = (hull.vertices - point) @ normal
+    kept = [hull.vertices[side >= 0]]
+    a, b = hull.edges_unique.T
+    crossing = (side[a] > 0) != (side[b] > 0)
+    a, b = a[crossing], b[crossing]
+    t = (side[a] / (side[a] - side[b]))[:, None]
+    kept.append(hull.vertices[a] + t * (hull.vertices[b] - hull.vertices[a]))
+    points = np.concatenate(kept)
+    if len(points) < 4:
+        return None
+    try:
+        clipped = trimesh.convex.convex_hull(points)
+    except Exception:  # qhull refuses flat or degenerate point sets
+        return None
+    return clipped if clipped.volume > 1e-12 else None
 
 
 def _run_coacd(solid, options: DecompositionOptions, *, closed: bool) -> list[tuple[np.ndarray, np.ndarray]]:
