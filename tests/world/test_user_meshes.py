@@ -8,6 +8,7 @@ import trimesh
 from drake_objattn.diagram import MakeObjAttnDiagram
 from drake_objattn.scenario import load_scenario
 from drake_objattn.simulate import render_now
+from drake_objattn.world.convex_decomposition import DecompositionOptions
 from drake_objattn.world.objects import inspect_user_mesh
 
 
@@ -59,3 +60,133 @@ def test_a_file_that_is_not_a_mesh_is_named(cache, content, message):
     path.write_bytes(content)
     with pytest.raises(ValueError, match=f"bad\\.obj.*({message})"):
         inspect_user_mesh(path, 1.0)
+
+
+def _textured_box_obj(folder):
+    """An OBJ + MTL + PNG: a box whose texture is red on the left half of
+    the image and blue on the right, each face mapped onto the whole image."""
+    from PIL import Image
+
+    folder.mkdir(parents=True, exist_ok=True)
+    image = np.zeros((64, 64, 3), dtype=np.uint8)
+    image[:, :32] = (220, 30, 30)
+    image[:, 32:] = (30, 30, 220)
+    Image.fromarray(image).save(folder / "stripes.png")
+    (folder / "box.mtl").write_text("newmtl painted\nKd 1 1 1\nmap_Kd stripes.png\n")
+    box = trimesh.creation.box((0.12, 0.12, 0.12))
+    lines = ["mtllib box.mtl", "usemtl painted"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in box.vertices]
+    lines += ["vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1"]
+    for i, (a, b, c) in enumerate(box.faces):  # each face's triangle spans the image
+        uv = (1, 2, 3) if i % 2 == 0 else (1, 3, 4)
+        lines.append(f"f {a + 1}/{uv[0]} {b + 1}/{uv[1]} {c + 1}/{uv[2]}")
+    (folder / "box.obj").write_text("\n".join(lines) + "\n")
+    return folder / "box.obj"
+
+
+def test_a_textured_obj_renders_with_its_texture(cache):
+    """OBJ + MTL + PNG through the scene's camera: both colours of the image
+    show on the object (a lost texture would render one flat colour)."""
+    path = _textured_box_obj(cache / "textured")
+    mesh = inspect_user_mesh(path, 0.5)
+    assert mesh.has_material and "map_Kd" in next(mesh.path.parent.glob("*.mtl")).read_text()
+    text = (f"held: {{kind: none}}\nobjects:\n  - {{name: thing, kind: mesh, role: clutter, "
+            f"xy_yaw: [0.75, -0.1, 30], mesh: {{path: {path}, rgba: [0, 1, 0, 1]}}}}")
+    station = MakeObjAttnDiagram(load_scenario(text=text))
+    rgb, label = render_now(station, station.diagram.CreateDefaultContext())
+    pixels = rgb[label == int(station.world.objects["thing"].body.index())].astype(int)
+    assert len(pixels) > 200
+    reddish = (pixels[:, 0] > pixels[:, 2] + 60).mean()
+    bluish = (pixels[:, 2] > pixels[:, 0] + 60).mean()
+    assert reddish > 0.1 and bluish > 0.1, (reddish, bluish)
+    assert (pixels[:, 1] > pixels[:, 0] + 60).mean() < 0.01  # the rgba (green) is not used
+
+
+def test_a_texture_that_did_not_load_is_named(cache):
+    path = _textured_box_obj(cache / "lost")
+    (cache / "lost" / "stripes.png").unlink()
+    with pytest.raises(ValueError, match=r"box\.obj: the texture 'stripes\.png' named in .*box\.mtl "
+                                         r"did not load"):
+        inspect_user_mesh(path, 1.0)
+
+
+def _settle(scenario_text, duration=0.5):
+    """The scene's plant alone, simulated for `duration`: {name: (lowest
+    collision point z, displacement, speed)} of every mesh object."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_objattn.world.scene import add_world
+
+    scenario = load_scenario(text=scenario_text)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, scenario.plant_time_step)
+    world = add_world(plant, scenario)
+    plant.Finalize()
+    simulator = Simulator(builder.Build())
+    context = plant.GetMyContextFromRoot(simulator.get_context())
+    simulator.AdvanceTo(duration)
+    inspector = scene_graph.model_inspector()
+    out = {}
+    for name, placed in world.objects.items():
+        X_WB = plant.EvalBodyPoseInWorld(context, placed.body)
+        lowest = np.inf
+        for geometry in plant.GetCollisionGeometriesForBody(placed.body):
+            hull = inspector.GetShape(geometry).GetConvexHull()
+            p_B = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+            lowest = min(lowest, float((X_WB.multiply(p_B.T))[2].min()))
+        speed = np.linalg.norm(plant.EvalBodySpatialVelocityInWorld(context, placed.body)
+                               .translational())
+        shift = np.linalg.norm(X_WB.translation() - placed.X_WO.translation())
+        out[name] = (lowest - world.table_top_z, shift, speed)
+    return out, world
+
+
+def test_a_concave_mesh_collides_as_convex_parts_and_rests_on_the_table():
+    """A mug exported as OBJ: CoACD pieces, inertia of their volume, and
+    after 0.5 s on the table it has neither sunk nor jumped: lowest point
+    within 2 mm of the table top, still in place. (The session's cache: the
+    same decomposition serves tests/world/test_container.py.)"""
+    from drake_objattn.world import shapes
+    from drake_objattn.world.objects import write_object_mesh
+
+    path = write_object_mesh(shapes.make_mug("brown"))
+    mesh = inspect_user_mesh(path, 1.0, container=True)
+    assert mesh.collision_method == "coacd" and 8 <= len(mesh.collision) <= 24
+    assert mesh.cavity is not None and mesh.cavity.rim_z == pytest.approx(0.095)
+    text = (f"held: {{kind: none}}\nobjects:\n  - {{name: mug, kind: mesh, role: target, "
+            f"xy_yaw: [0.75, -0.1, 40], mesh: {{path: {path}, container: true, mass: 0.32}}}}")
+    rest, world = _settle(text)
+    lowest, shift, speed = rest["mug"]
+    assert -0.002 < lowest < 0.002, lowest
+    assert shift < 0.002 and speed < 0.02, (shift, speed)
+    body = world.objects["mug"].body
+    np.testing.assert_allclose(body.default_mass(), 0.32)
+    # Inertia of the pieces' volume: the centre of mass on the axis, pulled a
+    # little toward the handle (+x), low (the heavy base), not at half height.
+    com = body.default_com()
+    assert 0.0 < com[0] < 0.006 and abs(com[1]) < 0.001 and 0.03 < com[2] < 0.045, com
+
+
+def test_decompositions_are_cached_by_content_scale_and_options(cache, caplog):
+    """Computed once (logged once, with the folder), then read back; a new
+    scale or option is a new entry. A nearly convex solid is its hull."""
+    import logging
+
+    path = cache / "box.stl"
+    trimesh.creation.box((0.1, 0.06, 0.12)).export(str(path))
+    with caplog.at_level(logging.WARNING):
+        first = inspect_user_mesh(path, 1.0)
+        again = inspect_user_mesh(path, 1.0)
+    logged = [r.getMessage() for r in caplog.records if "convex decomposition" in r.message]
+    assert len(logged) == 1 and str(first.collision[0][0].parent) in logged[0]
+    assert first.collision == again.collision and first.collision_method == "hull"
+    # The hull of the box, quartered (it stands on it): four support pieces.
+    assert len(first.collision) == 4
+    folders = {inspect_user_mesh(path, s, options=o).collision[0][0].parent
+               for s, o in [(1.0, DecompositionOptions()), (2.0, DecompositionOptions()),
+                            (1.0, DecompositionOptions(max_convex_hull=4))]}
+    assert len(folders) == 3
+    with pytest.raises(ValueError, match="collision='voxels' is not one of"):
+        inspect_user_mesh(path, 1.0, collision="voxels")
