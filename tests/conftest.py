@@ -16,3 +16,21 @@ def _mesh_cache(tmp_path_factory):
 
     os.environ.setdefault("DRAKE_OBJATTN_FOREIGN", str(foreign_dir()))
     os.environ.setdefault("DRAKE_OBJATTN_CACHE", str(tmp_path_factory.mktemp("cache")))
+
+
+def require_foreign_meshes(path: Path | None = None) -> None:
+    """Skips (fails when CI=true) a test that needs the meshes of
+    scripts/fetch_foreign_objects.sh when they are not fetched; `path`: only
+    when that scenario file names one (cache:foreign/...)."""
+    from drake_objattn.cache_paths import foreign_dir, resolve_cache_path
+
+    if path is not None and "cache:foreign/" not in Path(path).read_text():
+        return
+    names = ("bottle", "bread", "can", "cereal", "lemon", "milk")
+    missing = [n for n in names if not resolve_cache_path(f"cache:foreign/{n}/{n}.obj").is_file()]
+    if missing:
+        message = (f"foreign meshes {missing} not in {foreign_dir()}: run "
+                   f"bash scripts/fetch_foreign_objects.sh")
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)

@@ -10,7 +10,7 @@ from drake_objattn.scenario import load_scenario
 from drake_objattn.simulate import render_now
 from drake_objattn.world.pr2 import TOOL_FRAME
 
-from conftest import DIAGRAMS
+from conftest import DIAGRAMS, require_foreign_meshes
 
 EXPORTED_INPUTS = {"pr2.actuation"}
 EXPORTED_OUTPUTS = {"camera.rgb_image", "camera.depth_image", "camera.label_image",
@@ -47,6 +47,7 @@ def test_exported_port_names(pour):
 
 @pytest.mark.parametrize("path", sorted(DIAGRAMS.glob("*.yaml")), ids=lambda p: p.name)
 def test_every_scenario_builds_and_simulates(path):
+    require_foreign_meshes(path)
     scenario = load_scenario(filename=path)
     station, simulator = _simulator(scenario)
     simulator.AdvanceTo(0.1)

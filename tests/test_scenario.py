@@ -19,6 +19,8 @@ from drake_objattn.scenario import (
     sample_xy_yaw,
 )
 
+from conftest import require_foreign_meshes
+
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SCENARIO_FILES = sorted(DIAGRAMS.glob("*.yaml"))
 
@@ -46,6 +48,7 @@ def assert_matches_yaml(loaded, raw, key="") -> int:
 
 @pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.name)
 def test_shipped_scenarios_load_what_the_yaml_says(path):
+    require_foreign_meshes(path)
     raw = yaml.safe_load(path.read_text())
     scenario = load_scenario(filename=path)
     assert assert_matches_yaml(scenario, raw) >= 8

@@ -155,3 +155,34 @@ def test_plots_of_the_gps_history_and_the_success(trained, tmp_path):
     bars = plot_success(result, tmp_path / "success.png")
     for path in (history, bars):
         assert not image_is_blank(load_rgb(path)), path
+
+
+def test_evaluate_pours_into_a_container_mesh_without_mugs(capsys, tmp_path):
+    """A scenario whose target is a mesh (the brown mug written as OBJ,
+    `container: true`): `objattn evaluate` takes that target, no --mugs;
+    rows and cells are keyed by its name; --mugs is refused."""
+    import yaml
+
+    from drake_objattn.world import shapes
+    from drake_objattn.world.objects import write_object_mesh
+
+    raw = yaml.safe_load((DIAGRAMS / "pour.yaml").read_text())
+    (target,) = [o for o in raw["objects"] if o.get("role", "target") == "target"]
+    target.update(kind="mesh", name="vessel")
+    target.pop("variant", None)
+    target["mesh"] = {"path": str(write_object_mesh(shapes.make_mug("brown"))),
+                      "container": True, "mass": 0.32}
+    path = tmp_path / "pour_mesh.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    shipped = str(DIAGRAMS.parent / "policies" / "pour_novision.pt")
+    code = main(["evaluate", "--policy", shipped, "--scenario_file", str(path),
+                 "--positions", "1", "--replay_dir", "none", "--json", "--quiet"])
+    assert code == 0
+    result = json.loads(capsys.readouterr().out)
+    (row,) = result["rollouts"]
+    assert row["mug"] == "vessel" and list(result["cells"]) == ["vessel"]
+    assert row["in_mug"] + row["spilled"] + row["in_bottle"] == 8
+    assert row["in_mug"] > 0, row  # the shipped pour reaches the mesh's cavity
+    assert main(["evaluate", "--policy", shipped, "--scenario_file", str(path),
+                 "--mugs", "pink", "--quiet"]) == 2
+    assert "target 'vessel' is a mesh, not a mug" in capsys.readouterr().err

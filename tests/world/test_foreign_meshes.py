@@ -3,28 +3,20 @@ scripts/fetch_foreign_objects.sh into the cache): the scene of
 diagrams/pour_foreign_clutter.yaml builds, renders them with their textures,
 and they rest on the table."""
 
-import os
-
 import numpy as np
 import pytest
 
 from drake_objattn.cache_paths import foreign_dir
 from drake_objattn.scenario import load_scenario
 
-from conftest import DIAGRAMS
+from conftest import DIAGRAMS, require_foreign_meshes
 
 FOREIGN = ("bottle", "bread", "can", "cereal", "lemon", "milk")
 
 
 @pytest.fixture(scope="module")
 def foreign():
-    missing = [n for n in FOREIGN if not (foreign_dir() / n / f"{n}.obj").is_file()]
-    if missing:
-        message = (f"foreign meshes {missing} not in {foreign_dir()}: run "
-                   f"bash scripts/fetch_foreign_objects.sh")
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+    require_foreign_meshes()
     return foreign_dir()
 
 
