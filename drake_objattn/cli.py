@@ -460,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--conditions", type=int_at_least(1, 64), default=8,
                    help="mug positions to train on")
-    p.add_argument("--iterations", type=int_at_least(1, 1000), default=12)
+    p.add_argument("--iterations", type=int_at_least(1, 1000), default=20)
     p.add_argument("--samples", type=int_at_least(1, 100), default=5,
                    help="rollouts per condition and iteration")
     p.add_argument("--plot", type=Path, default=None,

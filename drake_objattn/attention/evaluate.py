@@ -110,10 +110,16 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
             if index[j] < 0:
                 continue
             box = hypotheses.boxes[index[j]]
-            correct[key] += int(_iou(box, gt[name]) >= IOU)
-            for other, obj in objects.items():
-                if other != name and not np.isnan(gt[other]).any() and _iou(box, gt[other]) >= IOU:
-                    confusions[f"{name}->{obj.variant or obj.kind}"] += 1
+            hit = _iou(box, gt[name]) >= IOU
+            correct[key] += int(hit)
+            others = [obj for other, obj in objects.items()
+                      if other != name and not np.isnan(gt[other]).any()
+                      and _iou(box, gt[other]) >= IOU]
+            for obj in others:
+                confusions[f"{name}->{obj.variant or obj.kind}"] += 1
+            if not hit and not others:
+                # a box that matches no object: a part of one, or several merged
+                confusions[f"{name}->no object"] += 1
     if not total:
         raise ValueError(f"no target ({', '.join(targets)}) was visible in the head camera's first "
                          f"frame of any of the {episodes} episode(s): nothing to score (is the "

@@ -65,13 +65,15 @@ from drake_objattn.gps.noise import smoothed_noise
 @dataclasses.dataclass(frozen=True)
 class MdgpsConfig:
     """Defaults as in the reference code (FACTS.md) where they worked here:
-    5 samples, 12 iterations, step multiplier in [0.5, 3], Adam 1e-3 with
-    weight decay 5e-3, batch 256. Changed after measuring (4 conditions,
-    pour): kl_step 2 (1 moved the on-policy controllers too little, 5 and 20
+    5 samples, step multiplier in [0.5, 3], Adam 1e-3 with weight decay
+    5e-3, batch 256. Changed after measuring (4 conditions, pour): kl_step 2 (1 moved the on-policy controllers too little, 5 and 20
     oscillated), 1000 training steps per iteration on the aggregated data
-    set, on-policy noise at 0.1 sqrt(Sigma_pi)."""
+    set, on-policy noise at 0.1 sqrt(Sigma_pi); 20 iterations instead of 12
+    for the pour that empties the bottle (8 conditions; brown, pink and white
+    mugs at 8 held-out positions: 6.12 -> 6.67 of 8 almonds in the mug, 23/24
+    -> 24/24 pours)."""
 
-    iterations: int = 12
+    iterations: int = 20
     samples: int = 5
     kl_step: float = 2.0
     min_step_multiplier: float = 0.5

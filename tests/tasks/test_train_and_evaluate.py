@@ -66,19 +66,21 @@ def test_state_for_other_conditions_is_refused(trained, tmp_path):
 
 def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position(capsys,
                                                                                tmp_path):
-    """The shipped no-vision policy, closed loop, brown mug at held-out
-    position 0: more almonds in the mug than spilled (measured: 3 in the mug,
-    2 spilled, 3 left in the bottle), and a row that adds up."""
+    """The shipped policy with its attention, closed loop, brown mug at
+    held-out position 0 (28 mm from the nearest training position): more
+    almonds in the mug than spilled (measured: 6 in the mug, 2 spilled, none
+    left in the bottle), and a row that adds up."""
     from drake_objattn.tasks.pour.conditions import heldout_positions
     from drake_objattn.timing import EPISODE_S
 
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
-    code = main(["evaluate", "--policy", str(DIAGRAMS.parent / "policies" / "pour_novision.pt"),
+    code = main(["evaluate", "--policy", str(DIAGRAMS.parent / "policies" / "pour.pt"),
                  "--mugs", "brown", "--positions", "1", "--replay_dir", str(tmp_path),
                  "--json", "--quiet"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["no_vision"] and result["positions"] == 1 and len(result["rollouts"]) == 1
+    assert not result["no_vision"] and result["attention"].endswith("pour_brown.pt")
+    assert result["positions"] == 1 and len(result["rollouts"]) == 1
     row = result["rollouts"][0]
     assert row["mug"] == "brown" and row["position"] == 0
     held_out = heldout_positions(scenario, 1)[0]
