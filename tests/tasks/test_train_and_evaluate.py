@@ -178,15 +178,15 @@ def test_evaluate_pours_into_a_container_mesh_without_mugs(capsys, tmp_path):
                       "container": True, "mass": 0.32}
     path = tmp_path / "pour_mesh.yaml"
     path.write_text(yaml.safe_dump(raw))
-    shipped = str(DIAGRAMS.parent / "policies" / "pour_novision.pt")
+    shipped = str(DIAGRAMS.parent / "policies" / "pour.pt")
     code = main(["evaluate", "--policy", shipped, "--scenario_file", str(path),
-                 "--positions", "1", "--replay_dir", "none", "--json", "--quiet"])
+                 "--positions", "1", "--json", "--quiet"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
     (row,) = result["rollouts"]
     assert row["mug"] == "vessel" and list(result["cells"]) == ["vessel"]
     assert row["in_mug"] + row["spilled"] + row["in_bottle"] == 8
-    assert row["in_mug"] > 0, row  # the shipped pour reaches the mesh's cavity
+    assert row["in_mug"] > row["spilled"], row  # the shipped pour fills the mesh's cavity
     assert main(["evaluate", "--policy", shipped, "--scenario_file", str(path),
                  "--mugs", "pink", "--quiet"]) == 2
     assert "target 'vessel' is a mesh, not a mug" in capsys.readouterr().err
