@@ -115,8 +115,9 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
             others = [obj for other, obj in objects.items()
                       if other != name and not np.isnan(gt[other]).any()
                       and _iou(box, gt[other]) >= IOU]
-            for obj in others:
-                confusions[f"{name}->{obj.variant or obj.kind}"] += 1
+            for obj in others:  # a user mesh by its name (it has no variant)
+                what = obj.name if obj.kind == "mesh" else (obj.variant or obj.kind)
+                confusions[f"{name}->{what}"] += 1
             if not hit and not others:
                 # a box that matches no object: a part of one, or several merged
                 confusions[f"{name}->no object"] += 1
