@@ -151,8 +151,10 @@ class WorldParts:
 
 
 def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
-                    meshcat: Meshcat | None = None) -> WorldParts:
-    """Adds plant + scene graph + head camera (+ Meshcat) + counterbalance."""
+                    meshcat: Meshcat | None = None, camera: bool = True) -> WorldParts:
+    """Adds plant + scene graph + head camera (+ Meshcat) + counterbalance.
+    `camera=False` leaves the head camera (and its renders) out: the parts'
+    camera and camera_info are then None (benchmarks of the plant alone)."""
     plant_config = MultibodyPlantConfig(time_step=scenario.plant_time_step,
                                         discrete_contact_approximation="lagged")
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
@@ -167,7 +169,8 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
     plant.Finalize()
     _set_default_arm_and_almonds(plant, world)
 
-    camera, info = _add_camera(builder, plant, scene_graph, world, scenario.camera)
+    camera, info = (_add_camera(builder, plant, scene_graph, world, scenario.camera)
+                    if camera else (None, None))
 
     visualizer = None
     if meshcat is not None:
