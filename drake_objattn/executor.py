@@ -1,56 +1,335 @@
-"""One interface for running independent jobs (rollouts) locally or elsewhere.
+"""One interface for running independent jobs (rollouts) here, in spawned
+processes, or on a Ray cluster.
 
 `map_jobs(fn, jobs, workers=N)` returns `[fn(job) for job in jobs]` in order.
-`workers=1` runs them in this process; more runs them in that many spawned
-processes (each imports the package afresh, so `fn` must be a module-level
-function and the jobs picklable). A distributed engine plugs in by providing
-the same call, e.g. with Ray: ``ray.get([ray.remote(fn).remote(j) for j in
-jobs])``; nothing else in the package knows how jobs are run.
+The engine is chosen once per run (the CLI's ``--executor`` and
+``--ray_address``, through `configure`), not by the callers:
+
+* ``inprocess``: one after the other in this process;
+* ``spawn``: in `workers` spawned processes of this machine (each imports the
+  package afresh, so `fn` must be a module-level function and the jobs
+  picklable);
+* ``ray``: as Ray tasks (one CPU each) on a local Ray started on demand with
+  ``num_cpus=workers``, or on the cluster at ``address``
+  (``pip install .[distributed]``).
+
+The default (``auto``) is what the package always did: in-process for one
+worker, spawned processes for more. A job's result depends on the job alone
+(its seeds travel with it), so every engine gives the same rows. Worker
+processes live for the whole call (spawn) or the whole run (Ray), so a
+per-process cache (e.g. tasks.evaluate_policy._MODELS) loads a model once
+per worker, not once per job.
+
+A worker process that dies (killed, crashed in native code) loses only the
+job it was running: that job is run again once (``retries=1``); if it dies
+again its slot in the returned list is a `JobFailure` (the caller reports
+it) and the other jobs go on. An exception raised by `fn` is not a death: it
+is raised here as before (in-process a dying job ends this process too).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import sys
+from collections import deque
 from collections.abc import Callable, Iterable
 
+EXECUTORS = ("inprocess", "spawn", "ray")
+RAY_MISSING = ("--executor ray needs Ray, an optional extra: pip install .[distributed] "
+               "(or pip install ray)")
 
-def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callable | None = None
+_ENGINE = {"executor": "auto", "address": None}
+
+
+@dataclasses.dataclass(frozen=True)
+class JobFailure:
+    """The result slot of a job whose worker died on every attempt."""
+
+    index: int
+    attempts: int
+    reason: str
+    job: str  # repr of the job, shortened
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def configure(executor: str | None = "auto", address: str | None = None) -> None:
+    """Sets the engine of every later `map_jobs` call of this process."""
+    executor = executor or "auto"
+    if executor not in ("auto", *EXECUTORS):
+        raise ValueError(f"--executor {executor!r} must be one of {', '.join(EXECUTORS)}")
+    if address and executor != "ray":
+        raise ValueError(f"--ray_address {address!r} needs --executor ray")
+    if executor == "ray":
+        ray_module()  # a missing extra fails now, before any work
+    _ENGINE.update(executor=executor, address=address or None)
+
+
+def current() -> dict:
+    """{'executor', 'address'} in force (for the results' JSON)."""
+    return dict(_ENGINE)
+
+
+def describe(workers: int) -> dict:
+    """What the results' JSON records about how the jobs ran."""
+    engine = _ENGINE["executor"]
+    if engine == "auto":
+        engine = "inprocess" if workers == 1 else "spawn"
+    out = {"executor": engine, "workers": int(workers)}
+    if _ENGINE["address"]:
+        out["ray_address"] = _ENGINE["address"]
+    return out
+
+
+def failures(results) -> list[dict]:
+    """The JobFailure slots of a map_jobs result, as dicts."""
+    return [r.as_dict() for r in results if isinstance(r, JobFailure)]
+
+
+def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callable | None = None,
+             executor: str | None = None, address: str | None = None, retries: int = 1
              ) -> list:
-    """`[fn(job) for job in jobs]`, with `on_done(result)` after each finishes."""
+    """`[fn(job) for job in jobs]`, with `on_done(result)` after each finishes
+    (in the order they finish). `executor`/`address` override `configure`."""
     jobs = list(jobs)
     if int(workers) != workers or workers < 1:
         raise ValueError(f"workers={workers!r} must be a positive integer")
-    if workers == 1 or len(jobs) <= 1:
+    engine = executor or _ENGINE["executor"]
+    address = address if executor else _ENGINE["address"]
+    if engine == "auto":
+        engine = "inprocess" if workers == 1 or len(jobs) <= 1 else "spawn"
+    if engine not in EXECUTORS:
+        raise ValueError(f"executor {engine!r} must be one of {', '.join(EXECUTORS)}")
+    if engine == "inprocess" or not jobs:
         results = []
         for job in jobs:
             results.append(fn(job))
             if on_done:
                 on_done(results[-1])
         return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    if engine == "spawn":
+        return _spawn_map(fn, jobs, int(workers), on_done, retries)
+    return _ray_map(fn, jobs, int(workers), on_done, retries, address)
 
-    pool = ProcessPoolExecutor(max_workers=int(workers), initializer=_ignore_ctrl_c,
-                               mp_context=multiprocessing.get_context("spawn"))
+
+def _short(job, limit: int = 200) -> str:
+    text = repr(job)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+# ---------------------------------------------------------------------------
+# spawned processes: a small pool that knows which job each worker runs
+# ---------------------------------------------------------------------------
+
+def _worker_loop(conn) -> None:
+    """A spawned worker: (index, fn, job) in, ('ok' | 'error', index, value) out."""
+    import signal
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # only the parent handles Ctrl-C
+    while True:
+        try:
+            message = conn.recv()
+        except EOFError:
+            return
+        if message is None:
+            return
+        index, fn, job = message
+        try:
+            conn.send(("ok", index, fn(job)))
+        except BaseException as e:  # noqa: BLE001 - sent to the parent, raised there
+            try:
+                conn.send(("error", index, e))
+            except Exception:  # the exception itself does not pickle
+                conn.send(("error", index, RuntimeError(
+                    f"{type(e).__name__}: {e}\n{traceback.format_exc()}")))
+
+
+def _spawn_map(fn, jobs, workers, on_done, retries):
+    import multiprocessing
+    from multiprocessing.connection import wait
+
+    ctx = multiprocessing.get_context("spawn")
+    n = len(jobs)
+    todo = deque(range(n))
+    attempts = [0] * n
+    results: list = [None] * n
+    finished = 0
+    pool: dict = {}  # conn -> [process, index or None]
+
+    def start_worker():
+        parent, child = ctx.Pipe()
+        process = ctx.Process(target=_worker_loop, args=(child,), daemon=True)
+        process.start()
+        child.close()
+        pool[parent] = [process, None]
+
+    def feed(conn):
+        if todo:
+            index = todo.popleft()
+            attempts[index] += 1
+            pool[conn][1] = index
+            conn.send((index, fn, jobs[index]))
+        else:
+            pool[conn][1] = None
+
+    def stop_all():
+        for conn, (process, _) in pool.items():
+            if process.is_alive():
+                process.terminate()
+            conn.close()
+        for process, _ in pool.values():
+            process.join(timeout=5)
+        pool.clear()
+
     try:
-        futures = [pool.submit(fn, job) for job in jobs]
-        results = []
-        for future in futures:
-            results.append(future.result())
-            if on_done:
-                on_done(results[-1])
-    except KeyboardInterrupt:
-        # Ctrl-C: the workers ignore it (no traceback from each); end them now.
-        for process in list(getattr(pool, "_processes", {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
+        for _ in range(min(workers, n)):
+            start_worker()
+        for conn in list(pool):
+            feed(conn)
+        while finished < n:
+            sentinels = {pool[c][0].sentinel: c for c in pool}
+            ready = wait([*pool, *sentinels])
+            for item in ready:
+                conn = item if item in pool else sentinels.get(item)
+                if conn is None or conn not in pool:
+                    continue
+                process, index = pool[conn]
+                message = None
+                if conn.poll():
+                    try:
+                        message = conn.recv()
+                    except (EOFError, OSError):
+                        message = None
+                if message is not None:
+                    kind, index, value = message
+                    if kind == "error":
+                        raise value
+                    results[index] = value
+                    finished += 1
+                    if on_done:
+                        on_done(value)
+                    feed(conn)
+                    continue
+                if process.is_alive():
+                    continue
+                # The worker died while running `index`.
+                del pool[conn]
+                conn.close()
+                if index is not None:
+                    reason = f"worker process died (exit code {process.exitcode})"
+                    if attempts[index] <= retries:
+                        print(f"objattn: job {index}: {reason}; running it again",
+                              file=sys.stderr)
+                        todo.appendleft(index)
+                    else:
+                        print(f"objattn: job {index}: {reason} again; reported as failed",
+                              file=sys.stderr)
+                        results[index] = JobFailure(index, attempts[index], reason,
+                                                    _short(jobs[index]))
+                        finished += 1
+                        if on_done:
+                            on_done(results[index])
+                if todo:
+                    start_worker()
+                    feed(next(reversed(pool)))
+        for conn in pool:
+            try:
+                conn.send(None)
+            except OSError:
+                pass
+    finally:
+        stop_all()
     return results
 
 
-def _ignore_ctrl_c() -> None:
-    """Worker initialiser: Ctrl-C reaches the whole process group; only the
-    parent handles it (and ends the workers)."""
-    import signal
+# ---------------------------------------------------------------------------
+# Ray
+# ---------------------------------------------------------------------------
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def ray_module():
+    """`import ray`, or a one-line UserError saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        from drake_objattn.errors import UserError
+
+        raise UserError(RAY_MISSING) from None
+    return ray
+
+
+def _call(fn, job):
+    return fn(job)
+
+
+_RAY = {"started_here": False}
+
+
+def _ray_init(ray, address, workers):
+    if ray.is_initialized():
+        return
+    import logging
+
+    if address:
+        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=True)
+        return
+    # A local instance for this run: its workers import what this process
+    # imports (the same checkout), like spawned processes do.
+    path = os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))
+    ray.init(num_cpus=workers, include_dashboard=False, logging_level=logging.WARNING,
+             object_store_memory=200 * 1024 * 1024,
+             runtime_env={"env_vars": {"PYTHONPATH": path}})
+    _RAY["started_here"] = True
+    import atexit
+
+    atexit.register(ray.shutdown)
+
+
+def shutdown_ray() -> None:
+    """Ends the local Ray this process started (tests; otherwise at exit)."""
+    if _RAY["started_here"]:
+        import ray
+
+        ray.shutdown()
+        _RAY["started_here"] = False
+
+
+def _ray_map(fn, jobs, workers, on_done, retries, address):
+    ray = ray_module()
+    _ray_init(ray, address, workers)
+    remote = ray.remote(num_cpus=1, max_retries=0)(_call)
+    fn_ref = ray.put(fn)
+    n = len(jobs)
+    attempts = [1] * n
+    results: list = [None] * n
+    pending = {remote.remote(fn_ref, jobs[i]): i for i in range(n)}
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            ref = ready[0]
+            index = pending.pop(ref)
+            try:
+                value = ray.get(ref)
+            except ray.exceptions.RayTaskError as e:  # fn raised: as in-process
+                cause = getattr(e, "cause", None)
+                raise (cause if isinstance(cause, BaseException) else e) from None
+            except ray.exceptions.RayError as e:  # the worker died (crash, kill, OOM, node)
+                reason = f"Ray worker died ({type(e).__name__})"
+                if attempts[index] <= retries:
+                    print(f"objattn: job {index}: {reason}; running it again", file=sys.stderr)
+                    attempts[index] += 1
+                    pending[remote.remote(fn_ref, jobs[index])] = index
+                    continue
+                print(f"objattn: job {index}: {reason} again; reported as failed",
+                      file=sys.stderr)
+                value = JobFailure(index, attempts[index], reason, _short(jobs[index]))
+            results[index] = value
+            if on_done:
+                on_done(value)
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    return results

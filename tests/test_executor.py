@@ -1,14 +1,54 @@
-"""executor.map_jobs: in order, the same results in-process and in workers."""
+"""executor.map_jobs: in order, the same results in-process, in spawned
+workers and on a local 2-worker Ray; a worker that dies loses only its job."""
 
 import os
+import signal
+from pathlib import Path
 
 import pytest
 
-from drake_objattn.executor import map_jobs
+from drake_objattn import executor
+from drake_objattn.executor import JobFailure, map_jobs
 
 
 def square_and_pid(x):
     return x * x, os.getpid()
+
+
+def seeded_row(job):
+    """A job whose result depends on its own seed only (as a rollout's does)."""
+    import numpy as np
+
+    seed, n = job
+    rng = np.random.default_rng(seed)
+    return {"seed": seed, "values": rng.standard_normal(n).round(12).tolist()}
+
+
+def die_on_marker(job):
+    """Kills its own process: once per marker file ('once'), or every time."""
+    x, marker_dir, mode = job
+    marker = Path(marker_dir) / f"job{x}"
+    if mode == "always" or (mode == "once" and not marker.exists()):
+        marker.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return x * 10
+
+
+def ray_or_skip():
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        if os.environ.get("CI") == "true":
+            pytest.fail("ray is not importable under CI=true: scripts/setup.sh installs "
+                        ".[test,distributed]")
+        pytest.skip("ray is not installed (pip install .[distributed])")
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray_or_skip()
+    yield
+    executor.shutdown_ray()
 
 
 def test_map_jobs_in_process_and_in_workers_agree():
@@ -21,6 +61,66 @@ def test_map_jobs_in_process_and_in_workers_agree():
     assert len(done) == 5
 
 
-def test_map_jobs_rejects_bad_worker_counts():
+def test_same_rows_in_process_spawned_and_on_ray(local_ray):
+    jobs = [(seed, 4) for seed in (3, 1, 4, 1, 5, 9, 2, 6)]
+    rows = {name: map_jobs(seeded_row, jobs, workers=2, executor=name)
+            for name in ("inprocess", "spawn", "ray")}
+    assert rows["inprocess"] == rows["spawn"] == rows["ray"]
+    assert [r["seed"] for r in rows["ray"]] == [j[0] for j in jobs]
+    # Ray's tasks ran in its own worker processes, at most 2 of them.
+    pids = {pid for _, pid in map_jobs(square_and_pid, range(6), workers=2, executor="ray")}
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+
+
+@pytest.mark.parametrize("engine", ["spawn", "ray"])
+def test_a_dying_worker_loses_only_its_job(engine, tmp_path, request, capfd):
+    if engine == "ray":
+        request.getfixturevalue("local_ray")
+    jobs = [(0, str(tmp_path), "never"), (1, str(tmp_path), "once"),
+            (2, str(tmp_path), "never"), (3, str(tmp_path), "always"),
+            (4, str(tmp_path), "never")]
+    done = []
+    results = map_jobs(die_on_marker, jobs, workers=2, executor=engine, on_done=done.append)
+    assert results[:3] == [0, 10, 20] and results[4] == 40  # job 1 died once, ran again
+    assert isinstance(results[3], JobFailure)  # job 3 died twice: reported, not raised
+    assert results[3].index == 3 and results[3].attempts == 2
+    assert executor.failures(results) == [results[3].as_dict()]
+    assert len(done) == 5
+    err = capfd.readouterr().err
+    assert "job 1" in err and "running it again" in err and "reported as failed" in err
+
+
+def test_an_exception_in_a_job_is_raised_as_before():
+    with pytest.raises(ZeroDivisionError):
+        map_jobs(divide_by, [1, 0, 2], workers=2, executor="spawn")
+
+
+def divide_by(x):
+    return 1 / x
+
+
+def test_map_jobs_rejects_bad_worker_counts_and_engines():
     with pytest.raises(ValueError, match="workers=0"):
         map_jobs(square_and_pid, [1], workers=0)
+    with pytest.raises(ValueError, match="executor 'dask'"):
+        map_jobs(square_and_pid, [1], workers=1, executor="dask")
+    with pytest.raises(ValueError, match="--ray_address.*needs --executor ray"):
+        executor.configure("spawn", address="127.0.0.1:6379")
+
+
+def test_without_ray_the_message_says_how_to_install_it(monkeypatch):
+    import builtins
+
+    from drake_objattn.errors import UserError
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(UserError, match=r"pip install \.\[distributed\]"):
+        executor.configure("ray")
+    assert executor.current()["executor"] == "auto"
