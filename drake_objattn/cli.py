@@ -46,6 +46,20 @@ def _add_scenario_args(parser: argparse.ArgumentParser) -> None:
                         help="inline YAML scenario; replaces --scenario_file")
 
 
+def _add_executor_args(parser: argparse.ArgumentParser, *, workers: bool = True) -> None:
+    """--workers, --executor, --ray_address of the commands that run rollouts."""
+    if workers:
+        parser.add_argument("--workers", type=int_at_least(1, 64), default=1,
+                            help="run the jobs in this many processes (2 on this machine's "
+                                 "2 cores)")
+    parser.add_argument("--executor", choices=("inprocess", "spawn", "ray"), default=None,
+                        help="how the jobs run: in this process, in spawned processes, or as "
+                             "Ray tasks (default: in-process for 1 worker, spawned for more)")
+    parser.add_argument("--ray_address", default=None,
+                        help="with --executor ray: join this Ray cluster (e.g. HEAD:6379, or "
+                             "'auto'); without it a local Ray starts with --workers CPUs")
+
+
 def _load(args):
     from drake_objattn.scenario import load_scenario
 
@@ -138,7 +152,8 @@ def cmd_eval_proposals(args) -> int:
     result = evaluate_proposals(weights=args.weights, data_dir=args.data_dir, seed=args.seed,
                                 num_worlds=args.num_worlds,
                                 frames_per_world=args.frames_per_world,
-                                num_threads=args.threads, progress=not args.quiet)
+                                num_threads=args.threads, progress=not args.quiet,
+                                workers=args.workers)
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
 
@@ -161,7 +176,7 @@ def cmd_collect_demos(args) -> int:
     config = _feature_config(args.features)
     summary = collect_demos(scenario, num=args.num, out=args.out, scenario_text=text,
                             perception=Perception(config), with_rgb=args.rgb,
-                            progress=not args.quiet)
+                            progress=not args.quiet, workers=args.workers)
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -246,7 +261,7 @@ def cmd_eval_attention(args) -> int:
 
     result = evaluate_attention(args.attention, _load(args), episodes=args.episodes,
                                 targets=args.targets.split(",") if args.targets else None,
-                                progress=not args.quiet,
+                                progress=not args.quiet, workers=args.workers,
                                 warn=lambda m: print(f"objattn eval-attention: warning: {m}",
                                                      file=sys.stderr))
     print(json.dumps(result, indent=None if args.json else 2))
@@ -386,6 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num_worlds", type=int_at_least(1), default=10)
     p.add_argument("--frames_per_world", type=int_at_least(1), default=20)
     p.add_argument("--threads", type=int_at_least(1, 64), default=1, help="torch threads")
+    _add_executor_args(p)
     p.add_argument("--json", action="store_true", help="one-line JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_eval_proposals)
@@ -410,6 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "network; the default context:head:224 carries the category, see "
                         "benchmarks/category.py) or shared:16 (the stride-16 map pooled over "
                         "the box: cheap, but it encodes colour more than category)")
+    _add_executor_args(p)
     p.add_argument("--json", action="store_true", help="one-line JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_demos)
@@ -438,6 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int_at_least(1, 10_000), default=50)
     p.add_argument("--targets", default=None,
                    help="object names for the vectors (default: the scenario's targets in order)")
+    _add_executor_args(p)
     p.add_argument("--json", action="store_true", help="one-line JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_eval_attention)
@@ -466,6 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--seed", type=int_at_least(0), default=None,
                    help="default: the scenario's random_seed")
+    _add_executor_args(p)
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train_policy)
@@ -485,8 +504,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the first rollout's attention overlay (PNG) here")
     p.add_argument("--plot", type=Path, default=None,
                    help="write the success per mug as a bar chart (PNG) here")
-    p.add_argument("--workers", type=int_at_least(1, 64), default=1,
-                   help="rollouts in this many processes (2 on this machine's 2 cores)")
+    _add_executor_args(p)
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_evaluate)
@@ -583,6 +601,10 @@ def precheck(args) -> None:
         targets = args.targets.split(",")
         if not all(targets) or len(set(targets)) != len(targets):
             raise UserError(f"--targets {args.targets!r} must be distinct non-empty object names")
+    if hasattr(args, "executor"):
+        from drake_objattn import executor
+
+        executor.configure(args.executor, args.ray_address)  # no Ray: one line, exit 2
     for attr in INPUTS.get(cmd, []):
         value = getattr(args, attr, None)
         for path in value if isinstance(value, list) else [value]:

@@ -75,13 +75,67 @@ def pair_targets(attention_path, names, scenario, targets, m: int, *, warn=None)
     return list(targets)
 
 
-def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=None,
-                       perception=None, progress: bool = True, warn=None) -> dict:
-    from tqdm import tqdm
+_PERCEPTION: dict = {}  # attention path -> (model, perception), once per process
 
+
+def _attention_and_perception(attention_path):
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
+
+    key = str(attention_path)
+    if key not in _PERCEPTION:
+        model = load_attention(attention_path)
+        _PERCEPTION[key] = (model, perception_for(model))
+    return _PERCEPTION[key]
+
+
+def score_episode(job) -> dict:
+    """One eval-attention episode (attention path, scenario, k, targets) ->
+    {'total', 'correct', 'confusions'} counts of its first frame. Runs in
+    any worker (executor.map_jobs); the episode's seed is in the job."""
+    import torch
+
     from drake_objattn.tasks.collect_demos import episode_scenario, gt_boxes_from_label
+
+    attention_path, scenario, k, targets = job
+    torch.set_num_threads(1)
+    model, perception = _attention_and_perception(attention_path)
+    episode = episode_scenario(scenario, EVAL_SEED_OFFSET + k)
+    rgb, label, station, hypotheses = scene_frame(episode, perception)
+    objects = station.world.objects
+    gt = gt_boxes_from_label(label, objects)
+    _, _, index, _ = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes())
+    out = {"total": {}, "correct": {}, "confusions": {}}
+    for j, name in enumerate(targets):
+        if name not in objects:
+            raise ValueError(f"target {name!r} is not an object of the scenario "
+                             f"(objects: {sorted(objects)})")
+        if np.isnan(gt[name]).any():
+            continue  # the target is not visible in this frame
+        key = f"{name}:{objects[name].variant or objects[name].kind}"
+        out["total"][key] = out["total"].get(key, 0) + 1
+        if index[j] < 0:
+            continue
+        box = hypotheses.boxes[index[j]]
+        out["correct"][key] = out["correct"].get(key, 0) + int(_iou(box, gt[name]) >= IOU)
+        for other, obj in objects.items():
+            if other != name and not np.isnan(gt[other]).any() and _iou(box, gt[other]) >= IOU:
+                c = f"{name}->{obj.variant or obj.kind}"
+                out["confusions"][c] = out["confusions"].get(c, 0) + 1
+    return out
+
+
+def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=None,
+                       perception=None, progress: bool = True, warn=None,
+                       workers: int = 1) -> dict:
+    """Argmax accuracy per target variant over `episodes` first frames; the
+    episodes run through executor.map_jobs (`workers`), the figures do not
+    depend on how."""
+    from tqdm import tqdm
+
+    from drake_objattn import executor
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
 
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r} must be > 0")
@@ -89,31 +143,25 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
     m = model.config.num_vectors
     targets = pair_targets(attention_path, model.extra.get("vector_names"), scenario, targets, m,
                            warn=warn)
-    perception = perception or perception_for(model)
+    _PERCEPTION[str(attention_path)] = (model, perception or perception_for(model))
     correct = defaultdict(int)
     total = defaultdict(int)
     confusions = defaultdict(int)
-    for k in tqdm(range(episodes), desc="eval attention", disable=not progress):
-        episode = episode_scenario(scenario, EVAL_SEED_OFFSET + k)
-        rgb, label, station, hypotheses = scene_frame(episode, perception)
-        objects = station.world.objects
-        gt = gt_boxes_from_label(label, objects)
-        _, _, index, _ = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes())
-        for j, name in enumerate(targets):
-            if name not in objects:
-                raise ValueError(f"target {name!r} is not an object of the scenario "
-                                 f"(objects: {sorted(objects)})")
-            if np.isnan(gt[name]).any():
-                continue  # the target is not visible in this frame
-            key = f"{name}:{objects[name].variant or objects[name].kind}"
-            total[key] += 1
-            if index[j] < 0:
-                continue
-            box = hypotheses.boxes[index[j]]
-            correct[key] += int(_iou(box, gt[name]) >= IOU)
-            for other, obj in objects.items():
-                if other != name and not np.isnan(gt[other]).any() and _iou(box, gt[other]) >= IOU:
-                    confusions[f"{name}->{obj.variant or obj.kind}"] += 1
+    bar = tqdm(total=episodes, desc="eval attention", disable=not progress)
+    jobs = [(str(attention_path), scenario, k, list(targets)) for k in range(episodes)]
+    rows = executor.map_jobs(score_episode, jobs, workers=workers,
+                             on_done=lambda _: bar.update(1))
+    bar.close()
+    failed = executor.failures(rows)
+    for row in rows:
+        if isinstance(row, executor.JobFailure):
+            continue
+        for key, v in row["total"].items():
+            total[key] += v
+        for key, v in row["correct"].items():
+            correct[key] += v
+        for key, v in row["confusions"].items():
+            confusions[key] += v
     if not total:
         raise ValueError(f"no target ({', '.join(targets)}) was visible in the head camera's first "
                          f"frame of any of the {episodes} episode(s): nothing to score (is the "
@@ -130,4 +178,6 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
         "frames": dict(sorted(total.items())),
         "argmax_on_other_object": {k: round(v / max(1, sum(total.values())), 4)
                                    for k, v in sorted(confusions.items())},
+        **executor.describe(workers),
+        "failed_jobs": failed,
     }

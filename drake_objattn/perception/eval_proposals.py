@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_objattn.perception.boxes import box_iou_np
-from drake_objattn.perception.scene_shards import read_shard, render_scene_set
+from drake_objattn.perception.scene_shards import read_shard
 
 IOU_THRESHOLD = 0.5
 
@@ -53,6 +53,51 @@ class RecallCounter:
         out["ms_per_frame"] = round(float(np.median(self.ms_per_frame)), 2)
         return out
 
+    def merge(self, other: RecallCounter) -> None:
+        for k in self.ks:
+            for key, v in other.found[k].items():
+                self.found[k][key] += v
+        for key, v in other.total.items():
+            self.total[key] += v
+        self.boxes_per_frame += other.boxes_per_frame
+        self.ms_per_frame += other.ms_per_frame
+
+
+_PERCEPTIONS: dict = {}  # PerceptionConfig repr -> Perception, once per process
+
+
+def evaluate_world(job) -> tuple:
+    """(shard directory, SceneSetConfig, world, PerceptionConfig) -> (learned,
+    baseline) RecallCounters of that world's frames, rendering its shard if
+    it is not there yet. Runs in any worker (executor.map_jobs)."""
+    from drake_objattn.perception.depth_segmentation import propose_from_depth
+    from drake_objattn.perception.scene_shards import render_shard
+    from drake_objattn.systems.perception import Perception
+
+    directory, scenes, world, config = job
+    key = repr(config)
+    if key not in _PERCEPTIONS:
+        _PERCEPTIONS[key] = Perception(config)
+    perception = _PERCEPTIONS[key]
+    shard = read_shard(render_shard(directory, scenes, world, with_depth=True))
+    learned, baseline = RecallCounter(), RecallCounter()
+    for i in range(len(shard)):
+        keep = [j for j, fam in enumerate(shard.families[i]) if fam != "clutter"]
+        gt = shard.boxes[i][keep]
+        keys = [[shard.families[i][j], "all"] + ([f"mug:{shard.variants[i][j]}"]
+                                                 if shard.families[i][j] == "mug" else [])
+                for j in keep]
+        rgb = shard.rgb[i]
+        start = time.perf_counter()
+        boxes, _ = perception.propose(perception.backbone_maps(rgb),
+                                      (rgb.shape[1], rgb.shape[0]))
+        learned.add(boxes, gt, keys, 1000 * (time.perf_counter() - start))
+        start = time.perf_counter()
+        base_boxes, _ = propose_from_depth(shard.depth[i], shard.intrinsics,
+                                           shard.camera_pose, top_n=30)
+        baseline.add(base_boxes, gt, keys, 1000 * (time.perf_counter() - start))
+    return learned, baseline
+
 
 def evaluate_proposals(
     *,
@@ -65,48 +110,43 @@ def evaluate_proposals(
     min_score: float | None = None,
     bf16: bool | None = None,
     progress: bool = True,
+    workers: int = 1,
 ) -> dict:
     """Recall@10/30 per family of the learned proposer (run as the systems run
-    it: PerceptionConfig's min_score unless given) and of the depth baseline."""
+    it: PerceptionConfig's min_score unless given) and of the depth baseline.
+    One job per world (render if not cached, then score) through
+    executor.map_jobs (`workers`); the recall does not depend on it."""
     from tqdm import tqdm
 
-    from drake_objattn.perception.depth_segmentation import propose_from_depth
+    from drake_objattn import executor
     from drake_objattn.perception.proposal_net import load_proposal_net
-    from drake_objattn.systems.perception import Perception, PerceptionConfig
+    from drake_objattn.systems.perception import PerceptionConfig
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     load_proposal_net(weights)  # a wrong or broken file fails before any rendering
     scenes = SceneSetConfig(seed=seed, num_worlds=num_worlds, frames_per_world=frames_per_world,
                             task_objects=True)
-    paths = render_scene_set(Path(data_dir) / f"eval_{scene_set_key(scenes)}", scenes,
-                             with_depth=True, progress=progress)
+    directory = Path(data_dir) / f"eval_{scene_set_key(scenes)}"
+    directory.mkdir(parents=True, exist_ok=True)
     # Run the proposer exactly as the RegionProposer system does.
     config = PerceptionConfig(proposer_weights=str(weights), num_threads=num_threads)
     if min_score is not None:
         config.min_score = min_score
     if bf16 is not None:
         config.bf16 = bf16
-    perception = Perception(config)
     learned, baseline = RecallCounter(), RecallCounter()
+    bar = tqdm(total=num_worlds, desc="evaluate", unit="world", disable=not progress)
+    jobs = [(directory, scenes, world, config) for world in range(num_worlds)]
+    results = executor.map_jobs(evaluate_world, jobs, workers=workers,
+                                on_done=lambda _: bar.update(1))
+    bar.close()
     frames = 0
-    for path in tqdm(paths, desc="evaluate", unit="world", disable=not progress):
-        shard = read_shard(path)
-        for i in range(len(shard)):
-            keep = [j for j, fam in enumerate(shard.families[i]) if fam != "clutter"]
-            gt = shard.boxes[i][keep]
-            keys = [[shard.families[i][j], "all"] + ([f"mug:{shard.variants[i][j]}"]
-                                                     if shard.families[i][j] == "mug" else [])
-                    for j in keep]
-            rgb = shard.rgb[i]
-            start = time.perf_counter()
-            boxes, _ = perception.propose(perception.backbone_maps(rgb),
-                                          (rgb.shape[1], rgb.shape[0]))
-            learned.add(boxes, gt, keys, 1000 * (time.perf_counter() - start))
-            start = time.perf_counter()
-            base_boxes, _ = propose_from_depth(shard.depth[i], shard.intrinsics,
-                                               shard.camera_pose, top_n=30)
-            baseline.add(base_boxes, gt, keys, 1000 * (time.perf_counter() - start))
-            frames += 1
+    for result in results:
+        if isinstance(result, executor.JobFailure):
+            continue
+        learned.merge(result[0])
+        baseline.merge(result[1])
+        frames += len(result[0].ms_per_frame)
     return {
         "benchmark": "eval_proposals",
         "weights": str(weights),
@@ -118,4 +158,6 @@ def evaluate_proposals(
         "num_threads": config.num_threads,
         "learned_rpn": learned.summary(),
         "depth_segmentation_baseline": baseline.summary(),
+        **executor.describe(workers),
+        "failed_jobs": executor.failures(results),
     }

@@ -91,19 +91,23 @@ def render_scene_set(directory: Path, config, *, with_depth: bool = False,
     """Renders (or reuses) one shard per world of `config` (a SceneSetConfig)."""
     from tqdm import tqdm
 
-    from drake_objattn.world.random_scenes import RandomSceneRenderer
-
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     paths = []
     for world in tqdm(range(config.num_worlds), desc=f"render {directory.name}",
                       unit="world", disable=not progress):
-        path = shard_path(directory, world)
-        if not path.is_file():
-            renderer = RandomSceneRenderer(config, world)
-            frames = [renderer.render(with_depth=with_depth)
-                      for _ in range(config.frames_per_world)]
-            write_shard(path, frames, camera_pose=renderer.camera_pose,
-                        intrinsics=renderer.intrinsics, config=dataclasses.asdict(config))
-        paths.append(path)
+        paths.append(render_shard(directory, config, world, with_depth=with_depth))
     return paths
+
+
+def render_shard(directory: Path, config, world: int, *, with_depth: bool = False) -> Path:
+    """The shard of world `world` of `config`, rendered unless it exists."""
+    from drake_objattn.world.random_scenes import RandomSceneRenderer
+
+    path = shard_path(Path(directory), world)
+    if not path.is_file():
+        renderer = RandomSceneRenderer(config, world)
+        frames = [renderer.render(with_depth=with_depth) for _ in range(config.frames_per_world)]
+        write_shard(path, frames, camera_pose=renderer.camera_pose,
+                    intrinsics=renderer.intrinsics, config=dataclasses.asdict(config))
+    return path

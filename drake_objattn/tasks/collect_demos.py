@@ -176,37 +176,73 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
         rgb=np.asarray(rows["rgb"], np.uint8) if with_rgb else None, attrs=attrs)
 
 
-def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=None,
-                  with_rgb: bool = False, progress: bool = True) -> dict:
-    """Records `num` demonstrations and writes them atomically to `out`."""
-    from tqdm import tqdm
+_PERCEPTIONS: dict = {}  # PerceptionConfig repr -> Perception, once per process
 
-    from drake_objattn import __version__
-    from drake_objattn.attention.demos import write_demos
+
+def record_job(job):
+    """(scenario, index, PerceptionConfig, with_rgb) -> DemoEpisode of
+    demonstration `index`, or the PlanningError's message (a str) when its
+    draw is not reachable. Runs in any worker (executor.map_jobs)."""
+    import torch
+
     from drake_objattn.systems.perception import Perception
     from drake_objattn.tasks.planning import PlanningError
+
+    scenario, index, config, with_rgb = job
+    torch.set_num_threads(1)
+    key = repr(config)
+    if key not in _PERCEPTIONS:
+        _PERCEPTIONS[key] = Perception(config)
+    try:
+        return record_episode(episode_scenario(scenario, index), _PERCEPTIONS[key],
+                              with_rgb=with_rgb)
+    except PlanningError as e:
+        return f"{index}: {e}"
+
+
+def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=None,
+                  with_rgb: bool = False, progress: bool = True, workers: int = 1) -> dict:
+    """Records `num` demonstrations and writes them atomically to `out`.
+
+    Draws 0, 1, 2, ... are recorded (through executor.map_jobs, `workers`)
+    in rounds of the draws still needed; the demos are the first `num`
+    reachable draws in order, whatever ran them."""
+    from tqdm import tqdm
+
+    from drake_objattn import __version__, executor
+    from drake_objattn.attention.demos import write_demos
+    from drake_objattn.systems.perception import Perception
 
     if num <= 0:
         raise ValueError(f"num={num!r} must be > 0")
     perception = perception or Perception()
-    episodes, skipped = [], []
+    _PERCEPTIONS[repr(perception.config)] = perception
+    episodes, skipped, failed = [], [], []
     index = 0
     bar = tqdm(total=num, desc=f"demos {scenario.task}", unit="demo", disable=not progress)
     while len(episodes) < num:
         if index >= 4 * num:
             raise RuntimeError(f"only {len(episodes)} of {num} demonstrations were reachable "
                                f"after {index} draws (skipped: {skipped[:5]})")
-        try:
-            episodes.append(record_episode(episode_scenario(scenario, index), perception,
-                                           with_rgb=with_rgb))
-            bar.update(1)
-        except PlanningError as e:
-            skipped.append(f"{index}: {e}")
-        index += 1
+        draws = range(index, min(4 * num, index + num - len(episodes)))
+        jobs = [(scenario, i, perception.config, with_rgb) for i in draws]
+        results = executor.map_jobs(record_job, jobs, workers=workers)
+        for i, result in zip(draws, results):
+            if len(episodes) == num:
+                break
+            index = i + 1
+            if isinstance(result, str):
+                skipped.append(result)
+            elif isinstance(result, executor.JobFailure):
+                failed.append({**result.as_dict(), "draw": i})
+            else:
+                episodes.append(result)
+                bar.update(1)
     bar.close()
     write_demos(out, episodes, scenario_text=scenario_text, seed=int(scenario.random_seed),
                 code_version=__version__, env_meta={"task": scenario.task,
                                                     "control_dt": CONTROL_DT,
                                                     "featurizer": perception.featurizer_spec()})
     return {"demos": len(episodes), "skipped": skipped, "out": str(out),
-            "steps_per_demo": int(len(episodes[0].q))}
+            "steps_per_demo": int(len(episodes[0].q)), **executor.describe(workers),
+            "failed_jobs": failed}

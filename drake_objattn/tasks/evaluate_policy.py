@@ -240,6 +240,10 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
     bar = tqdm(total=len(jobs), desc="evaluate", unit="rollout", disable=not progress)
     rows = map_jobs(run_rollout_job, jobs, workers=workers, on_done=lambda _: bar.update(1))
     bar.close()
+    from drake_objattn import executor
+
+    failed = executor.failures(rows)  # jobs whose worker died twice: reported, left out
+    rows = [r for r in rows if not isinstance(r, executor.JobFailure)]
     per_mug = {mug: round(float(np.mean([r["success"] for r in rows if r["mug"] == mug])), 4)
                for mug in mugs}
     cells = {mug: success_cell([r for r in rows if r["mug"] == mug]) for mug in mugs}
@@ -257,6 +261,7 @@ def evaluate_policy(policy_path, scenario, *, mugs, positions: int = 8, attentio
         "almonds_in_bottle_mean": round(float(np.mean([r["in_bottle"] for r in rows])), 2),
         "realtime_factor_mean": round(float(np.mean([r["realtime_factor"] for r in rows])), 3),
         "overlay": None if overlay is None or attention is None else str(overlay),
-        "workers": int(workers),
+        **executor.describe(workers),
+        "failed_jobs": failed,
         "rollouts": rows,
     }
