@@ -11,10 +11,12 @@ with the shipped vision policy and its attention, timed per stage:
   PolicyMlp, RobotFeatures, TorqueOutput, Counterbalance): their calc and
   update methods wrapped with timers (CPU time, `time.process_time`, which
   other jobs on the machine do not inflate, and wall time);
-* camera render (C++, inside the sensor's sample-and-hold): the number of
-  renders the run made (events of the camera x images it samples) times the
-  CPU time of one render of each image type, measured apart at states along
-  the run (the cache invalidated by moving the arm);
+* camera render: with the closed loop's on-demand camera, the CPU time of
+  the CameraSampler's updates (each renders the colour image, until nu is
+  latched); with a discrete camera (RgbdSensorDiscrete, C++, rendering
+  colour, depth and label at every tick) the number of its events times the
+  CPU time of one render of each image type, measured apart (the cache
+  invalidated by moving the arm);
 * plant step (discrete solver, contact): the same world simulated for the
   same time without the camera and perception, the arm driven by the torques
   the closed loop recorded (replayed at the policy's rate), minus the
@@ -30,12 +32,14 @@ import argparse
 import functools
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 #: (module, class, method names) of the Python systems of the loop.
 PY_SYSTEMS = [
@@ -48,6 +52,8 @@ PY_SYSTEMS = [
      ["_calc_actuation", "_check_command"], "torque_output"),
     ("drake_objattn.systems.counterbalance", "Counterbalance", ["_calc_torque"], "counterbalance"),
 ]
+#: The on-demand camera's sampler: its update *is* the colour render (+ a copy).
+SAMPLER = ("drake_objattn.systems.camera_sampler", "CameraSampler", ["_update"], "camera_render")
 
 
 class StageTimer:
@@ -77,7 +83,7 @@ def install_timers(timer: StageTimer) -> None:
     systems bind them at declaration)."""
     import importlib
 
-    for module, cls, methods, stage in PY_SYSTEMS:
+    for module, cls, methods, stage in [*PY_SYSTEMS, SAMPLER]:
         klass = getattr(importlib.import_module(module), cls)
         for name in methods:
             setattr(klass, name, timer.wrap(stage, getattr(klass, name)))
@@ -87,8 +93,9 @@ def render_cost(loop, simulator, *, repeats: int = 6) -> dict:
     """CPU ms of one render of each image type of the head camera, at the
     current state with the arm nudged between repeats (no cached image)."""
     station = loop.station
-    camera = station.diagram.GetSubsystemByName("camera")
-    sensor = camera.sensor()
+    from drake_objattn.diagram import camera_sensor
+
+    sensor = camera_sensor(station.diagram)
     context = simulator.get_context().Clone()
     sensor_context = sensor.GetMyContextFromRoot(context)
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
@@ -186,9 +193,16 @@ def main() -> None:
     py_cpu, py_wall, py_calls = dict(timer.cpu), dict(timer.wall), dict(timer.calls)
 
     render = render_cost(loop, simulator)
-    images = camera_samples_images(camera)
-    events = int(np.floor(args.duration * episode.camera.fps)) + 1
-    render_cpu = events * sum(render[i] for i in images) / 1000
+    from pydrake.systems.sensors import RgbdSensorDiscrete
+
+    if isinstance(camera, RgbdSensorDiscrete):
+        images = camera_samples_images(camera)
+        events = int(np.floor(args.duration * episode.camera.fps)) + 1
+        render_cpu = events * sum(render[i] for i in images) / 1000
+        camera_kind = "discrete (RgbdSensorDiscrete)"
+    else:
+        images, render_cpu = ["rgb"], py_cpu.get("camera_render", 0.0)
+        camera_kind = "on demand (CameraSampler, until latched)"
 
     # Plant alone: the same world, no camera events, the recorded torques.
     plant_cpu, plant_wall, plant_counterbalance = plant_only(episode, recorded, args.duration,
@@ -211,6 +225,7 @@ def main() -> None:
         "mug_xy_yaw": [round(v, 4) for v in spot],
         "simulated_s": args.duration,
         "camera_hz": episode.camera.fps,
+        "camera": camera_kind,
         "camera_images_sampled": images,
         "camera_size": [episode.camera.width, episode.camera.height],
         "loadavg": [round(v, 2) for v in os.getloadavg()],

@@ -44,7 +44,10 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
     With a no-vision policy (num_vectors = 0) the perception chain is left
     out and the policy sees only the robot."""
     builder = DiagramBuilder()
-    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
+    # The camera renders on demand: its colour image is sampled at the
+    # camera's rate only until nu is latched (diagram.AddPerception), and
+    # nothing renders for a no-vision policy.
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat, camera="on_demand")
     export_world_ports(builder, parts, export_actuation=False)
     arm_state = parts.plant.get_state_output_port(parts.world.pr2.arm_instance)
     features = RobotFeatures.AddToBuilder(builder=builder, scenario=scenario,
@@ -66,7 +69,8 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         _, featurizer = AddPerception(builder, parts, perception, latch=True)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),
-            height=parts.camera_info.height(), period=CONTROL_DT, latch=True))
+            height=parts.camera_info.height(), period=CONTROL_DT, latch=True,
+            hypotheses_held=True))
         builder.Connect(featurizer.get_object_hypotheses_output_port(),
                         attention.get_object_hypotheses_input_port())
         builder.Connect(attention.get_nu_output_port(), mlp.get_nu_input_port())

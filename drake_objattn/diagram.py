@@ -92,7 +92,8 @@ def make_camera_info(camera: CameraConfig) -> CameraInfo:
                       center_x=camera.width / 2.0 - 0.5, center_y=camera.height / 2.0 - 0.5)
 
 
-def _add_camera(builder, plant, scene_graph, world: World, camera: CameraConfig):
+def _add_camera(builder, plant, scene_graph, world: World, camera: CameraConfig, *,
+                on_demand: bool = False):
     info = make_camera_info(camera)
     core = RenderCameraCore(RENDERER_NAME, info, ClippingRange(camera.clip_near, camera.clip_far),
                             RigidTransform())
@@ -102,6 +103,10 @@ def _add_camera(builder, plant, scene_graph, world: World, camera: CameraConfig)
     X_BC = frame.GetFixedPoseInBodyFrame()
     parent_id = plant.GetBodyFrameIdOrThrow(frame.body().index())
     sensor = RgbdSensor(parent_id=parent_id, X_PB=X_BC, color_camera=color, depth_camera=depth)
+    if on_demand:  # renders when an output is evaluated (see AddPerception)
+        builder.AddNamedSystem("camera", sensor)
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        return sensor, info
     discrete = builder.AddNamedSystem(
         "camera", RgbdSensorDiscrete(sensor=sensor, period=1.0 / camera.fps,
                                      render_label_image=True))
@@ -148,13 +153,20 @@ class WorldParts:
     camera_info: CameraInfo
     actuation_input: object  # the input port taking the 7 arm torques
     meshcat_visualizer: MeshcatVisualizer | None
+    scenario_camera_fps: float = 10.0
 
 
 def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
-                    meshcat: Meshcat | None = None, camera: bool = True) -> WorldParts:
+                    meshcat: Meshcat | None = None, camera: bool | str = True) -> WorldParts:
     """Adds plant + scene graph + head camera (+ Meshcat) + counterbalance.
-    `camera=False` leaves the head camera (and its renders) out: the parts'
-    camera and camera_info are then None (benchmarks of the plant alone)."""
+
+    `camera`: True (or "discrete") is RgbdSensorDiscrete, rendering colour,
+    depth and label at every tick of scenario.camera.fps; "on_demand" is the
+    bare RgbdSensor, rendering only what is evaluated (AddPerception then
+    samples its colour image with a CameraSampler); False leaves the camera
+    out (the parts' camera and camera_info are None: the plant alone)."""
+    if camera not in (True, False, "discrete", "on_demand"):
+        raise ValueError(f"camera={camera!r} must be True, False, 'discrete' or 'on_demand'")
     plant_config = MultibodyPlantConfig(time_step=scenario.plant_time_step,
                                         discrete_contact_approximation="lagged")
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
@@ -169,7 +181,8 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
     plant.Finalize()
     _set_default_arm_and_almonds(plant, world)
 
-    camera, info = (_add_camera(builder, plant, scene_graph, world, scenario.camera)
+    camera, info = (_add_camera(builder, plant, scene_graph, world, scenario.camera,
+                                on_demand=camera == "on_demand")
                     if camera else (None, None))
 
     visualizer = None
@@ -194,26 +207,40 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
     return WorldParts(plant=plant, scene_graph=scene_graph, world=world, camera=camera,
                       camera_info=info,
                       actuation_input=plant.get_actuation_input_port(world.pr2.arm_instance),
-                      meshcat_visualizer=visualizer)
+                      meshcat_visualizer=visualizer, scenario_camera_fps=scenario.camera.fps)
 
 
 def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
                   period: float | None = None, latch: bool = False):
     """RegionProposer + ObjectFeaturizer on the head camera, at the camera's
-    rate by default (`latch`: f(o) held from the first frame with
-    hypotheses). Returns (proposer, featurizer)."""
+    rate by default (`latch`: proposals and f(o) held from the first frame
+    with hypotheses). With an on-demand camera a CameraSampler holds its
+    colour image at the camera's rate, and with `latch` it stops rendering
+    once the proposals are latched. Returns (proposer, featurizer)."""
+    from drake_objattn.systems.camera_sampler import CameraSampler
     from drake_objattn.systems.object_featurizer import ObjectFeaturizer
     from drake_objattn.systems.region_proposer import RegionProposer
 
-    period = period or parts.camera.period()
     width, height = parts.camera_info.width(), parts.camera_info.height()
-    rgb = parts.camera.color_image_output_port()
+    sampler = None
+    if isinstance(parts.camera, RgbdSensor):
+        sampler = builder.AddNamedSystem("camera_sampler", CameraSampler(
+            width=width, height=height, period=1.0 / parts.scenario_camera_fps))
+        builder.Connect(parts.camera.color_image_output_port(),
+                        sampler.get_rgb_image_input_port())
+        camera = sampler
+    else:
+        camera = parts.camera
+    period = period or camera.period()
+    rgb = camera.color_image_output_port()
     proposer = RegionProposer.AddToBuilder(builder=builder, perception=perception,
                                            camera_port=rgb, width=width, height=height,
-                                           period=period)
+                                           period=period, latch=latch)
     featurizer = ObjectFeaturizer.AddToBuilder(builder=builder, perception=perception,
                                                camera_port=rgb, proposer=proposer, width=width,
                                                height=height, period=period, latch=latch)
+    if sampler is not None and latch:
+        builder.Connect(proposer.get_latched_output_port(), sampler.get_hold_input_port())
     return proposer, featurizer
 
 
@@ -233,6 +260,12 @@ def export_world_ports(builder: DiagramBuilder, parts: WorldParts, *,
     builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")
     builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")
     builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.body_pose")
+
+
+def camera_sensor(diagram):
+    """The RgbdSensor of a diagram's head camera ("camera": discrete or on demand)."""
+    camera = diagram.GetSubsystemByName("camera")
+    return camera if isinstance(camera, RgbdSensor) else camera.sensor()
 
 
 def make_station(diagram: Diagram, parts: WorldParts, scenario: Scenario) -> ObjAttnStation:

@@ -290,9 +290,7 @@ def _ray_init(ray, address, workers):
 def shutdown_ray() -> None:
     """Ends the local Ray this process started (tests; otherwise at exit)."""
     if _RAY["started_here"]:
-        import ray
-
-        ray.shutdown()
+        ray_module().shutdown()
         _RAY["started_here"] = False
 
 

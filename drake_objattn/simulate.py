@@ -47,8 +47,9 @@ def camera_images(station, diagram_context) -> tuple[np.ndarray, np.ndarray]:
 def render_now(station, diagram_context) -> tuple[np.ndarray, np.ndarray]:
     """Renders the head camera at the context's current state, bypassing the
     sample-and-hold (for a picture of the initial scene)."""
-    camera = station.diagram.GetSubsystemByName("camera")
-    sensor = camera.sensor()
+    from drake_objattn.diagram import camera_sensor
+
+    sensor = camera_sensor(station.diagram)
     sensor_context = sensor.GetMyContextFromRoot(diagram_context)
     rgba = sensor.color_image_output_port().Eval(sensor_context)
     label = sensor.label_image_output_port().Eval(sensor_context)
@@ -58,7 +59,9 @@ def render_now(station, diagram_context) -> tuple[np.ndarray, np.ndarray]:
 def render_depth(station, diagram_context=None) -> np.ndarray:
     """(H, W) float32 depth [m] of the head camera at the default (or given) state."""
     context = diagram_context or station.diagram.CreateDefaultContext()
-    sensor = station.diagram.GetSubsystemByName("camera").sensor()
+    from drake_objattn.diagram import camera_sensor
+
+    sensor = camera_sensor(station.diagram)
     image = sensor.depth_image_32F_output_port().Eval(sensor.GetMyContextFromRoot(context))
     return np.array(image.data[..., 0], dtype=np.float32, copy=True)
 

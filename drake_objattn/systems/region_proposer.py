@@ -37,10 +37,16 @@ class RegionProposer(LeafSystem):
     output ports (no direct feedthrough). ``object_hypotheses`` carries
     ObjectHypotheses with features of dimension 0 (the ObjectFeaturizer adds
     f(o_i)); N = 0 is a normal output.
+
+    ``latch=True`` (the closed loop's setting, where the ObjectFeaturizer
+    and TaskAttention latch on the first frame with hypotheses) holds the
+    first frame's hypotheses and skips the backbone from then on; its
+    ``latched`` port (1 from then on) tells the CameraSampler to stop
+    rendering.
     """
 
     def __init__(self, *, perception, width: int, height: int, period: float,
-                 offset: float = 1e-3):
+                 offset: float = 1e-3, latch: bool = False):
         super().__init__()
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")
@@ -51,17 +57,20 @@ class RegionProposer(LeafSystem):
         self._hypotheses_state = self.DeclareAbstractState(
             AbstractValue.Make(ObjectHypotheses.empty(self._size)))
         self._maps_state = self.DeclareAbstractState(AbstractValue.Make(BackboneMaps()))
+        self._latch = bool(latch)
+        self._latched_state = self.DeclareDiscreteState(1)  # 1 once hypotheses are held
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self._hypotheses_port = self.DeclareStateOutputPort(
             "object_hypotheses", self._hypotheses_state)
         self._maps_port = self.DeclareStateOutputPort("backbone_maps", self._maps_state)
+        self._latched_port = self.DeclareStateOutputPort("latched", self._latched_state)
 
     @staticmethod
     def AddToBuilder(*, builder, perception, camera_port, width, height, period,
-                     name="region_proposer"):
+                     name="region_proposer", latch=False):
         system = builder.AddNamedSystem(
             name, RegionProposer(perception=perception, width=width, height=height,
-                                 period=period))
+                                 period=period, latch=latch))
         builder.Connect(camera_port, system.get_rgb_image_input_port())
         return system
 
@@ -74,7 +83,12 @@ class RegionProposer(LeafSystem):
     def get_backbone_maps_output_port(self):
         return self._maps_port
 
+    def get_latched_output_port(self):
+        return self._latched_port
+
     def _update(self, context, state):
+        if self._latch and context.get_discrete_state(self._latched_state).GetAtIndex(0) > 0.5:
+            return
         rgb = rgb_from_image(self._rgb_port.Eval(context), self._size)
         maps = self._perception.backbone_maps(rgb)
         boxes, scores = self._perception.propose(maps, self._size)
@@ -82,6 +96,8 @@ class RegionProposer(LeafSystem):
         state.get_mutable_abstract_state(self._hypotheses_state).set_value(hypotheses)
         state.get_mutable_abstract_state(self._maps_state).set_value(
             BackboneMaps(maps, context.get_time()))
+        if self._latch and len(boxes):
+            state.get_mutable_discrete_state(self._latched_state).SetAtIndex(0, 1.0)
 
 
 def rgb_from_image(image, size: tuple[int, int]) -> np.ndarray:

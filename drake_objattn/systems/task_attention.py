@@ -37,11 +37,16 @@ class TaskAttention(LeafSystem):
     mug from the head camera for much of the pour, and the argmax then lands
     on the bottle or on a sliver of the handle. The policy is trained on the
     first frame's nu of each condition, so this is what it sees here too.
+    ``hypotheses_held=True`` says that its input is latched too (the
+    closed loop's ObjectFeaturizer(latch=True)): after nu is latched the
+    update is skipped, since the probabilities could not change either.
     """
 
     def __init__(self, *, model, width: int, height: int, period: float,
-                 offset: float = 3e-3, soft: bool = False, latch: bool = False):
+                 offset: float = 3e-3, soft: bool = False, latch: bool = False,
+                 hypotheses_held: bool = False):
         super().__init__()
+        self._hypotheses_held = bool(hypotheses_held)
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")
         self._model = model
@@ -92,9 +97,11 @@ class TaskAttention(LeafSystem):
         return np.hstack([nu, prob[:, None]]).astype(np.float32), probs
 
     def _update(self, context, state):
+        latched = context.get_discrete_state(self._latched_state).GetAtIndex(0) > 0.5
+        if self._latch and latched and self._hypotheses_held:
+            return  # nu is held, and so are the hypotheses (and thus probabilities)
         hypotheses = self._hypotheses_port.Eval(context)
         nu, probs = self.attend(hypotheses)
-        latched = context.get_discrete_state(self._latched_state).GetAtIndex(0) > 0.5
         if not (self._latch and latched):
             state.get_mutable_discrete_state(self._nu_state).SetFromVector(nu.reshape(-1))
             if self._latch and len(hypotheses):
