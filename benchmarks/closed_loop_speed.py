@@ -1,7 +1,14 @@
 """Real-time factor of the closed loop: camera + perception at 10 Hz,
-attention + policy at 20 Hz, the pour scene.
+attention + policy at 20 Hz, the pour scene; and evaluation throughput.
 
     python benchmarks/closed_loop_speed.py --json [--duration 3] [--policy FILE]
+        [--rollouts 8] [--throughput inprocess:1,spawn:2,ray:2]
+
+Throughput: `evaluate_policy` (the `objattn evaluate` call) of the shipped
+policy (or --policy) over --rollouts held-out positions, once per engine and
+worker count, in rollouts per minute of wall time (Ray's start-up included;
+the machine's load average is recorded, since it is shared); the rows of
+every engine are checked to be identical.
 
 Without --policy an untrained 4x80 network (seeded) drives the arm with
 small torques (--torque_scale): the cost of perception, attention and policy
@@ -11,12 +18,15 @@ attention/pour_brown.pt.
 
 import argparse
 import json
+import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 
 def main() -> None:
@@ -28,6 +38,10 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--torque_scale", type=float, default=0.05,
                         help="output scale [N m] of the untrained network (keeps the arm near rest)")
+    parser.add_argument("--rollouts", type=int, default=8,
+                        help="held-out positions per throughput run (0: no throughput runs)")
+    parser.add_argument("--throughput", default="inprocess:1,spawn:2,ray:2",
+                        help="engine:workers of the throughput runs (ray skipped if missing)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -52,9 +66,9 @@ def main() -> None:
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
     simulator.AdvanceTo(0.1)  # warm-up: first renders and backbone passes
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(0.1 + args.duration)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
     context = simulator.get_context()
     result = {
         "benchmark": "closed_loop_speed",
@@ -62,12 +76,52 @@ def main() -> None:
         "simulated_s": args.duration,
         "wall_s": round(wall, 3),
         "realtime_factor": round(args.duration / wall, 3),
+        "realtime_factor_cpu": round(args.duration / cpu, 3),
+        "policy": str(args.policy) if args.policy else "untrained (seeded)",
         "camera_hz": scenario.camera.fps,
         "policy_hz": 20.0,
         "terminated": bool(loop.diagram.GetOutputPort("policy.terminated").Eval(context)[0]),
         "goal_realtime_factor": 2.0,
+        "loadavg": [round(v, 2) for v in os.getloadavg()],
     }
+    if args.rollouts > 0:
+        result["throughput"] = throughput(args, scenario)
     print(json.dumps(result, indent=None if args.json else 2))
+
+
+def throughput(args, scenario) -> list[dict]:
+    """Rollouts per minute of evaluate_policy per engine:workers."""
+    from drake_objattn import executor
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy
+
+    policy = args.policy or ROOT / "policies" / "pour.pt"
+    out, reference = [], None
+    for spec in args.throughput.split(","):
+        engine, _, workers = spec.partition(":")
+        workers = int(workers or 1)
+        if engine == "ray":
+            try:
+                import ray  # noqa: F401
+            except ImportError:
+                out.append({"executor": engine, "workers": workers, "skipped": executor.RAY_MISSING})
+                continue
+        load = [round(v, 2) for v in os.getloadavg()]
+        executor.configure(engine)
+        start = time.perf_counter()
+        result = evaluate_policy(policy, scenario, mugs=["brown"], positions=args.rollouts,
+                                 progress=False, workers=workers)
+        wall = time.perf_counter() - start
+        rows = [{k: r[k] for k in ("position", "in_mug", "spilled", "in_bottle", "nu")
+                 if k in r} for r in result["rollouts"]]
+        reference = reference or rows
+        out.append({"executor": engine, "workers": workers, "rollouts": len(rows),
+                    "wall_s": round(wall, 1), "rollouts_per_min": round(60 * len(rows) / wall, 1),
+                    "realtime_factor_mean": result["realtime_factor_mean"],
+                    "success": result["cells"]["brown"], "rows_identical": rows == reference,
+                    "loadavg_before": load, "loadavg_after": [round(v, 2) for v in os.getloadavg()]})
+    executor.configure("auto")
+    executor.shutdown_ray()
+    return out
 
 
 if __name__ == "__main__":

@@ -98,3 +98,72 @@ def test_perception_must_compute_the_f_o_the_attention_was_trained_on():
     with pytest.raises(ValueError, match=r"trained on f\(o\).*'context'.*computes.*'shared'"):
         MakeClosedLoopDiagram(scenario, perception=Perception(), attention_model=attention,
                               policy=_policy(1))
+
+
+def test_perception_stops_once_nu_is_latched_and_nu_is_the_first_frames():
+    """The closed loop's camera renders on demand: the CameraSampler holds the
+    t = 0 frame, the RegionProposer latches on it (its hypotheses are not
+    empty), and no later frame is sampled; nu is the attention of that frame
+    as a discrete camera would have given it."""
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.simulate import render_now
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    attention = load_attention(ROOT / "attention" / "pour_brown.pt")
+    perception = perception_for(attention)
+    loop = MakeClosedLoopDiagram(scenario, perception=perception, attention_model=attention,
+                                 policy=_policy(1))
+    sampler = loop.diagram.GetSubsystemByName("camera_sampler")
+    proposer = loop.diagram.GetSubsystemByName("region_proposer")
+    simulator = Simulator(loop.diagram)
+    simulator.Initialize()
+    context = simulator.get_context()
+    simulator.AdvanceTo(0.45)  # frames at 0, 0.1, ..., 0.4
+    held = np.array(sampler.color_image_output_port().Eval(
+        sampler.GetMyContextFromRoot(context)).data[..., :3])
+    latched = proposer.get_latched_output_port().Eval(proposer.GetMyContextFromRoot(context))[0]
+    assert latched == 1.0
+    # The backbone ran on the first frame only (its maps are stamped 1 ms after it).
+    maps = proposer.get_backbone_maps_output_port().Eval(proposer.GetMyContextFromRoot(context))
+    assert maps.time == pytest.approx(0.001)
+    # The frame of the initial state, as the discrete camera of the world renders it.
+    station = MakeObjAttnDiagram(scenario)
+    rgb0, _ = render_now(station, station.diagram.CreateDefaultContext())
+    np.testing.assert_array_equal(held, rgb0)
+    expected, _ = loop.attention.attend(perception.hypotheses(rgb0))
+    nu = nu_from_vector(loop.diagram.GetOutputPort("attention.nu").Eval(context), 1)
+    np.testing.assert_allclose(nu, expected, atol=1e-6)
+
+
+def test_camera_sampler_samples_every_tick_without_hold_and_stops_with_it():
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_objattn.diagram import AddObjAttnWorld
+    from drake_objattn.systems.camera_sampler import CameraSampler
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    calls = {"n": 0}
+
+    class Counting(CameraSampler):
+        def _update(self, context, state):
+            held = self._hold.HasValue(context) and self._hold.Eval(context)[0] > 0.5
+            calls["n"] += 0 if held else 1
+            super()._update(context, state)
+
+    for hold, expected in ((None, 4), (1.0, 0)):
+        calls["n"] = 0
+        builder = DiagramBuilder()
+        parts = AddObjAttnWorld(builder, scenario, camera="on_demand")
+        sampler = builder.AddSystem(Counting(width=scenario.camera.width,
+                                             height=scenario.camera.height, period=0.1))
+        builder.Connect(parts.camera.color_image_output_port(), sampler.get_rgb_image_input_port())
+        if hold is not None:
+            source = builder.AddSystem(ConstantVectorSource([hold]))
+            builder.Connect(source.get_output_port(), sampler.get_hold_input_port())
+        builder.ExportInput(parts.actuation_input)
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        diagram.get_input_port(0).FixValue(simulator.get_mutable_context(), np.zeros(7))
+        simulator.AdvanceTo(0.35)  # ticks at 0, 0.1, 0.2, 0.3
+        assert calls["n"] == expected, hold
