@@ -301,7 +301,8 @@ def cmd_train_policy(args) -> int:
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            conditions=args.conditions, seed=args.seed, config=config,
-                           progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))
+                           progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
+                           workers=args.workers)
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 

@@ -151,21 +151,43 @@ class Mdgps:
     def on_policy(self) -> bool:
         return self.config.sample_on_policy and self.iteration > 0
 
+    def sample_requests(self, conditions, policy_var=None) -> list[tuple]:
+        """The rollouts of one sampling step, noise drawn here in order
+        (condition by condition, sample by sample): ('policy', i, noise) for
+        the global policy (noise std sqrt(policy_var)) when on policy, else
+        ('controller', i, controller, noise)."""
+        cfg = self.config
+        requests = []
+        for i in conditions:
+            p = self.conditions[i].controller
+            for _ in range(cfg.samples):
+                z = smoothed_noise(self.rng, p.T, p.dU, smoothing_sigma=cfg.noise_smoothing)
+                if self.on_policy():
+                    requests.append(("policy", i, z * np.sqrt(policy_var) * cfg.policy_noise))
+                else:
+                    requests.append(("controller", i, p, np.einsum("tij,tj->ti", p.chol_cov, z)))
+        return requests
+
+    def run_requests(self, requests) -> list[tuple]:
+        """[(X, U)] of `requests`: through the problem's `sample_batch` when it
+        has one (it may run them in parallel; each result depends on its
+        request alone), else one after the other."""
+        if hasattr(self.problem, "sample_batch"):
+            return self.problem.sample_batch(requests, self.net)
+        out = []
+        for request in requests:
+            if request[0] == "policy":
+                out.append(self.problem.sample_policy(request[1], self.net.act_on_observation,
+                                                      request[2]))
+            else:
+                out.append(self.problem.sample(request[1], request[2], request[3]))
+        return out
+
     def sample_condition(self, i: int, policy_var=None):
         """(X (N, T, n), U (N, T, m)) of N noisy rollouts of controller i, or
         of the global policy (noise std sqrt(policy_var)) when on policy."""
-        p, cfg = self.conditions[i].controller, self.config
-        Xs, Us = [], []
-        for _ in range(cfg.samples):
-            z = smoothed_noise(self.rng, p.T, p.dU, smoothing_sigma=cfg.noise_smoothing)
-            if self.on_policy():
-                noise = z * np.sqrt(policy_var) * cfg.policy_noise
-                X, U = self.problem.sample_policy(i, self.net.act_on_observation, noise)
-            else:
-                X, U = self.problem.sample(i, p, np.einsum("tij,tj->ti", p.chol_cov, z))
-            Xs.append(X)
-            Us.append(U)
-        return np.array(Xs), np.array(Us)
+        results = self.run_requests(self.sample_requests([i], policy_var))
+        return np.array([X for X, _ in results]), np.array([U for _, U in results])
 
     # -- local models -------------------------------------------------------------
 
@@ -221,8 +243,13 @@ class Mdgps:
         start = time.perf_counter()
         samples, observed = [], []  # observed[i][s] = (o, do/dx) of sample s
         pol_var = self.policy_variance()
+        # Every condition's rollouts in one batch (the problem may run them in
+        # parallel); the noise is drawn before, in the order of a serial loop.
+        results = self.run_requests(self.sample_requests(range(self.problem.num_conditions),
+                                                         pol_var))
         for i in range(self.problem.num_conditions):
-            X, U = self.sample_condition(i, pol_var)
+            batch = results[i * cfg.samples:(i + 1) * cfg.samples]
+            X, U = np.array([X for X, _ in batch]), np.array([U for _, U in batch])
             _finite("samples", X, it, i)
             samples.append((X, U))
             observed.append([self.problem.observations(i, X[s]) for s in range(len(X))])

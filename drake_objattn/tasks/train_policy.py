@@ -22,13 +22,17 @@ def state_path(out) -> Path:
 
 
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
-                 config=None, perception=None, progress: bool = True, log=print) -> dict:
+                 config=None, perception=None, progress: bool = True, log=print,
+                 workers: int = 1) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
-    `attention=None` trains the no-vision baseline (nu left out)."""
+    `attention=None` trains the no-vision baseline (nu left out). `workers`:
+    each iteration's rollouts run through executor.map_jobs (the policy does
+    not depend on it: the noise is drawn in this process, in order)."""
     import torch
     from tqdm import tqdm
 
+    from drake_objattn import executor
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
@@ -46,7 +50,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     if attention_model is not None:
         perception = perception or perception_for(attention_model)
     problem = PourGpsProblem(scenario, num_conditions=conditions, perception=perception,
-                             attention_model=attention_model, progress=progress)
+                             attention_model=attention_model, progress=progress,
+                             workers=workers)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
     net = PolicyNet(PolicyConfig(num_vectors=num_vectors),
                     generator=torch.Generator().manual_seed(seed))
@@ -86,6 +91,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         "conditions": meta["conditions"], "no_vision": attention_model is None,
         "attention": meta["attention"], "config": dataclasses.asdict(config),
         "wall_s": round(wall, 1), "setup_s": round(setup_s, 1),
+        "sample_s": round(sum(r["seconds"]["sample"] for r in gps.history), 1),
+        **executor.describe(workers),
         "kto_seconds_max": round(max(c.nominal.solve_seconds for c in problem.conditions), 4),
         "history": [{k: v for k, v in row.items() if k != "conditions"} for row in gps.history],
         "policy_mouth_error_mm": errors,

@@ -157,3 +157,17 @@ def test_plots_of_the_gps_history_and_the_success(trained, tmp_path):
     bars = plot_success(result, tmp_path / "success.png")
     for path in (history, bars):
         assert not image_is_blank(load_rgb(path)), path
+
+
+def test_gps_rollouts_in_workers_give_the_same_policy(trained, tmp_path):
+    """Each iteration's rollouts (local controllers, then the global policy
+    on policy) through executor.map_jobs in 2 spawned workers: the noise is
+    drawn in the parent in the serial order, so the policy is the same."""
+    out, scenario, summary, _ = trained
+    two = tmp_path / "two_workers.pt"
+    parallel = train_policy(scenario, out=two, conditions=1, config=TINY, progress=False,
+                            log=lambda m: None, workers=2)
+    assert parallel["executor"] == "spawn" and parallel["workers"] == 2
+    assert [r["cost"] for r in parallel["history"]] == [r["cost"] for r in summary["history"]]
+    a, b = load_policy(out).state_dict(), load_policy(two).state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)

@@ -340,6 +340,84 @@ class ArmSampler:
         return X, U
 
 
+@dataclasses.dataclass(frozen=True)
+class SamplerSpec:
+    """What a worker needs to rebuild the arm-only rollout models."""
+
+    scenario: object
+    horizon: int
+    dt: float
+    x0: np.ndarray
+
+
+_SAMPLERS: dict = {}  # per process: spec key -> (ArmSampler, ArmKinematics, ArmStepModel)
+_NETS: dict = {}  # per process: hash of the weights -> PolicyNet (the last batch's)
+
+
+def _arm_models(spec: SamplerSpec):
+    from drake_objattn.world.arm_dynamics import ArmStepModel
+
+    key = (repr(spec.scenario), spec.horizon, spec.dt)
+    if key not in _SAMPLERS:
+        _SAMPLERS[key] = (ArmSampler(spec.scenario, horizon=spec.horizon, dt=spec.dt),
+                          ArmKinematics(spec.scenario),
+                          ArmStepModel(spec.scenario, control_dt=spec.dt))
+    return _SAMPLERS[key]
+
+
+def sample_job(job):
+    """One GPS rollout on the arm-only plant in any worker: (spec,
+    'controller', LinearGaussianPolicy, None, noise) or (spec, 'policy', nu
+    (T, M, 4), network weights, noise) -> (X, U), as PourGpsProblem.sample /
+    sample_policy compute it."""
+    import hashlib
+    import io
+
+    import torch
+
+    spec, kind, payload, weights, noise = job
+    torch.set_num_threads(1)
+    sampler, kinematics, dynamics = _arm_models(spec)
+    if kind == "controller":
+        return sampler.rollout(spec.x0, payload, noise)
+    from drake_objattn.gps.policy_net import PolicyNet
+
+    digest = hashlib.sha256(weights).hexdigest()
+    if digest not in _NETS:
+        saved = torch.load(io.BytesIO(weights), weights_only=False)
+        net = PolicyNet(saved["config"])
+        net.load_state_dict(saved["state"])
+        _NETS.clear()
+        _NETS[digest] = net
+    return policy_rollout(kinematics, dynamics, spec.x0, payload, _NETS[digest].act_on_observation,
+                          noise, horizon=spec.horizon)
+
+
+def policy_rollout(kinematics, dynamics, x0, nu, act, noise=None, *, horizon: int,
+                   condition: int | None = None):
+    """(X (T, 14), U (T, 7)) of the global policy in the loop: u_t =
+    act(o_t) + noise_t, held over each control period of the discrete arm
+    plant (ArmStepModel.step), torques clipped as the plant does."""
+    x = np.array(x0, float, copy=True)
+    nu = np.asarray(nu).reshape(horizon, -1)
+    X, U = np.zeros((horizon, len(x))), np.zeros((horizon, 7))
+    limits = dynamics.effort_limits
+    for t in range(horizon):
+        p, v, _ = kinematics.tool_and_jacobian(x)
+        u = np.asarray(act(np.concatenate([x, p, v, nu[t]])), float)
+        if noise is not None:
+            u = u + noise[t]
+        if not np.all(np.isfinite(u)):
+            raise FloatingPointError(f"the policy gave a non-finite torque at step {t}"
+                                     + (f" of condition {condition}" if condition is not None
+                                        else ""))
+        u = np.clip(u, -limits, limits)
+        X[t], U[t] = x, u
+        if t < horizon - 1:
+            x = dynamics.step(x, u)
+    return X, U
+
+
 # ---------------------------------------------------------------------------
 # nu along the nominal: real camera + perception + frozen attention
 # ---------------------------------------------------------------------------
@@ -398,7 +476,8 @@ class PourGpsProblem:
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
-                 weights: PourCostWeights | None = None, progress: bool = True):
+                 weights: PourCostWeights | None = None, progress: bool = True,
+                 workers: int = 1):
         from tqdm import tqdm
 
         from drake_objattn.diagram import MakeObjAttnDiagram
@@ -411,6 +490,7 @@ class PourGpsProblem:
         if attention_model is not None and perception is None:
             raise ValueError("nu needs the perception pipeline: pass perception")
         self.T, self.dt = int(horizon), float(dt)
+        self.scenario, self.workers = scenario, int(workers)
         self.num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
         self.kinematics = ArmKinematics(scenario)
         self.dynamics = ArmStepModel(scenario, control_dt=dt)
@@ -451,28 +531,46 @@ class PourGpsProblem:
     def sample(self, i: int, policy: LinearGaussianPolicy, noise=None):
         return self.sampler.rollout(self.x0, policy, noise)
 
+    def sample_batch(self, requests, net) -> list[tuple]:
+        """[(X, U)] of MDGPS's rollout requests (Mdgps.sample_requests), through
+        executor.map_jobs with `self.workers`: a worker builds the arm-only
+        models from the scenario once (cached per process) and the network
+        from its weights once per batch, so each result depends on its
+        request alone and equals the serial one."""
+        from drake_objattn import executor
+
+        if self.workers == 1 and executor.current()["executor"] in ("auto", "inprocess"):
+            return [self.sample_policy(r[1], net.act_on_observation, r[2]) if r[0] == "policy"
+                    else self.sample(r[1], r[2], r[3]) for r in requests]
+        spec = SamplerSpec(self.scenario, self.T, self.dt, self.x0)
+        weights = None
+        if any(r[0] == "policy" for r in requests):
+            import io
+
+            import torch
+
+            buffer = io.BytesIO()
+            torch.save({"config": net.config, "state": net.state_dict()}, buffer)
+            weights = buffer.getvalue()
+        jobs = []
+        for r in requests:
+            if r[0] == "policy":
+                jobs.append((spec, "policy", self.conditions[r[1]].nu, weights, r[2]))
+            else:
+                jobs.append((spec, "controller", r[2], None, r[3]))
+        results = executor.map_jobs(sample_job, jobs, workers=self.workers)
+        failed = executor.failures(results)
+        if failed:
+            raise RuntimeError(f"GPS rollouts failed twice (their workers died): {failed}")
+        return results
+
     def sample_policy(self, i: int, act, noise=None):
         """(X (T, 14), U (T, 7)) of the global policy in the loop: u_t =
         act(o_t) + noise_t, held over each control period of the same
         discrete arm plant (ArmStepModel.step), torques clipped as the plant
-        does."""
-        x = self.x0.copy()
-        nu = self.conditions[i].nu.reshape(self.T, -1)
-        X, U = np.zeros((self.T, self.dX)), np.zeros((self.T, self.dU))
-        limits = self.dynamics.effort_limits
-        for t in range(self.T):
-            p, v, _ = self.kinematics.tool_and_jacobian(x)
-            u = np.asarray(act(np.concatenate([x, p, v, nu[t]])), float)
-            if noise is not None:
-                u = u + noise[t]
-            if not np.all(np.isfinite(u)):
-                raise FloatingPointError(f"the policy gave a non-finite torque at step {t} "
-                                         f"of condition {i}")
-            u = np.clip(u, -limits, limits)
-            X[t], U[t] = x, u
-            if t < self.T - 1:
-                x = self.dynamics.step(x, u)
-        return X, U
+        does (policy_rollout)."""
+        return policy_rollout(self.kinematics, self.dynamics, self.x0, self.conditions[i].nu,
+                              act, noise, horizon=self.T, condition=i)
 
     def linearize(self, i: int, X: np.ndarray, U: np.ndarray):
         """(F (T-1, 14, 21), f (T-1, 14)) about (X_t, U_t)."""
