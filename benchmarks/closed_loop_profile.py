@@ -138,6 +138,9 @@ def main() -> None:
     parser.add_argument("--policy", type=Path, default=ROOT / "policies" / "pour.pt")
     parser.add_argument("--position", type=int, default=0, help="held-out mug position")
     parser.add_argument("--duration", type=float, default=5.0)
+    parser.add_argument("--baseline", action="store_true",
+                        help="the loop as first built (MakeClosedLoopDiagram(lazy_perception="
+                             "False): discrete camera, perception on every frame)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -171,7 +174,7 @@ def main() -> None:
 
     build_c0 = time.process_time()
     loop = MakeClosedLoopDiagram(episode, perception=perception, attention_model=attention,
-                                 policy=policy)
+                                 policy=policy, lazy_perception=not args.baseline)
     build_cpu = time.process_time() - build_c0
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
@@ -222,6 +225,7 @@ def main() -> None:
         "scenario_text": args.scenario_text,
         "plant_time_step": episode.plant_time_step,
         "policy": str(args.policy.name), "attention": attention_path,
+        "lazy_perception": not args.baseline,
         "mug_xy_yaw": [round(v, 4) for v in spot],
         "simulated_s": args.duration,
         "camera_hz": episode.camera.fps,

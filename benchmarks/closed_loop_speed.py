@@ -38,6 +38,9 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--torque_scale", type=float, default=0.05,
                         help="output scale [N m] of the untrained network (keeps the arm near rest)")
+    parser.add_argument("--baseline", action="store_true",
+                        help="the real-time factor of the loop as first built too "
+                             "(lazy_perception=False: discrete camera, perception every frame)")
     parser.add_argument("--rollouts", type=int, default=8,
                         help="held-out positions per throughput run (0: no throughput runs)")
     parser.add_argument("--throughput", default="inprocess:1,spawn:2,ray:2",
@@ -61,14 +64,25 @@ def main() -> None:
         policy = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(0))
         policy.set_normalization(np.zeros(24), np.ones(24), np.full(7, args.torque_scale))
     attention = load_attention(args.attention)
-    loop = MakeClosedLoopDiagram(scenario, perception=perception_for(attention),
-                                 attention_model=attention, policy=policy)
-    simulator = Simulator(loop.diagram)
-    simulator.Initialize()
-    simulator.AdvanceTo(0.1)  # warm-up: first renders and backbone passes
-    start, cpu0 = time.perf_counter(), time.process_time()
-    simulator.AdvanceTo(0.1 + args.duration)
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    perception = perception_for(attention)
+
+    def run(lazy: bool):
+        loop = MakeClosedLoopDiagram(scenario, perception=perception,
+                                     attention_model=attention, policy=policy,
+                                     lazy_perception=lazy)
+        simulator = Simulator(loop.diagram)
+        simulator.Initialize()
+        simulator.AdvanceTo(0.1)  # warm-up: first renders and backbone passes
+        start, cpu0 = time.perf_counter(), time.process_time()
+        simulator.AdvanceTo(0.1 + args.duration)
+        return loop, simulator, time.perf_counter() - start, time.process_time() - cpu0
+
+    baseline = None
+    if args.baseline:
+        _, _, b_wall, b_cpu = run(False)
+        baseline = {"realtime_factor": round(args.duration / b_wall, 3),
+                    "realtime_factor_cpu": round(args.duration / b_cpu, 3)}
+    loop, simulator, wall, cpu = run(True)
     context = simulator.get_context()
     result = {
         "benchmark": "closed_loop_speed",
@@ -82,6 +96,7 @@ def main() -> None:
         "policy_hz": 20.0,
         "terminated": bool(loop.diagram.GetOutputPort("policy.terminated").Eval(context)[0]),
         "goal_realtime_factor": 2.0,
+        "baseline_lazy_perception_off": baseline,
         "loadavg": [round(v, 2) for v in os.getloadavg()],
     }
     if args.rollouts > 0:

@@ -39,15 +39,23 @@ class ClosedLoop:
 
 
 def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
-                          meshcat=None) -> ClosedLoop:
+                          meshcat=None, lazy_perception: bool = True) -> ClosedLoop:
     """The world with perception, attention and policy closing the loop.
     With a no-vision policy (num_vectors = 0) the perception chain is left
-    out and the policy sees only the robot."""
+    out and the policy sees only the robot.
+
+    `lazy_perception` (default): the camera renders on demand and only its
+    colour image, and the camera, proposer and attention stop once nu is
+    latched (the same nu, the same rollout: benchmarks/closed_loop_profile.py
+    measures the difference). False is the loop as first built: a discrete
+    camera rendering colour, depth and label at every frame and the proposer
+    running on every frame (benchmarks' baseline)."""
     builder = DiagramBuilder()
     # The camera renders on demand: its colour image is sampled at the
     # camera's rate only until nu is latched (diagram.AddPerception), and
     # nothing renders for a no-vision policy.
-    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat, camera="on_demand")
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat,
+                            camera="on_demand" if lazy_perception else "discrete")
     export_world_ports(builder, parts, export_actuation=False)
     arm_state = parts.plant.get_state_output_port(parts.world.pr2.arm_instance)
     features = RobotFeatures.AddToBuilder(builder=builder, scenario=scenario,
@@ -66,11 +74,12 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         if wanted != have:
             raise ValueError(f"the attention was trained on f(o) {wanted}, the perception "
                              f"computes {have}; build it with attention.pipeline.perception_for")
-        _, featurizer = AddPerception(builder, parts, perception, latch=True)
+        _, featurizer = AddPerception(builder, parts, perception, latch=True,
+                                      latch_proposals=lazy_perception)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),
             height=parts.camera_info.height(), period=CONTROL_DT, latch=True,
-            hypotheses_held=True))
+            hypotheses_held=lazy_perception))
         builder.Connect(featurizer.get_object_hypotheses_output_port(),
                         attention.get_object_hypotheses_input_port())
         builder.Connect(attention.get_nu_output_port(), mlp.get_nu_input_port())

@@ -211,12 +211,15 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
 
 
 def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
-                  period: float | None = None, latch: bool = False):
+                  period: float | None = None, latch: bool = False,
+                  latch_proposals: bool | None = None):
     """RegionProposer + ObjectFeaturizer on the head camera, at the camera's
     rate by default (`latch`: proposals and f(o) held from the first frame
     with hypotheses). With an on-demand camera a CameraSampler holds its
     colour image at the camera's rate, and with `latch` it stops rendering
-    once the proposals are latched. Returns (proposer, featurizer)."""
+    once the proposals are latched (`latch_proposals`, default `latch`: the
+    proposer holds its first frame with hypotheses too). Returns (proposer,
+    featurizer)."""
     from drake_objattn.systems.camera_sampler import CameraSampler
     from drake_objattn.systems.object_featurizer import ObjectFeaturizer
     from drake_objattn.systems.region_proposer import RegionProposer
@@ -233,13 +236,14 @@ def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
         camera = parts.camera
     period = period or camera.period()
     rgb = camera.color_image_output_port()
+    latch_proposals = latch if latch_proposals is None else latch_proposals
     proposer = RegionProposer.AddToBuilder(builder=builder, perception=perception,
                                            camera_port=rgb, width=width, height=height,
-                                           period=period, latch=latch)
+                                           period=period, latch=latch_proposals)
     featurizer = ObjectFeaturizer.AddToBuilder(builder=builder, perception=perception,
                                                camera_port=rgb, proposer=proposer, width=width,
                                                height=height, period=period, latch=latch)
-    if sampler is not None and latch:
+    if sampler is not None and latch_proposals:
         builder.Connect(proposer.get_latched_output_port(), sampler.get_hold_input_port())
     return proposer, featurizer
 

@@ -34,6 +34,18 @@ def die_on_marker(job):
     return x * 10
 
 
+_LOADED: dict = {}  # what a worker process has "loaded" (a model, in real jobs)
+
+
+def uses_a_cached_model(job):
+    """Loads its 'model' once per process (as evaluate_policy._models does)
+    and says how many loads its process has made."""
+    if "model" not in _LOADED:
+        _LOADED["model"] = object()
+        _LOADED["loads"] = _LOADED.get("loads", 0) + 1
+    return os.getpid(), _LOADED["loads"]
+
+
 def ray_or_skip():
     try:
         import ray  # noqa: F401
@@ -70,6 +82,15 @@ def test_same_rows_in_process_spawned_and_on_ray(local_ray):
     # Ray's tasks ran in its own worker processes, at most 2 of them.
     pids = {pid for _, pid in map_jobs(square_and_pid, range(6), workers=2, executor="ray")}
     assert os.getpid() not in pids and 1 <= len(pids) <= 2
+
+
+@pytest.mark.parametrize("engine", ["spawn", "ray"])
+def test_models_are_loaded_once_per_worker_not_once_per_job(engine, request):
+    if engine == "ray":
+        request.getfixturevalue("local_ray")
+    rows = map_jobs(uses_a_cached_model, range(12), workers=2, executor=engine)
+    assert all(loads == 1 for _, loads in rows)  # every job found it loaded in its process
+    assert len({pid for pid, _ in rows}) <= 2
 
 
 @pytest.mark.parametrize("engine", ["spawn", "ray"])
