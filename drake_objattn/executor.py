@@ -20,6 +20,9 @@ processes live for the whole call (spawn) or the whole run (Ray), so a
 per-process cache (e.g. tasks.evaluate_policy._MODELS) loads a model once
 per worker, not once per job.
 
+Spawned workers are kept for the next call of the same process (ended at
+exit, or by `shutdown_workers`).
+
 A worker process that dies (killed, crashed in native code) loses only the
 job it was running: that job is run again once (``retries=1``); if it dies
 again its slot in the returned list is a `JobFailure` (the caller reports
@@ -81,6 +84,18 @@ def describe(workers: int) -> dict:
     if _ENGINE["address"]:
         out["ray_address"] = _ENGINE["address"]
     return out
+
+
+def file_key(path) -> tuple | None:
+    """(path, size, mtime) of a model file: the key of a per-process model
+    cache, so that a kept worker reloads a file rewritten at the same path."""
+    if path is None:
+        return None
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return (str(path), None, None)
+    return (str(path), stat.st_size, stat.st_mtime_ns)
 
 
 def failures(results) -> list[dict]:
@@ -147,7 +162,39 @@ def _worker_loop(conn) -> None:
                     f"{type(e).__name__}: {e}\n{traceback.format_exc()}")))
 
 
+#: The spawned workers of this process, kept between map_jobs calls (so a
+#: loop of calls, e.g. MDGPS's iterations, pays the imports and the model
+#: loads once per worker): connection -> [process, index of its job or None].
+_POOL: dict = {}
+
+
+def shutdown_workers() -> None:
+    """Ends the spawned workers kept by map_jobs (also done at exit)."""
+    for conn in list(_POOL):
+        try:
+            conn.send(None)
+        except OSError:
+            pass
+        conn.close()
+    for process, _ in list(_POOL.values()):
+        process.join(timeout=2)
+        if process.is_alive():
+            process.terminate()
+    _POOL.clear()
+
+
+def _kill_workers() -> None:
+    for conn, (process, _) in list(_POOL.items()):
+        if process.is_alive():
+            process.terminate()
+        conn.close()
+    for process, _ in list(_POOL.values()):
+        process.join(timeout=5)
+    _POOL.clear()
+
+
 def _spawn_map(fn, jobs, workers, on_done, retries):
+    import atexit
     import multiprocessing
     from multiprocessing.connection import wait
 
@@ -157,7 +204,15 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
     attempts = [0] * n
     results: list = [None] * n
     finished = 0
-    pool: dict = {}  # conn -> [process, index or None]
+    if not _POOL:
+        atexit.register(shutdown_workers)
+    for conn, (process, _) in list(_POOL.items()):  # drop dead or surplus kept workers
+        if not process.is_alive() or len(_POOL) > workers:
+            del _POOL[conn]
+            conn.close()
+            if process.is_alive():
+                process.terminate()
+    pool = _POOL
 
     def start_worker():
         parent, child = ctx.Pipe()
@@ -165,6 +220,7 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
         process.start()
         child.close()
         pool[parent] = [process, None]
+        return parent
 
     def feed(conn):
         if todo:
@@ -175,26 +231,18 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
         else:
             pool[conn][1] = None
 
-    def stop_all():
-        for conn, (process, _) in pool.items():
-            if process.is_alive():
-                process.terminate()
-            conn.close()
-        for process, _ in pool.values():
-            process.join(timeout=5)
-        pool.clear()
-
     try:
-        for _ in range(min(workers, n)):
+        while len(pool) < min(workers, n):
             start_worker()
-        for conn in list(pool):
+        for conn in list(pool)[:min(workers, n)]:
             feed(conn)
         while finished < n:
-            sentinels = {pool[c][0].sentinel: c for c in pool}
-            ready = wait([*pool, *sentinels])
+            busy = [c for c in pool if pool[c][1] is not None]
+            sentinels = {pool[c][0].sentinel: c for c in busy}
+            ready = wait([*busy, *sentinels])
             for item in ready:
                 conn = item if item in pool else sentinels.get(item)
-                if conn is None or conn not in pool:
+                if conn is None or conn not in pool or pool[conn][1] is None:
                     continue
                 process, index = pool[conn]
                 message = None
@@ -218,30 +266,24 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
                 # The worker died while running `index`.
                 del pool[conn]
                 conn.close()
-                if index is not None:
-                    reason = f"worker process died (exit code {process.exitcode})"
-                    if attempts[index] <= retries:
-                        print(f"objattn: job {index}: {reason}; running it again",
-                              file=sys.stderr)
-                        todo.appendleft(index)
-                    else:
-                        print(f"objattn: job {index}: {reason} again; reported as failed",
-                              file=sys.stderr)
-                        results[index] = JobFailure(index, attempts[index], reason,
-                                                    _short(jobs[index]))
-                        finished += 1
-                        if on_done:
-                            on_done(results[index])
+                reason = f"worker process died (exit code {process.exitcode})"
+                if attempts[index] <= retries:
+                    print(f"objattn: job {index}: {reason}; running it again", file=sys.stderr)
+                    todo.appendleft(index)
+                else:
+                    print(f"objattn: job {index}: {reason} again; reported as failed",
+                          file=sys.stderr)
+                    results[index] = JobFailure(index, attempts[index], reason,
+                                                _short(jobs[index]))
+                    finished += 1
+                    if on_done:
+                        on_done(results[index])
                 if todo:
-                    start_worker()
-                    feed(next(reversed(pool)))
-        for conn in pool:
-            try:
-                conn.send(None)
-            except OSError:
-                pass
-    finally:
-        stop_all()
+                    feed(start_worker())
+    except BaseException:
+        # Ctrl-C or a job's exception: the workers ignore SIGINT; end them now.
+        _kill_workers()
+        raise
     return results
 
 

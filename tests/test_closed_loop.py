@@ -167,3 +167,23 @@ def test_camera_sampler_samples_every_tick_without_hold_and_stops_with_it():
         diagram.get_input_port(0).FixValue(simulator.get_mutable_context(), np.zeros(7))
         simulator.AdvanceTo(0.35)  # ticks at 0, 0.1, 0.2, 0.3
         assert calls["n"] == expected, hold
+
+
+def test_lazy_perception_gives_the_same_rollout_as_the_loop_as_first_built():
+    """lazy_perception (on-demand camera, perception stopped once nu is
+    latched) changes no result: the same nu and bit-identical plant states."""
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    attention = load_attention(ROOT / "attention" / "pour_brown.pt")
+    perception = perception_for(attention)
+    out = {}
+    for lazy in (True, False):
+        loop = MakeClosedLoopDiagram(scenario, perception=perception, attention_model=attention,
+                                     policy=_policy(1), lazy_perception=lazy)
+        simulator = Simulator(loop.diagram)
+        simulator.AdvanceTo(0.6)
+        context = simulator.get_context()
+        out[lazy] = (np.array(loop.diagram.GetOutputPort("plant.state").Eval(context)),
+                     np.array(loop.diagram.GetOutputPort("attention.nu").Eval(context)))
+    np.testing.assert_array_equal(out[True][1], out[False][1])
+    np.testing.assert_array_equal(out[True][0], out[False][0])
+    assert np.abs(out[True][0]).max() > 0

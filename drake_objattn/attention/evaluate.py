@@ -81,8 +81,9 @@ _PERCEPTION: dict = {}  # attention path -> (model, perception), once per proces
 def _attention_and_perception(attention_path):
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.executor import file_key
 
-    key = str(attention_path)
+    key = file_key(attention_path)
     if key not in _PERCEPTION:
         model = load_attention(attention_path)
         _PERCEPTION[key] = (model, perception_for(model))
@@ -143,7 +144,9 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
     m = model.config.num_vectors
     targets = pair_targets(attention_path, model.extra.get("vector_names"), scenario, targets, m,
                            warn=warn)
-    _PERCEPTION[str(attention_path)] = (model, perception or perception_for(model))
+    from drake_objattn.executor import file_key
+
+    _PERCEPTION[file_key(attention_path)] = (model, perception or perception_for(model))
     correct = defaultdict(int)
     total = defaultdict(int)
     confusions = defaultdict(int)

@@ -191,10 +191,11 @@ class Mdgps:
 
     # -- local models -------------------------------------------------------------
 
-    def local_dynamics(self, i: int, X, U):
-        """(F, f, dyn_cov) at the sample mean, dyn_cov from the residuals."""
+    def local_dynamics(self, i: int, X, U, linearization=None):
+        """(F, f, dyn_cov) at the sample mean, dyn_cov from the residuals
+        (`linearization`: the (F, f) there, if already computed)."""
         Xm, Um = X.mean(axis=0), U.mean(axis=0)
-        F, f = self.problem.linearize(i, Xm, Um)
+        F, f = linearization if linearization is not None else self.problem.linearize(i, Xm, Um)
         n = X.shape[2]
         XU = np.concatenate([X, U], axis=2)[:, :-1]  # (N, T-1, n+m)
         pred = np.einsum("tij,ntj->nti", F, XU) + f[None]
@@ -258,13 +259,22 @@ class Mdgps:
         t_sample = time.perf_counter() - start
         row = {"iteration": it, "conditions": []}
         t_lqr = 0.0
+        linearizations = [None] * len(samples)
+        if it > 0 and hasattr(self.problem, "linearize_batch"):
+            # Every condition's linearisation at its sample mean in one batch
+            # (the problem may run them in parallel; each is a pure function
+            # of its trajectory).
+            t0 = time.perf_counter()
+            linearizations = self.problem.linearize_batch(
+                [(i, X.mean(axis=0), U.mean(axis=0)) for i, (X, U) in enumerate(samples)])
+            t_lqr += time.perf_counter() - t0
         for i, (X, U) in enumerate(samples):
             cs = self.conditions[i]
             costs = np.array([self.problem.cost(i, X[s], U[s]).sum() for s in range(len(X))])
             info = {"condition": i, "cost": float(costs.mean())}
             if it > 0:
                 t0 = time.perf_counter()
-                F, f, dyn_cov = self.local_dynamics(i, X, U)
+                F, f, dyn_cov = self.local_dynamics(i, X, U, linearizations[i])
                 Xm, Um = X.mean(0), U.mean(0)
                 C, c = self.problem.expand_cost(i, Xm, Um)
                 for name, arr in (("dynamics", F), ("dynamics", f), ("dyn_cov", dyn_cov),

@@ -81,9 +81,11 @@ def _models(policy_path, attention_path, policy=None):
     (`policy`: the already loaded policy file, to reuse)."""
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.executor import file_key
     from drake_objattn.gps.policy_net import load_policy
 
-    key = (policy_path, attention_path)
+    # Workers are kept between calls: a file rewritten at the same path is reloaded.
+    key = (file_key(policy_path), file_key(attention_path))
     if key not in _MODELS:
         policy = policy if policy is not None else load_policy(policy_path)
         if attention_path is None:

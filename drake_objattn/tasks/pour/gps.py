@@ -393,6 +393,18 @@ def sample_job(job):
                           noise, horizon=spec.horizon)
 
 
+def linearize_along(dynamics, X: np.ndarray, U: np.ndarray):
+    """(F (T-1, 14, 21), f (T-1, 14)) of ArmStepModel `dynamics` about (X_t, U_t)."""
+    pairs = [dynamics.linearize(X[t], U[t]) for t in range(len(X) - 1)]
+    return np.array([F for F, _ in pairs]), np.array([f for _, f in pairs])
+
+
+def linearize_job(job):
+    """(spec, X, U) -> (F, f) in any worker (PourGpsProblem.linearize)."""
+    spec, X, U = job
+    return linearize_along(_arm_models(spec)[2], X, U)
+
+
 def policy_rollout(kinematics, dynamics, x0, nu, act, noise=None, *, horizon: int,
                    condition: int | None = None):
     """(X (T, 14), U (T, 7)) of the global policy in the loop: u_t =
@@ -574,8 +586,22 @@ class PourGpsProblem:
 
     def linearize(self, i: int, X: np.ndarray, U: np.ndarray):
         """(F (T-1, 14, 21), f (T-1, 14)) about (X_t, U_t)."""
-        pairs = [self.dynamics.linearize(X[t], U[t]) for t in range(self.T - 1)]
-        return np.array([F for F, _ in pairs]), np.array([f for _, f in pairs])
+        return linearize_along(self.dynamics, X, U)
+
+    def linearize_batch(self, requests) -> list[tuple]:
+        """[(F, f)] of [(i, X, U)], through executor.map_jobs with
+        `self.workers` (ArmStepModel cached per worker)."""
+        from drake_objattn import executor
+
+        if self.workers == 1 and executor.current()["executor"] in ("auto", "inprocess"):
+            return [self.linearize(i, X, U) for i, X, U in requests]
+        spec = SamplerSpec(self.scenario, self.T, self.dt, self.x0)
+        results = executor.map_jobs(linearize_job, [(spec, X, U) for _, X, U in requests],
+                                    workers=self.workers)
+        failed = executor.failures(results)
+        if failed:
+            raise RuntimeError(f"GPS linearisations failed twice (their workers died): {failed}")
+        return results
 
     def expand_cost(self, i: int, X, U):
         return self.conditions[i].cost.expand(X, U)
