@@ -166,6 +166,7 @@ def _worker_loop(conn) -> None:
 #: loop of calls, e.g. MDGPS's iterations, pays the imports and the model
 #: loads once per worker): connection -> [process, index of its job or None].
 _POOL: dict = {}
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def shutdown_workers() -> None:
@@ -217,7 +218,18 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
     def start_worker():
         parent, child = ctx.Pipe()
         process = ctx.Process(target=_worker_loop, args=(child,), daemon=True)
-        process.start()
+        # One thread per worker for OpenMP/BLAS (as Ray gives its workers):
+        # `workers` processes with a thread pool each would oversubscribe the
+        # cores (the user's own settings are kept).
+        saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+        for k in _THREAD_VARS:
+            os.environ.setdefault(k, "1")
+        try:
+            process.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
         child.close()
         pool[parent] = [process, None]
         return parent
