@@ -15,6 +15,20 @@ the finest step's Wilson interval and the paired in-mug difference's
 interval contains 0; `chosen` is the largest step that agrees (and every
 finer step agrees too). CPU seconds per rollout are recorded (robust to the
 load of a shared machine), with `os.getloadavg()`.
+
+Measured (16 held-out positions, diagrams/pour.yaml, issue 11):
+
+  expert (the physics):  1 ms 16/16 [0.81, 1.00], in mug 7.62
+                         2 ms 16/16, in mug 7.81 (diff +0.19 [-0.34, 0.71]) agrees
+                         5 ms 16/16, in mug 7.81 (diff +0.19 [-0.30, 0.67]) agrees
+                        10 ms 10/16 [0.39, 0.82], in mug 4.94 (diff -2.69 [-3.64, -1.74])
+  -> chosen 5 ms (the scenario default): 10 ms spills (3.0 almonds a pour).
+  policies/pour.pt:      1 ms 9/16, 2 ms 13/16, 5 ms 15/16, 10 ms 13/16; in the
+                         mug 1.12 / 1.94 / 3.06 / 2.81. The policy was trained
+                         by GPS on the 5 ms arm plant (ArmStepModel), so it
+                         is tuned to that step's dynamics: it pours less at
+                         finer steps. It is a reason to keep 5 ms, not a
+                         measure of the physics (the expert's is).
 """
 
 import argparse
