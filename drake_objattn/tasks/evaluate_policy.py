@@ -82,9 +82,11 @@ def _models(policy_path, attention_path, policy=None):
     (`policy`: the already loaded policy file, to reuse)."""
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.executor import file_key
     from drake_objattn.gps.policy_net import load_policy
 
-    key = (policy_path, attention_path)
+    # Workers are kept between calls: a file rewritten at the same path is reloaded.
+    key = (file_key(policy_path), file_key(attention_path))
     if key not in _MODELS:
         policy = policy if policy is not None else load_policy(policy_path)
         if attention_path is None:
@@ -258,6 +260,10 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     bar = tqdm(total=len(jobs), desc="evaluate", unit="rollout", disable=not progress)
     rows = map_jobs(run_rollout_job, jobs, workers=workers, on_done=lambda _: bar.update(1))
     bar.close()
+    from drake_objattn import executor
+
+    failed = executor.failures(rows)  # jobs whose worker died twice: reported, left out
+    rows = [r for r in rows if not isinstance(r, executor.JobFailure)]
     per_mug = {mug: round(float(np.mean([r["success"] for r in rows if r["mug"] == mug])), 4)
                for mug in mugs}
     cells = {mug: success_cell([r for r in rows if r["mug"] == mug]) for mug in mugs}
@@ -275,6 +281,7 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "almonds_in_bottle_mean": round(float(np.mean([r["in_bottle"] for r in rows])), 2),
         "realtime_factor_mean": round(float(np.mean([r["realtime_factor"] for r in rows])), 3),
         "overlay": None if overlay is None or attention is None else str(overlay),
-        "workers": int(workers),
+        **executor.describe(workers),
+        "failed_jobs": failed,
         "rollouts": rows,
     }
