@@ -426,10 +426,6 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
                 hint = (" (run scripts/fetch_foreign_objects.sh)"
                         if obj.mesh.path.startswith("cache:foreign/") else "")
                 fail(f"{key}.mesh.path", f"mesh file not found: {path}{hint}")
-            if obj.mesh.scale <= 0:
-                fail(f"{key}.mesh.scale", f"{obj.mesh.scale!r} must be > 0")
-            if obj.mesh.mass <= 0:
-                fail(f"{key}.mesh.mass", f"{obj.mesh.mass!r} must be > 0")
             if obj.mesh.collision not in ("decomposition", "hull"):
                 fail(f"{key}.mesh.collision", f"{obj.mesh.collision!r} is not decomposition|hull")
             if not 1 <= obj.mesh.max_convex_parts <= 64:
@@ -442,8 +438,6 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
             if obj.role == "target" and pouring and not obj.mesh.container:
                 fail(f"{key}.mesh.container", "a mesh pour target must hold things: set "
                                               "mesh.container: true (or give it another role)")
-        elif obj.mesh is not None:
-            fail(f"{key}.mesh", f"only kind 'mesh' takes a mesh file, not kind {obj.kind!r}")
     _check_region(scenario.clutter.region, "clutter.region", fail)
     textures = ("", "stripes", "checker", "dots", "speckle", "noise")
     if scenario.table.texture not in textures:

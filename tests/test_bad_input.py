@@ -120,7 +120,8 @@ CASES = [
     scene("mesh-rgba-length", mesh("rgba: [1, 0]"), r"objects\[0\]\.mesh\.rgba: .* needs 4"),
     scene("mesh-scale-1e6", mesh("scale: 1e6"),
           r"objects\[0\]\.mesh\.scale: 1000000\.0 must be in \(0, 100\] \(1 for a file in metres"),
-    scene("mesh-scale-zero", mesh("scale: 0"), r"objects\[0\]\.mesh\.scale: 0\.0 must be > 0"),
+    scene("mesh-scale-zero", mesh("scale: 0"),
+          r"objects\[0\]\.mesh\.scale: 0\.0 must be in \(0, 100\]"),
     # Output locations, checked before the work starts.
     Case("record-is-directory", ["simulate", "--duration", "5", "--record", "{tmp}"],
          r"--record .*: is a directory"),

@@ -144,6 +144,7 @@ def test_a_mesh_pour_target_must_be_a_container(tmp_path):
     assert target_container(moved).xy_yaw == [0.7, -0.1, 30.0]
     with pytest.raises(ValueError, match="'mug' is a mesh, not a mug: mug preset 'pink'"):
         condition_scenario(scenario, (0.7, -0.1, 30.0), mug_variant="pink")
-    with pytest.raises(ScenarioError, match=r"objects\[0\]\.mesh: only kind 'mesh'"):
+    with pytest.raises(ScenarioError,
+                       match=r"objects\[0\]\.mesh: a mesh block on kind 'mug' would be ignored"):
         load_scenario(text="objects:\n  - {name: m, kind: mug, variant: brown, "
                            "mesh: {path: x.obj}}\n")
