@@ -5,7 +5,7 @@
 # uniformly over the region, on the plain table (7 presets), in our clutter,
 # among the foreign meshes, and with our mugs loaded as container meshes;
 # the no-vision baseline; the GPS wall time (in each train-policy JSON) and
-X
+# the local controllers' success. About 30-40 minutes on 2 quiet cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
