@@ -235,12 +235,13 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         attention = str(_beside_policy(attention, policy_path))
     else:
         attention = None
-    if workers == 1:
-        _models(str(policy_path), attention, policy)  # loaded once, here; the jobs reuse it
+    # With one worker the models are loaded once, here, and the jobs reuse them.
+    models = _models(str(policy_path), attention, policy) if workers == 1 else None
     if attention is not None:
         from drake_objattn.attention.model import load_attention
 
-        vectors = load_attention(attention).config.num_vectors  # a bad file fails here
+        model = models[1] if models is not None else load_attention(attention)  # fails here
+        vectors = model.config.num_vectors
         if vectors != policy.config.num_vectors:
             raise ValueError(f"attention file {attention} has {vectors} vector(s); the policy "
                              f"{policy_path} was trained on {policy.config.num_vectors}")

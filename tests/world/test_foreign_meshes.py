@@ -3,13 +3,13 @@ scripts/fetch_foreign_objects.sh into the cache): the scene of
 diagrams/pour_foreign_clutter.yaml builds, renders them with their textures,
 and they rest on the table."""
 
-import numpy as np
 import pytest
 
 from drake_objattn.cache_paths import foreign_dir
 from drake_objattn.scenario import load_scenario
 
 from conftest import DIAGRAMS, require_foreign_meshes
+from settling import settle
 
 FOREIGN = ("bottle", "bread", "can", "cereal", "lemon", "milk")
 
@@ -35,13 +35,8 @@ def test_the_fetched_meshes_are_metres_z_up_with_their_licence(foreign):
 
 
 def test_the_foreign_clutter_scene_builds_renders_and_rests(foreign):
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-
     from drake_objattn.diagram import MakeObjAttnDiagram
     from drake_objattn.simulate import render_now
-    from drake_objattn.world.scene import add_world
 
     scenario = load_scenario(filename=DIAGRAMS / "pour_foreign_clutter.yaml")
     station = MakeObjAttnDiagram(scenario)
@@ -54,22 +49,8 @@ def test_the_foreign_clutter_scene_builds_renders_and_rests(foreign):
             assert pixels.std(axis=0).max() > 12, (name, pixels.std(axis=0))
     assert sum(n > 50 for n in seen.values()) >= 4, seen  # most are in the head camera's view
 
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, scenario.plant_time_step)
-    world = add_world(plant, scenario)
-    plant.Finalize()
-    simulator = Simulator(builder.Build())
-    context = plant.GetMyContextFromRoot(simulator.get_context())
-    simulator.AdvanceTo(0.5)
-    inspector = scene_graph.model_inspector()
+    rest, _ = settle(scenario, 0.5)
     for name in FOREIGN:
-        body = world.objects[name].body
-        X_WB = plant.EvalBodyPoseInWorld(context, body)
-        lowest = min(
-            float(X_WB.multiply(np.array([hull.vertex(i) for i in range(hull.num_vertices())]).T)
-                  [2].min())
-            for hull in (inspector.GetShape(g).GetConvexHull()
-                         for g in plant.GetCollisionGeometriesForBody(body)))
-        shift = np.linalg.norm(X_WB.translation() - world.objects[name].X_WO.translation())
-        assert abs(lowest - world.table_top_z) < 0.003, (name, lowest - world.table_top_z)
+        lowest, shift, _ = rest[name]
+        assert abs(lowest) < 0.003, (name, lowest)
         assert shift < 0.005, (name, shift)

@@ -11,6 +11,8 @@ from drake_objattn.simulate import render_now
 from drake_objattn.world.convex_decomposition import DecompositionOptions
 from drake_objattn.world.objects import inspect_user_mesh
 
+from settling import settle
+
 
 def _bare_obj(path, mesh):
     """An OBJ with only v and f lines (no normals), like many downloads."""
@@ -111,36 +113,8 @@ def test_a_texture_that_did_not_load_is_named(cache):
 
 
 def _settle(scenario_text, duration=0.5):
-    """The scene's plant alone, simulated for `duration`: {name: (lowest
-    collision point z, displacement, speed)} of every mesh object."""
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_objattn.world.scene import add_world
-
-    scenario = load_scenario(text=scenario_text)
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, scenario.plant_time_step)
-    world = add_world(plant, scenario)
-    plant.Finalize()
-    simulator = Simulator(builder.Build())
-    context = plant.GetMyContextFromRoot(simulator.get_context())
-    simulator.AdvanceTo(duration)
-    inspector = scene_graph.model_inspector()
-    out = {}
-    for name, placed in world.objects.items():
-        X_WB = plant.EvalBodyPoseInWorld(context, placed.body)
-        lowest = np.inf
-        for geometry in plant.GetCollisionGeometriesForBody(placed.body):
-            hull = inspector.GetShape(geometry).GetConvexHull()
-            p_B = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
-            lowest = min(lowest, float((X_WB.multiply(p_B.T))[2].min()))
-        speed = np.linalg.norm(plant.EvalBodySpatialVelocityInWorld(context, placed.body)
-                               .translational())
-        shift = np.linalg.norm(X_WB.translation() - placed.X_WO.translation())
-        out[name] = (lowest - world.table_top_z, shift, speed)
-    return out, world
+    """settle() of the scenario written as `scenario_text`."""
+    return settle(load_scenario(text=scenario_text), duration)
 
 
 def test_a_concave_mesh_collides_as_convex_parts_and_rests_on_the_table():

@@ -29,21 +29,29 @@ def target_container(scenario):
     return targets[0]
 
 
+def _target_region(scenario, num):
+    """(fixed, low, high): `num` copies of the target's fixed placement (and
+    no region), or None and its region's (x, y, yaw_deg) bounds."""
+    if int(num) != num or num < 1:
+        raise ValueError(f"num={num!r} must be a positive integer")
+    target = target_container(scenario)
+    if target.region is None:
+        return [tuple(target.xy_yaw)] * int(num), None, None
+    return (None, np.asarray(target.region.low, float),
+            np.asarray(target.region.high, float))
+
+
 def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tuple]:
     """`num` target placements (x, y, yaw_deg) over the target's region.
 
     A grid of about sqrt(num) x sqrt(num) cells (more columns along the
     longer side), one uniform draw inside each cell, cells taken in a seeded
-    random order; seed = (scenario.random_seed, seed_offset). Training and
-    evaluation use different offsets, so they get different positions that
-    cover the same region.
+    random order; seed = (scenario.random_seed, seed_offset). GPS trains on
+    them; evaluation draws its own (`heldout_positions`).
     """
-    if int(num) != num or num < 1:
-        raise ValueError(f"num={num!r} must be a positive integer")
-    mug = target_container(scenario)
-    if mug.region is None:
-        return [tuple(mug.xy_yaw)] * int(num)
-    low, high = np.asarray(mug.region.low, float), np.asarray(mug.region.high, float)
+    fixed, low, high = _target_region(scenario, num)
+    if fixed is not None:
+        return fixed
     rng = np.random.default_rng([int(scenario.random_seed), int(seed_offset), 5])
     span = high[:2] - low[:2]
     rows = max(1, int(np.floor(np.sqrt(num * span[0] / max(span[1], 1e-9)))))
@@ -72,12 +80,9 @@ def heldout_positions(scenario, num: int) -> list[tuple]:
     training grid, nothing ties them to its cells: some fall near a training
     position, some between or beyond them (evaluate reports the distance to
     the nearest one)."""
-    if int(num) != num or num < 1:
-        raise ValueError(f"num={num!r} must be a positive integer")
-    mug = target_container(scenario)
-    if mug.region is None:
-        return [tuple(mug.xy_yaw)] * int(num)
-    low, high = np.asarray(mug.region.low, float), np.asarray(mug.region.high, float)
+    fixed, low, high = _target_region(scenario, num)
+    if fixed is not None:
+        return fixed
     rng = np.random.default_rng([int(scenario.random_seed), HELDOUT_STREAM])
     draws = low + rng.uniform(size=(int(num), 3)) * (high - low)
     return [tuple(float(v) for v in row) for row in draws]
