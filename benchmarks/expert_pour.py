@@ -1,6 +1,7 @@
 """Almond counts of the scripted pouring expert (the paper's success check).
 
     python benchmarks/expert_pour.py --json [--positions 12] [--style gps|gps_2_6|demo|all]
+        [--mugs brown,tall_green]
 
 Runs the demonstrator of tasks/pour/expert.py (InverseDynamicsController
 tracking the keyframe spline; no perception, which the expert does not use)
@@ -32,6 +33,9 @@ def main() -> None:
     parser.add_argument("--style", choices=(*styles, "all"), default="gps",
                         help="GPS_POUR (the GPS nominal), GPS_POUR_2_6 (the earlier one), "
                              "DEMO_POUR (the attention demos), or all three")
+    parser.add_argument("--mugs", default="",
+                        help="comma-separated mug presets to pour into (default: the "
+                             "scenario's own target); the expert is told each mug's height")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -47,10 +51,12 @@ def main() -> None:
     scenario = load_scenario(filename=args.scenario_file)
     spots = heldout_positions(scenario, args.positions)
     results = []
-    for name in (styles if args.style == "all" else [args.style]):
+    mugs = [m for m in args.mugs.split(",") if m] or [None]
+    for name, mug_variant in [(s, m) for s in (styles if args.style == "all" else [args.style])
+                              for m in mugs]:
         rows, start = [], time.perf_counter()
         for spot in spots:
-            episode = condition_scenario(scenario, spot)
+            episode = condition_scenario(scenario, spot, mug_variant=mug_variant)
             rig = build_expert_rig(episode, None, pour_style=styles[name])
             simulator = Simulator(rig.diagram)
             simulator.AdvanceTo(EPISODE_S)
@@ -58,7 +64,7 @@ def main() -> None:
             mug = next(p.name for p in episode.objects if p.role == "target")
             rows.append(count_almonds(rig.parts.plant, context, rig.parts.world, mug_name=mug,
                                       almond_radius=episode.held.almond_radius).as_dict())
-        results.append({"style": name, "tilt": styles[name].tilt,
+        results.append({"style": name, "mug": mug_variant, "tilt": styles[name].tilt,
                         "mid_tilts": list(styles[name].mid_tilts), **success_cell(rows),
                         "wall_s": round(time.perf_counter() - start, 1), "rollouts": rows})
     out = {"benchmark": "expert_pour", "scenario": str(args.scenario_file),

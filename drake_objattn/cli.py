@@ -31,6 +31,7 @@ from drake_objattn.errors import (
     check_output_file,
     finite_float,
     int_at_least,
+    scale_list,
 )
 
 
@@ -302,7 +303,7 @@ def cmd_train_policy(args) -> int:
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            conditions=args.conditions, seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
-                           workers=args.workers)
+                           workers=args.workers, mug_scales=args.mug_scales)
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -479,6 +480,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--conditions", type=int_at_least(1, 64), default=8,
                    help="mug positions to train on")
+    p.add_argument("--mug_scales", type=scale_list, default=(1.0,),
+                   help="comma-separated uniform scales of the training mug, given to the "
+                        "conditions in turn (e.g. 0.75,1,1.3: three rim heights)")
     p.add_argument("--iterations", type=int_at_least(1, 1000), default=20)
     p.add_argument("--samples", type=int_at_least(1, 100), default=5,
                    help="rollouts per condition and iteration")

@@ -31,6 +31,17 @@ def finite_float(text: str) -> float:
     return value
 
 
+def scale_list(text: str) -> tuple:
+    """argparse type: comma-separated uniform scales, each in [0.5, 1.5]."""
+    values = []
+    for item in text.split(","):
+        value = finite_float(item.strip())
+        if not 0.5 <= value <= 1.5:
+            raise argparse.ArgumentTypeError(f"scale {value!r} must be in [0.5, 1.5]")
+        values.append(value)
+    return tuple(values)
+
+
 def int_at_least(low: int, high: int | None = None, why: str = ""):
     """argparse type: an integer in [low, high]."""
 

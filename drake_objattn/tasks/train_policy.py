@@ -23,12 +23,13 @@ def state_path(out) -> Path:
 
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
                  config=None, perception=None, progress: bool = True, log=print,
-                 workers: int = 1) -> dict:
+                 workers: int = 1, mug_scales=(1.0,)) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
     `attention=None` trains the no-vision baseline (nu left out). `workers`:
     each iteration's rollouts run through executor.map_jobs (the policy does
-    not depend on it: the noise is drawn in this process, in order)."""
+    not depend on it: the noise is drawn in this process, in order).
+    `mug_scales`: the conditions' mug heights (PourGpsProblem)."""
     import torch
     from tqdm import tqdm
 
@@ -51,7 +52,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         perception = perception or perception_for(attention_model)
     problem = PourGpsProblem(scenario, num_conditions=conditions, perception=perception,
                              attention_model=attention_model, progress=progress,
-                             workers=workers)
+                             workers=workers, mug_scales=mug_scales)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
     net = PolicyNet(PolicyConfig(num_vectors=num_vectors),
                     generator=torch.Generator().manual_seed(seed))

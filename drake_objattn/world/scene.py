@@ -69,6 +69,8 @@ class PlacedObject:
     origin_radius: float = 0.0  # radius of the circle about the object origin
     # A container mesh's cavity (world/container.py), in the object frame.
     cavity: ContainerCavity | None = None
+    # The uniform scale of a procedural object (ObjectPlacement.scale).
+    scale: float = 1.0
 
     def footprint_in_world(self, x: float, y: float, yaw: float) -> tuple[float, float]:
         """World centre of the footprint circle with the object at (x, y, yaw)."""
@@ -210,7 +212,7 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
             name=placement.name, kind=placement.kind, variant=placement.variant,
             role=placement.role, body=body, X_WO=X_WO, radius=footprint[1],
             footprint_centre=tuple(float(v) for v in footprint[0]),
-            origin_radius=origin_radius,
+            origin_radius=origin_radius, scale=float(placement.scale),
             cavity=item.cavity if placement.kind == "mesh" else None)
 
     held_body, mouth_frame, almonds, offsets = _add_held_object(plant, scenario, pr2)

@@ -97,15 +97,20 @@ def nearest_distance_m(spot, positions) -> float | None:
 
 
 def condition_scenario(scenario, xy_yaw_deg, *, mug_variant: str | None = None,
-                       num_almonds: int | None = None):
+                       num_almonds: int | None = None, scale: float | None = None):
     """The scenario with the target fixed at (x, y, yaw_deg) (and, if given,
-    another mug preset, for a mug target, or almond count)."""
+    another mug preset or uniform scale, for a mug target, or almond count)."""
     from drake_objattn.world import shapes
 
     out = copy.deepcopy(scenario)
     mug = target_container(out)
     mug.region = None
     mug.xy_yaw = [float(v) for v in xy_yaw_deg]
+    if scale is not None:
+        if mug.kind != "mug":
+            raise ValueError(f"the target {mug.name!r} is a {mug.kind}, not a mug: only a "
+                             f"procedural mug can be scaled here (a mesh has mesh.scale)")
+        mug.scale = float(scale)
     if mug_variant is not None:
         if mug.kind != "mug":
             raise ValueError(f"the target {mug.name!r} is a {mug.kind}, not a mug: mug preset "

@@ -475,6 +475,7 @@ class PourCondition:
     nominal: Nominal
     cost: PourCost
     nu: np.ndarray  # (T, M, 4); M = 0 for the no-vision policy
+    mug_scale: float = 1.0
 
 
 class PourGpsProblem:
@@ -482,14 +483,17 @@ class PourGpsProblem:
     interface of gps/mdgps.py): x0, initial controllers, samples,
     local dynamics, cost expansions and policy observations.
 
-    `attention_model=None` is the no-vision baseline (nu left out)."""
+    `attention_model=None` is the no-vision baseline (nu left out).
+    `mug_scales`: condition i's mug is the scenario's, scaled uniformly by
+    mug_scales[i % len(mug_scales)] (its rim height with it), so that the
+    policy sees several heights and can read the height from nu's box."""
 
     dX, dU = 14, 7
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
-                 workers: int = 1):
+                 workers: int = 1, mug_scales=(1.0,)):
         from tqdm import tqdm
 
         from drake_objattn.diagram import MakeObjAttnDiagram
@@ -511,8 +515,11 @@ class PourGpsProblem:
         self.conditions: list[PourCondition] = []
         self.stations = []  # each condition's world diagram (no almonds)
         positions = condition_positions(scenario, num_conditions, seed_offset=seed_offset)
+        mug_scales = tuple(float(v) for v in mug_scales) or (1.0,)
         for i, xy_yaw in enumerate(tqdm(positions, desc="conditions", disable=not progress)):
-            cond = condition_scenario(scenario, xy_yaw, num_almonds=0)
+            scale = mug_scales[i % len(mug_scales)]
+            cond = condition_scenario(scenario, xy_yaw, num_almonds=0,
+                                      scale=None if scale == 1.0 else scale)
             station = MakeObjAttnDiagram(cond)  # the world: mug pose, and nu's frame
             plan = plan_for(cond, station.world, pour_style=GPS_POUR)
             nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon, dt=dt)
@@ -522,7 +529,7 @@ class PourGpsProblem:
                             self.T, 0)
                   if attention_model is not None else np.zeros((self.T, 0, 4), np.float32))
             self.stations.append(station)
-            self.conditions.append(PourCondition(i, xy_yaw, cond, nominal, cost, nu))
+            self.conditions.append(PourCondition(i, xy_yaw, cond, nominal, cost, nu, scale))
 
     @property
     def num_conditions(self) -> int:
@@ -618,4 +625,5 @@ class PourGpsProblem:
 
     def describe(self) -> list[dict]:
         return [{"condition": c.index, "mug_xy_yaw": [round(v, 4) for v in c.xy_yaw],
+                 **({} if c.mug_scale == 1.0 else {"mug_scale": c.mug_scale}),
                  "nu_first": c.nu[0].round(3).tolist()} for c in self.conditions]

@@ -3,8 +3,9 @@
 Each almond is classified at the end of a rollout by where its centre is:
 inside the bottle (still held), inside the target's cavity, or anywhere else
 (spilled: on the table, the floor, another object). The target's cavity:
-- a preset mug (kind mug): the cylinder of the mug's inner radius between
-  its floor (less 5 mm) and 1 cm above its rim, in the mug's frame;
+- a preset mug (kind mug, at its `scale`): the cylinder of the mug's inner
+  radius between its floor (less 5 mm) and 1 cm above its rim, in the mug's
+  frame;
 - a container mesh (kind mesh, mesh.container: true): its geometric cavity
   (world/container.py: surrounded by the mesh below the rim, outside the
   solid, same 1 cm over the rim). For the procedural mugs exported as meshes
@@ -40,7 +41,8 @@ def in_target_cavity(target, p_M: np.ndarray) -> np.ndarray:
 
     p_M = np.atleast_2d(np.asarray(p_M, dtype=float))
     if target.kind == "mug":
-        mug = shapes.make_mug(shapes.MUG_PRESETS[target.variant], name=target.name)
+        mug = shapes.scale_object(shapes.make_mug(shapes.MUG_PRESETS[target.variant],
+                                                  name=target.name), target.scale)
         rim = float(mug.visual.bounds[1][2])
         return ((np.hypot(p_M[:, 0], p_M[:, 1]) < mug.inner_radius)
                 & (mug.floor_z - 0.005 < p_M[:, 2]) & (p_M[:, 2] < rim + 0.01))

@@ -237,6 +237,10 @@ def build(
 
 
 
+#: The entries of ProceduralObject.params that are lengths [m] (scale_object scales them).
+LENGTH_PARAMS = ("body_radius", "top_radius", "height", "wall", "base", "inner_radius")
+
+
 def scale_object(obj: ProceduralObject, scale: float) -> ProceduralObject:
     """The same object `scale` times larger (uniformly): mesh, collision
     primitives and frames scale by `scale`, mass by scale^3 (same density)."""
@@ -260,7 +264,8 @@ def scale_object(obj: ProceduralObject, scale: float) -> ProceduralObject:
         collision=[scaled(p) for p in obj.collision],
         mass=obj.mass * s**3,
         frames={k: tuple(v * s for v in xyz) for k, xyz in obj.frames.items()},
-        params={**obj.params, "scale": obj.params.get("scale", 1.0) * s},
+        params={**obj.params, **{k: obj.params[k] * s for k in LENGTH_PARAMS if k in obj.params},
+                "scale": obj.params.get("scale", 1.0) * s},
     )
 
 

@@ -32,3 +32,29 @@ def test_almonds_are_counted_where_they_are():
     count = count_almonds(plant, context, world, mug_name="mug", almond_radius=r)
     assert (count.in_mug, count.spilled) == (3, 4) and not count.success
     np.testing.assert_equal(count.in_bottle, 1)
+
+
+def test_a_scaled_mug_counts_almonds_in_its_own_larger_cavity():
+    """An almond 1.2 cm over brown's rim height, on the axis: out of the
+    preset mug (the cavity ends 1 cm over the rim), in the same mug scaled
+    1.3 (rim 12.35 cm); an almond at 4.5 cm from the axis is out of the
+    preset's 3.5 cm inner radius and in the scaled one's 4.55 cm."""
+    from drake_objattn.tasks.pour.conditions import condition_scenario
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    spot = (0.66, -0.2, 90.0)
+    r = scenario.held.almond_radius
+    counts = {}
+    for scale in (None, 1.3):
+        station = MakeObjAttnDiagram(condition_scenario(scenario, spot, scale=scale))
+        plant, world = station.plant, station.world
+        assert world.objects["mug"].scale == (scale or 1.0)
+        context = plant.CreateDefaultContext()
+        X_WM = world.objects["mug"].X_WO
+        plant.SetFreeBodyPose(context, world.almonds[0],
+                              X_WM @ RigidTransform([0.0, 0.0, 0.095 + 0.012 - r]))
+        plant.SetFreeBodyPose(context, world.almonds[1],
+                              X_WM @ RigidTransform([0.0, 0.045, 0.03 - r]))
+        counts[scale] = count_almonds(plant, context, world, mug_name="mug", almond_radius=r)
+    assert (counts[None].in_mug, counts[None].spilled) == (0, 2)
+    assert (counts[1.3].in_mug, counts[1.3].spilled) == (2, 0)
