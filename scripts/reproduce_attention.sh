@@ -6,23 +6,32 @@
 # Pouring: f(o) is the default context-crop feature (square crops of 1.3x
 # each box, 224 px, through the whole EfficientNet-Lite0: the pooled 1280-d
 # head), and W starts from one example crop of the brown mug, as in the paper
-# (Sec. 3.2), before it is trained on the 10 brown-mug demonstrations on a
-# plain table. Sweeping keeps the stride-16 f(o) it was measured with.
+# (Sec. 3.2), before it is trained on 20 brown-mug demonstrations: 10 on a
+# plain table and 10 among our own clutter (diagrams/pour_clutter_demos.yaml),
+# whose objects are the negatives. Sweeping keeps the stride-16 f(o) it was
+# measured with.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+bash scripts/fetch_foreign_objects.sh
 O=.venv/bin/objattn
 mkdir -p demos attention results
 $O collect-demos --scenario_file diagrams/pour.yaml --num 10 --out demos/pour_brown.hdf5 --quiet --json
+$O collect-demos --scenario_file diagrams/pour_clutter_demos.yaml --num 10 --out demos/pour_clutter_demos.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/pour_distractor.yaml --num 6 --out demos/pour_distractor.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/sweep.yaml --num 10 --features shared:16 --out demos/sweep.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/sweep_citrus.yaml --num 6 --features shared:16 --out demos/sweep_citrus.hdf5 --quiet --json
-# 1. brown mug only (W initialised from the brown mug's crop), then judged on
-#    mugs it never saw: plain table, clutter, and the six unseen mugs in clutter
-$O train-attention --scenario_file diagrams/pour.yaml --init_object mug --demos demos/pour_brown.hdf5 --vectors 1 --names mug --out attention/pour_brown.pt --quiet --json
+# 1. brown mug only (W initialised from the brown mug's crop), on the plain
+#    table and among our own clutter (the hard negatives: apple, purple cup,
+#    procedural clutter; seed 12, which no evaluation uses), then judged on
+#    mugs it never saw: plain table, clutter, the six unseen mugs in clutter,
+#    and among the foreign meshes (which no demonstration shows)
+$O train-attention --scenario_file diagrams/pour.yaml --init_object mug --demos demos/pour_brown.hdf5 demos/pour_clutter_demos.hdf5 --vectors 1 --names mug --out attention/pour_brown.pt --quiet --json
 $O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/eval_mugs.yaml --episodes 50 --quiet --json
 $O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/pour_clutter.yaml --episodes 50 --quiet --json
 $O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/eval_mugs_clutter.yaml --episodes 50 --quiet --json
+$O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/pour_foreign_clutter.yaml --episodes 50 --quiet --json
+$O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/eval_mugs_foreign_clutter.yaml --episodes 50 --quiet --json
 # 2. pink distractor, before and after finetuning on 6 demos that show it
 $O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/pour_distractor.yaml --episodes 50 --quiet --json
 $O train-attention --init attention/pour_brown.pt --demos demos/pour_distractor.hdf5 --out attention/pour_brown_distractor.pt --quiet --json
