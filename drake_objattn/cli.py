@@ -146,6 +146,20 @@ def cmd_pretrain_proposals(args) -> int:
     return 0
 
 
+def cmd_pretrain_rawpixels(args) -> int:
+    from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig, pretrain_raw_pixels
+    from drake_objattn.tasks.evaluate_policy import check_pour_scenario
+
+    scenario = _load(args)
+    check_pour_scenario(scenario)
+    config = RawPretrainConfig(seed=args.seed, num_images=args.num_images, heldout=args.heldout,
+                               epochs=args.epochs, num_threads=args.threads)
+    summary = pretrain_raw_pixels(scenario, config, out=args.out, progress=not args.quiet,
+                                  log=lambda m: print(m, file=sys.stderr))
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
 def cmd_eval_proposals(args) -> int:
     from drake_objattn.perception.eval_proposals import evaluate_proposals
 
@@ -395,6 +409,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_pretrain_proposals)
 
+    from drake_objattn.perception.pretrain_raw_pixels import DEFAULT_WEIGHTS as RAW_WEIGHTS
+    from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig
+
+    raw = RawPretrainConfig()
+    p = sub.add_parser("pretrain-rawpixels",
+                       help="the raw-pixel baseline's conv layers, pretrained to regress the "
+                            "training mug's position from rendered head-camera frames")
+    _add_scenario_args(p)
+    p.add_argument("--out", type=Path, default=RAW_WEIGHTS, help="weights file to write")
+    p.add_argument("--seed", type=int_at_least(0), default=raw.seed, help="the one random seed")
+    p.add_argument("--num_images", type=int_at_least(2, 100000), default=raw.num_images,
+                   help="rendered, labelled frames (the last --heldout are never trained on)")
+    p.add_argument("--heldout", type=int_at_least(1), default=raw.heldout,
+                   help="held-out frames whose regression error [mm] is recorded")
+    p.add_argument("--epochs", type=int_at_least(1, 1000), default=raw.epochs)
+    p.add_argument("--threads", type=int_at_least(1, 64), default=raw.num_threads,
+                   help="torch threads")
+    p.add_argument("--json", action="store_true", help="one-line JSON summary")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_pretrain_rawpixels)
+
     p = sub.add_parser("eval-proposals",
                        help="recall of the proposer (and a depth baseline) on held-out scenes")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS)
@@ -525,6 +560,7 @@ OUTPUTS = {
     "simulate": [("record", "file"), ("save_image", "file")],
     "draw-diagram": [("out", "file")],
     "pretrain-proposals": [("out", "file"), ("data_dir", "dir")],
+    "pretrain-rawpixels": [("out", "file")],
     "show-proposals": [("out", "file")],
     "collect-demos": [("out", "file")],
     "train-attention": [("out", "file")],  # and its checkpoint <out>.checkpoint beside it
@@ -563,6 +599,9 @@ def _interrupted_note(args) -> str:
     if cmd == "pretrain-proposals":
         return (f"the rendered shards and the last epoch's checkpoint in {args.data_dir} (if any) "
                 "are kept; run the same command again to resume")
+    if cmd == "pretrain-rawpixels":
+        return (f"the rendered images (in the cache) and the last epoch's checkpoint "
+                f"{args.out}.checkpoint (if any) are kept; run the same command again to resume")
     if cmd == "collect-demos":
         return f"{args.out} was not written (the demos are written when all are recorded)"
     return "no output was written; run the command again to start over"
@@ -581,6 +620,8 @@ def precheck(args) -> None:
             raise UserError(f"--duration {args.duration:g} must be in [0, {MAX_DURATION:g}] s")
     if cmd == "collect-demos":
         _feature_config(args.features)
+    if cmd == "pretrain-rawpixels" and not args.heldout < args.num_images:
+        raise UserError(f"--heldout {args.heldout} must be below --num_images {args.num_images}")
     if cmd == "train-attention":
         if args.names is not None:
             names = args.names.split(",")
