@@ -305,15 +305,14 @@ def cmd_train_policy(args) -> int:
 
     if args.task != "pour":
         raise UserError(f"--task {args.task!r} is not supported (pour)")
-    if (args.attention is None) != args.no_vision:
-        raise UserError("give --attention FILE, or --no_vision for the "
-                         "baseline without nu")
+    _check_policy_inputs(args)
     from drake_objattn.tasks.evaluate_policy import check_pour_scenario
 
     scenario = _load(args)
     check_pour_scenario(scenario)
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
+                           rawpixels=args.rawpixels,
                            conditions=args.conditions, seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers)
@@ -511,6 +510,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--attention", type=Path, default=None,
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
+    p.add_argument("--rawpixels", type=Path, default=None,
+                   help="the raw-pixel baseline (Levine et al. 2016): this pretrain-rawpixels "
+                        "file's frozen conv feature points in place of nu, a 2x40 network")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--conditions", type=int_at_least(1, 64), default=8,
                    help="mug positions to train on")
@@ -575,7 +577,7 @@ INPUTS = {
     "train-attention": ["demos", "init", "init_crop"],
     "eval-attention": ["attention"],
     "show-attention": ["attention"],
-    "train-policy": ["attention"],
+    "train-policy": ["attention", "rawpixels"],
     "evaluate": ["policy", "attention"],
 }
 
@@ -605,6 +607,17 @@ def _interrupted_note(args) -> str:
     if cmd == "collect-demos":
         return f"{args.out} was not written (the demos are written when all are recorded)"
     return "no output was written; run the command again to start over"
+
+
+def _check_policy_inputs(args) -> None:
+    """train-policy sees exactly one of --attention, --no_vision, --rawpixels."""
+    given = [name for name, on in (("--attention", args.attention is not None),
+                                   ("--no_vision", args.no_vision),
+                                   ("--rawpixels", args.rawpixels is not None)) if on]
+    if len(given) != 1:
+        raise UserError("give --attention FILE, --rawpixels FILE (the raw-pixel baseline) or "
+                        "--no_vision (the baseline without nu)"
+                        + (f", not {' and '.join(given)} together" if given else ""))
 
 
 def precheck(args) -> None:
@@ -640,8 +653,7 @@ def precheck(args) -> None:
     if cmd == "train-policy":
         if args.task != "pour":
             raise UserError(f"--task {args.task!r} is not supported (pour)")
-        if (args.attention is None) != args.no_vision:
-            raise UserError("give --attention FILE, or --no_vision for the baseline without nu")
+        _check_policy_inputs(args)
     if cmd in ("eval-attention", "evaluate") and getattr(args, "targets", None) is not None:
         targets = args.targets.split(",")
         if not all(targets) or len(set(targets)) != len(targets):

@@ -7,6 +7,12 @@ RobotFeatures gives the policy (q, v, tool position, tool velocity). The
 camera and perception run at the camera's rate (10 Hz), TaskAttention and the
 policy at the control rate (20 Hz), each a sample-and-hold system offset just
 after the stage it reads. Trained models are loaded by the caller.
+
+The raw-pixel baseline (a policy with feature_dim > 0) replaces the
+proposer, featurizer and attention with one FeaturePoints system (frozen
+conv layers + spatial softmax, latched on the first frame as nu is):
+
+    head camera -> FeaturePoints -> PolicyMlp (2x40) -> TorqueOutput -> PR2 arm
 """
 
 from __future__ import annotations
@@ -29,6 +35,34 @@ from drake_objattn.systems.torque_output import TorqueOutput
 from drake_objattn.timing import CONTROL_DT
 
 
+def AddFeaturePoints(builder, parts, perception, *, latch: bool = True):
+    """The FeaturePoints system on the head camera at the camera's rate; with
+    an on-demand camera a CameraSampler holds its colour image and, with
+    `latch`, stops rendering once the points are latched."""
+    from pydrake.systems.sensors import RgbdSensor
+
+    from drake_objattn.systems.camera_sampler import CameraSampler
+    from drake_objattn.systems.feature_points import FeaturePoints
+
+    width, height = parts.camera_info.width(), parts.camera_info.height()
+    sampler = None
+    if isinstance(parts.camera, RgbdSensor):
+        sampler = builder.AddNamedSystem("camera_sampler", CameraSampler(
+            width=width, height=height, period=1.0 / parts.scenario_camera_fps))
+        builder.Connect(parts.camera.color_image_output_port(),
+                        sampler.get_rgb_image_input_port())
+        camera = sampler
+    else:
+        camera = parts.camera
+    points = FeaturePoints.AddToBuilder(builder=builder, perception=perception,
+                                        camera_port=camera.color_image_output_port(),
+                                        width=width, height=height, period=camera.period(),
+                                        latch=latch)
+    if sampler is not None and latch:
+        builder.Connect(points.get_latched_output_port(), sampler.get_hold_input_port())
+    return points
+
+
 @dataclasses.dataclass(frozen=True)
 class ClosedLoop:
     station: ObjAttnStation
@@ -42,7 +76,10 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
                           meshcat=None, lazy_perception: bool = True) -> ClosedLoop:
     """The world with perception, attention and policy closing the loop.
     With a no-vision policy (num_vectors = 0) the perception chain is left
-    out and the policy sees only the robot.
+    out and the policy sees only the robot. With a raw-pixel policy
+    (policy.config.feature_dim > 0) `perception` is the
+    systems.perception.RawPixelPerception its file carries and
+    `attention_model` must be None.
 
     `lazy_perception` (default): the camera renders on demand and only its
     colour image, and the camera, proposer and attention stop once nu is
@@ -64,6 +101,13 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
     builder.Connect(features.get_robot_features_output_port(),
                     mlp.get_robot_features_input_port())
     attention = None
+    if policy.config.raw_pixels:
+        if attention_model is not None:
+            raise ValueError("a raw-pixel policy sees feature points, not an attention's nu")
+        points = AddFeaturePoints(builder, parts, perception, latch=True)
+        builder.Connect(points.get_feature_points_output_port(),
+                        mlp.get_feature_points_input_port())
+        builder.ExportOutput(points.get_feature_points_output_port(), "feature_points")
     if policy.config.num_vectors > 0:
         if attention_model is None or attention_model.config.num_vectors != policy.config.num_vectors:
             raise ValueError("the policy needs an attention model with "

@@ -157,3 +157,38 @@ class Perception:
         size = (rgb.shape[1], rgb.shape[0])
         boxes, scores = self.propose(maps, size)
         return ObjectHypotheses(boxes, scores, self.featurize(rgb, boxes, maps), size)
+
+
+class RawPixelPerception:
+    """The raw-pixel baseline's frozen conv layers + spatial softmax
+    (perception/raw_pixels.py), loaded once, offering the one numpy call the
+    FeaturePoints system makes. Built from a weights file
+    (`objattn pretrain-rawpixels`) or from the copy a raw-pixel policy file
+    carries (`from_payload`)."""
+
+    def __init__(self, net, *, num_threads: int = 1):
+        import torch
+
+        self._torch = torch
+        self.net = net.eval()
+        self.num_threads = int(num_threads)
+
+    @classmethod
+    def from_file(cls, path, **kwargs) -> "RawPixelPerception":
+        from drake_objattn.perception.raw_pixels import load_rawpixels
+
+        return cls(load_rawpixels(path), **kwargs)
+
+    @classmethod
+    def from_payload(cls, payload, where: str, **kwargs) -> "RawPixelPerception":
+        from drake_objattn.perception.raw_pixels import rawpixels_from_payload
+
+        return cls(rawpixels_from_payload(payload, where), **kwargs)
+
+    @property
+    def feature_dim(self) -> int:
+        return self.net.config.feature_dim
+
+    def feature_points(self, rgb: np.ndarray) -> np.ndarray:
+        """(feature_dim,) float32 expected (x, y) per point of one (H, W, 3) uint8 frame."""
+        return self.net.points_of_frame(rgb)

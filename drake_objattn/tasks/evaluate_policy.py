@@ -89,12 +89,25 @@ def _models(policy_path, attention_path, policy=None):
     key = (file_key(policy_path), file_key(attention_path))
     if key not in _MODELS:
         policy = policy if policy is not None else load_policy(policy_path)
-        if attention_path is None:
+        if attention_path is None and policy.config.raw_pixels:
+            _MODELS[key] = (policy, None, raw_pixel_perception(policy, policy_path))
+        elif attention_path is None:
             _MODELS[key] = (policy, None, None)
         else:
             attention = load_attention(attention_path)
             _MODELS[key] = (policy, attention, perception_for(attention))
     return _MODELS[key]
+
+
+def raw_pixel_perception(policy, policy_path):
+    """The frozen conv layers a raw-pixel policy file carries (train-policy --rawpixels)."""
+    from drake_objattn.systems.perception import RawPixelPerception
+
+    payload = policy.extra.get("rawpixels")
+    if payload is None:
+        raise ValueError(f"{policy_path}: a raw-pixel policy without its conv layers "
+                         "(extra.rawpixels); retrain it with train-policy --rawpixels")
+    return RawPixelPerception.from_payload(payload, f"{policy_path}: its raw-pixel model")
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959964) -> list[float]:
@@ -224,6 +237,11 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     from drake_objattn.gps.policy_net import load_policy  # torch: after the cheap checks
 
     policy = load_policy(policy_path)
+    if policy.config.raw_pixels and attention is not None:
+        raise ValueError(f"--attention {attention}: {policy_path} is a raw-pixel policy (it sees "
+                         "the feature points of its own conv layers, no nu); leave --attention out")
+    if policy.config.raw_pixels:
+        raw_pixel_perception(policy, policy_path)  # a bad copy fails here, before any rollout
     if policy.config.num_vectors == 0 and attention is not None:
         raise ValueError(f"--attention {attention}: {policy_path} is a no-vision policy (it sees "
                          "no attention box nu); leave --attention out")
@@ -270,7 +288,8 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     cells = {mug: success_cell([r for r in rows if r["mug"] == mug]) for mug in mugs}
     return {
         "benchmark": "evaluate_policy", "policy": str(policy_path),
-        "no_vision": policy.config.num_vectors == 0, "attention": None if attention is None
+        "no_vision": policy.config.num_vectors == 0 and not policy.config.raw_pixels,
+        "raw_pixels": policy.config.raw_pixels, "attention": None if attention is None
         else str(attention), "positions": len(spots),
         "position_seed": [int(scenario.random_seed), HELDOUT_STREAM],
         "nearest_training_mm": _summary([n for n in nearest if n is not None], 1000.0),

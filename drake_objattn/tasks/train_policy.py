@@ -23,10 +23,15 @@ def state_path(out) -> Path:
 
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
                  config=None, perception=None, progress: bool = True, log=print,
-                 workers: int = 1) -> dict:
+                 workers: int = 1, rawpixels=None) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
-    `attention=None` trains the no-vision baseline (nu left out). `workers`:
+    `attention=None` trains the no-vision baseline (nu left out);
+    `rawpixels` (a pretrain-rawpixels weights file, with attention=None) the
+    raw-pixel baseline of Levine et al. 2016: the first frame's 64 feature
+    points of the frozen conv layers in place of nu, a 2x40 network; the
+    conv layers stay frozen during GPS and travel inside the policy file.
+    `workers`:
     each iteration's rollouts run through executor.map_jobs (the policy does
     not depend on it: the noise is drawn in this process, in order)."""
     import torch
@@ -49,16 +54,27 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     attention_model = load_attention(attention) if attention is not None else None
     if attention_model is not None:
         perception = perception or perception_for(attention_model)
+    raw = None
+    if rawpixels is not None:
+        if attention_model is not None:
+            raise ValueError("give an attention file or a raw-pixel model, not both")
+        from drake_objattn.perception.raw_pixels import rawpixel_payload
+        from drake_objattn.systems.perception import RawPixelPerception
+
+        raw = RawPixelPerception.from_file(rawpixels)
     problem = PourGpsProblem(scenario, num_conditions=conditions, perception=perception,
                              attention_model=attention_model, progress=progress,
-                             workers=workers)
+                             workers=workers, rawpixels=raw)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
-    net = PolicyNet(PolicyConfig(num_vectors=num_vectors),
-                    generator=torch.Generator().manual_seed(seed))
+    policy_config = (PolicyConfig(num_vectors=0, hidden=(40, 40), feature_dim=raw.feature_dim)
+                     if raw is not None else PolicyConfig(num_vectors=num_vectors))
+    net = PolicyNet(policy_config, generator=torch.Generator().manual_seed(seed))
     gps = Mdgps(problem, net, config, seed=seed)
     saved = state_path(out)
     meta = {"conditions": problem.describe(), "attention": None if attention is None else str(attention),
             "num_vectors": num_vectors}
+    if raw is not None:
+        meta["rawpixels"] = str(rawpixels)
     if saved.exists():
         state = torch_load(saved, what="GPS state")
         if state.get("meta", {}).get("conditions") != meta["conditions"]:
@@ -88,8 +104,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     errors = policy_mouth_errors(problem, net)
     summary = {
         "out": str(out), "seed": seed, "iterations": gps.iteration,
-        "conditions": meta["conditions"], "no_vision": attention_model is None,
-        "attention": meta["attention"], "config": dataclasses.asdict(config),
+        "conditions": meta["conditions"], "no_vision": attention_model is None and raw is None,
+        "attention": meta["attention"], "rawpixels": meta.get("rawpixels"),
+        "policy": dataclasses.asdict(policy_config), "config": dataclasses.asdict(config),
         "wall_s": round(wall, 1), "setup_s": round(setup_s, 1),
         "sample_s": round(sum(r["seconds"]["sample"] for r in gps.history), 1),
         **executor.describe(workers),
@@ -97,9 +114,13 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         "history": [{k: v for k, v in row.items() if k != "conditions"} for row in gps.history],
         "policy_mouth_error_mm": errors,
     }
-    save_policy(net, out, extra={"gps": {k: summary[k] for k in (
+    extra = {"gps": {k: summary[k] for k in (
         "seed", "iterations", "conditions", "no_vision", "attention", "config", "wall_s",
-        "policy_mouth_error_mm")}, "scenario_seed": int(scenario.random_seed)})
+        "policy_mouth_error_mm")}, "scenario_seed": int(scenario.random_seed)}
+    if raw is not None:  # the frozen conv layers travel with the policy
+        extra["gps"]["rawpixels"] = meta["rawpixels"]
+        extra["rawpixels"] = rawpixel_payload(raw.net)
+    save_policy(net, out, extra=extra)
     return summary
 
 

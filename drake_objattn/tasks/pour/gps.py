@@ -34,6 +34,11 @@ problem it solves, built from Drake:
   the closed loop. `render_nu` along a whole arm motion shows why it is held:
   the forearm and bottle hide the mug for much of the pour and the argmax
   moves to the bottle (benchmarks/nu_occlusion.py).
+* **Raw-pixel feature points** (`render_feature_points`): for the baseline
+  of Levine et al. 2016 the condition's first frame goes through the frozen
+  conv layers + spatial softmax (systems.perception.RawPixelPerception)
+  instead, and its 64 numbers are held over the episode in place of nu, as
+  FeaturePoints(latch=True) does in the closed loop.
 """
 
 from __future__ import annotations
@@ -463,6 +468,23 @@ def render_nu(station, X: np.ndarray, perception, attention_model, *,
     return (nu, frames) if return_frames else nu
 
 
+def render_feature_points(station, X: np.ndarray, rawpixels) -> np.ndarray:
+    """(T, feature_dim) raw-pixel feature points of the head camera's frame
+    with the arm at X[t, :7], one frame per row of X (the GPS problem passes
+    the start state only: the points are latched on the first frame)."""
+    from drake_objattn.simulate import render_now
+
+    context = station.diagram.CreateDefaultContext()
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    arm = station.world.pr2.arm_instance
+    out = np.zeros((len(X), rawpixels.feature_dim), np.float32)
+    for t in range(len(X)):
+        station.plant.SetPositions(plant_context, arm, X[t, :7])
+        rgb, _ = render_now(station, context)
+        out[t] = rawpixels.feature_points(rgb)
+    return out
+
+
 # ---------------------------------------------------------------------------
 # the problem MDGPS solves
 # ---------------------------------------------------------------------------
@@ -474,7 +496,9 @@ class PourCondition:
     scenario: object
     nominal: Nominal
     cost: PourCost
-    nu: np.ndarray  # (T, M, 4); M = 0 for the no-vision policy
+    # (T, M, 4); M = 0 for the no-vision policy; (T, feature_dim) raw-pixel
+    # feature points for the raw-pixel baseline (what the policy sees besides the robot)
+    nu: np.ndarray
 
 
 class PourGpsProblem:
@@ -482,14 +506,16 @@ class PourGpsProblem:
     interface of gps/mdgps.py): x0, initial controllers, samples,
     local dynamics, cost expansions and policy observations.
 
-    `attention_model=None` is the no-vision baseline (nu left out)."""
+    `attention_model=None` is the no-vision baseline (nu left out);
+    `rawpixels` (a systems.perception.RawPixelPerception, with no attention)
+    the raw-pixel baseline: the first frame's feature points in place of nu."""
 
     dX, dU = 14, 7
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
-                 workers: int = 1):
+                 workers: int = 1, rawpixels=None):
         from tqdm import tqdm
 
         from drake_objattn.diagram import MakeObjAttnDiagram
@@ -501,6 +527,8 @@ class PourGpsProblem:
             raise ValueError(f"PourGpsProblem needs a pour scenario, got task {scenario.task!r}")
         if attention_model is not None and perception is None:
             raise ValueError("nu needs the perception pipeline: pass perception")
+        if attention_model is not None and rawpixels is not None:
+            raise ValueError("the policy sees nu or raw-pixel feature points, not both")
         self.T, self.dt = int(horizon), float(dt)
         self.scenario, self.workers = scenario, int(workers)
         self.num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
@@ -518,9 +546,14 @@ class PourGpsProblem:
             nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon, dt=dt)
             cost = PourCost(self.kinematics, nominal, weights, dt=dt)
             # The first frame's nu, held (TaskAttention(latch=True) in the closed loop).
-            nu = (np.repeat(render_nu(station, self.x0[None], perception, attention_model),
-                            self.T, 0)
-                  if attention_model is not None else np.zeros((self.T, 0, 4), np.float32))
+            if attention_model is not None:
+                nu = np.repeat(render_nu(station, self.x0[None], perception, attention_model),
+                               self.T, 0)
+            elif rawpixels is not None:  # the first frame's points, held
+                nu = np.repeat(render_feature_points(station, self.x0[None], rawpixels),
+                               self.T, 0)
+            else:
+                nu = np.zeros((self.T, 0, 4), np.float32)
             self.stations.append(station)
             self.conditions.append(PourCondition(i, xy_yaw, cond, nominal, cost, nu))
 
@@ -610,7 +643,8 @@ class PourGpsProblem:
         return self.conditions[i].cost.evaluate(X, U)
 
     def observations(self, i: int, X: np.ndarray):
-        """(O (T, 20 + 4M), dO/dx (T, 20 + 4M, 14)); nu does not depend on x."""
+        """(O (T, 20 + 4M), dO/dx (T, 20 + 4M, 14)) (4M: feature_dim for the
+        raw-pixel baseline); nu does not depend on x."""
         obs_t, D = robot_features_and_jacobian(self.kinematics, X)
         nu = self.conditions[i].nu.reshape(self.T, -1)
         return (np.hstack([obs_t, nu]),
