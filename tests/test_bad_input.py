@@ -26,6 +26,8 @@ SWEEP = str(ROOT / "diagrams" / "sweep.yaml")
 POLICY = str(ROOT / "policies" / "pour.pt")
 NOVISION = str(ROOT / "policies" / "pour_novision.pt")
 ATT_POUR = str(ROOT / "attention" / "pour_brown.pt")
+RAWPIX = str(ROOT / "models" / "perception" / "rawpixels_brown.pt")
+RAWPOL = str(ROOT / "policies" / "pour_rawpixels.pt")
 ATT_SWEEP = str(ROOT / "attention" / "sweep_orange_dustpan.pt")
 WORKERS = 3  # subprocesses at a time (2 cores; most cases only wait on imports)
 
@@ -298,7 +300,25 @@ CASES = [
     Case("train-policy-task", ["train-policy", "--task", "fly", "--no_vision", "--out", "{tmp}/p.pt"],
          r"--task 'fly' is not supported \(pour\)"),
     Case("train-policy-both", ["train-policy", "--no_vision", "--attention", ATT_POUR, "--out",
-                               "{tmp}/p.pt"], r"give --attention FILE, or --no_vision"),
+                               "{tmp}/p.pt"], r"give --attention FILE, --rawpixels FILE .*or --no_vision"),
+    Case("train-policy-rawpixels-novision", ["train-policy", "--no_vision", "--rawpixels", RAWPIX,
+                                             "--out", "{tmp}/p.pt"],
+         r"not --no_vision and --rawpixels together", check=no_file("p.pt*")),
+    Case("train-policy-rawpixels-attention", ["train-policy", "--attention", ATT_POUR, "--rawpixels",
+                                              RAWPIX, "--out", "{tmp}/p.pt"],
+         r"not --attention and --rawpixels together", check=no_file("p.pt*")),
+    Case("train-policy-rawpixels-missing", ["train-policy", "--rawpixels", "{tmp}/nope.pt", "--out",
+                                            "{tmp}/p.pt"], r"--rawpixels .*nope\.pt: file not found"),
+    Case("train-policy-rawpixels-wrong-kind", ["train-policy", "--rawpixels", POLICY, "--out",
+                                               "{tmp}/p.pt"],
+         r"raw-pixel model file .*pour\.pt is not a drake_objattn\.rawpixels/1 file",
+         check=no_file("p.pt*")),
+    Case("evaluate-rawpixels-attention", ["evaluate", "--policy", RAWPOL, "--attention", ATT_POUR,
+                                          "--mugs", "brown", "--positions", "1"],
+         r"is a raw-pixel policy .*leave --attention out"),
+    Case("pretrain-rawpixels-heldout", ["pretrain-rawpixels", "--num_images", "10", "--heldout", "10",
+                                        "--out", "{tmp}/r.pt"], r"--heldout 10 must be below --num_images 10"),
+    Case("pretrain-rawpixels-out", ["pretrain-rawpixels", "--out", "{tmp}"], r"--out .*is a directory"),
     Case("train-policy-no-almonds", ["train-policy", "--no_vision", "--out", "{tmp}/p.pt",
                                      "--scenario_text", POUR.replace("num_almonds: 8", "num_almonds: 0")],
          r"held\.num_almonds: 0: the pour success check cannot judge", check=no_file("p.pt*")),

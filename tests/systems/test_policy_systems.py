@@ -172,3 +172,51 @@ def test_robot_features_pass_the_state_and_differentiate_the_tool_position():
     np.testing.assert_allclose(out[17:], numeric, atol=1e-7)
     assert np.linalg.norm(out[17:]) > 0.1
     np.testing.assert_allclose(features(q0, 2 * v)[17:], 2 * out[17:], atol=1e-12)  # linear in v
+
+
+def test_raw_pixel_policy_config_obs_width_and_ports():
+    """The raw-pixel baseline's head: 2 x 40 ReLU on (robot 20, feature points 64)."""
+    from drake_objattn.gps.policy_net import observation
+
+    config = PolicyConfig(num_vectors=0, hidden=(40, 40), feature_dim=64)
+    assert config.obs_dim == 84 and config.raw_pixels
+    assert not PolicyConfig(num_vectors=1).raw_pixels
+    net = PolicyNet(config, generator=torch.Generator().manual_seed(0))
+    linears = [m for m in net.mlp if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in linears] == [(84, 40), (40, 40), (40, 7)]
+    points = np.linspace(-1, 1, 64)
+    obs = observation(np.arange(20.0), np.zeros((0, 4)), config, points)
+    np.testing.assert_array_equal(obs[20:], points)
+    with pytest.raises(ValueError, match="64 feature-point numbers, got 63"):
+        observation(np.arange(20.0), np.zeros((0, 4)), config, points[:-1])
+    with pytest.raises(ValueError, match="bad PolicyConfig"):
+        PolicyConfig(num_vectors=1, feature_dim=64)  # nu or feature points, not both
+    mlp = PolicyMlp(policy=net)
+    assert mlp.get_feature_points_input_port().size() == 64
+    assert mlp.get_nu_input_port().size() == 0
+    context = mlp.CreateDefaultContext()
+    mlp.get_robot_features_input_port().FixValue(context, np.arange(20.0))
+    mlp.get_feature_points_input_port().FixValue(context, points)
+    simulator = Simulator(mlp, context)
+    simulator.AdvanceTo(0.01)
+    np.testing.assert_allclose(mlp.get_torque_command_output_port().Eval(context),
+                               net.act(np.arange(20.0), np.zeros((0, 4)), points), rtol=1e-6)
+
+
+def test_shipped_raw_pixel_policy_file():
+    """policies/pour_rawpixels.pt: the 2x40 head on 64 feature points, carrying
+    its frozen conv layers (the same weights as the shipped pretrained file)."""
+    from conftest import ROOT
+
+    from drake_objattn.perception.raw_pixels import load_rawpixels
+    from drake_objattn.tasks.evaluate_policy import raw_pixel_perception
+
+    path = ROOT / "policies" / "pour_rawpixels.pt"
+    policy = load_policy(path)
+    assert policy.config == PolicyConfig(num_vectors=0, hidden=(40, 40), feature_dim=64)
+    carried = raw_pixel_perception(policy, path).net.state_dict()
+    shipped = load_rawpixels(ROOT / "models" / "perception" / "rawpixels_brown.pt").state_dict()
+    for key, value in shipped.items():
+        torch.testing.assert_close(carried[key], value)
+    assert policy.extra["gps"]["iterations"] == 20
+    assert len(policy.extra["gps"]["conditions"]) == 8
