@@ -11,7 +11,8 @@ a rerun does not render again.
 
 Training: RawPixelNet (conv x3 + spatial softmax + a linear layer to (x, y)),
 Adam on the mean squared normalised error, seeded shuffles; a checkpoint
-`<out>.checkpoint` after every epoch, from which the same command resumes.
+`<out>.checkpoint` after every epoch, from which the same command resumes
+(kept when done: a rerun with more --epochs continues the run).
 The last `heldout` images are never trained on: their error in mm is
 recorded in the weights file and the JSON summary.
 """
@@ -131,6 +132,10 @@ def heldout_error_mm(net, images, labels, batch_size: int = 64) -> dict:
             "max": round(float(e.max()), 2)}
 
 
+def _without_epochs(config: dict) -> dict:
+    return {k: v for k, v in config.items() if k != "epochs"}
+
+
 def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, out,
                         progress: bool = True, log=print, data_dir=None) -> dict:
     import torch
@@ -161,11 +166,14 @@ def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, ou
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     shuffle = np.random.default_rng([config.seed, POSITION_STREAM, 1])
     epoch, history = 0, []
-    meta = {"config": dataclasses.asdict(config), "data": data_path.name}
+    # --epochs is left out: a rerun with more (or fewer) epochs continues the same run.
+    meta = {"config": _without_epochs(dataclasses.asdict(config)), "data": data_path.name}
     ckpt = checkpoint_path(out)
     if ckpt.exists():
         state = torch_load(ckpt, what="raw-pixel pretraining checkpoint")
-        if state.get("meta") != meta:
+        saved_meta = dict(state.get("meta", {}))
+        saved_meta["config"] = _without_epochs(saved_meta.get("config", {}))
+        if saved_meta != meta:
             raise ValueError(f"{ckpt}: the checkpoint is for other options; delete it or use "
                              "the same ones")
         net.load_state_dict(state["net"])
@@ -215,5 +223,4 @@ def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, ou
     save_rawpixels(net, out, extra={"pretrain": {k: v for k, v in summary.items()
                                                  if k not in ("out", "data")},
                                     "scenario_seed": int(scenario.random_seed)})
-    ckpt.unlink(missing_ok=True)
     return summary

@@ -104,3 +104,36 @@ def test_shipped_model_regresses_the_brown_mug_on_fresh_renders():
     errors = [1000 * np.linalg.norm(net.position_of_frame(renderer.render(*s)) - s[:2])
               for s in spots]
     assert np.mean(errors) < 25.0, errors
+
+
+def test_pretraining_is_seeded_and_resumes_to_the_same_weights(tmp_path):
+    """Tiny: 12 rendered frames, 4 held out. 1 epoch then a rerun with 2
+    (resumed from the checkpoint) equals 2 epochs straight; the held-out
+    error is recorded in the file."""
+    from drake_objattn.perception.pretrain_raw_pixels import (
+        RawPretrainConfig,
+        checkpoint_path,
+        pretrain_raw_pixels,
+    )
+    from drake_objattn.scenario import load_scenario
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    tiny = dict(num_images=12, heldout=4, batch_size=4, seed=3)
+    logs = []
+    run = dict(progress=False, log=logs.append, data_dir=tmp_path / "data")
+    pretrain_raw_pixels(scenario, RawPretrainConfig(epochs=1, **tiny), out=tmp_path / "a.pt", **run)
+    assert checkpoint_path(tmp_path / "a.pt").exists()
+    resumed = pretrain_raw_pixels(scenario, RawPretrainConfig(epochs=2, **tiny),
+                                  out=tmp_path / "a.pt", **run)
+    assert any("resuming" in m and "after epoch 1" in m for m in logs)
+    straight = pretrain_raw_pixels(scenario, RawPretrainConfig(epochs=2, **tiny),
+                                   out=tmp_path / "b.pt", **run)
+    assert straight["render_s"] < 5.0  # the frames came from the cache
+    assert resumed["history"] == straight["history"]
+    a, b = load_rawpixels(tmp_path / "a.pt"), load_rawpixels(tmp_path / "b.pt")
+    for key, value in a.state_dict().items():
+        torch.testing.assert_close(value, b.state_dict()[key])
+    assert a.extra["pretrain"]["heldout_error_mm"]["n"] == 4
+    with pytest.raises(ValueError, match="checkpoint is for other options"):
+        pretrain_raw_pixels(scenario, RawPretrainConfig(epochs=2, lr=1e-2, **tiny),
+                            out=tmp_path / "a.pt", **run)

@@ -96,7 +96,7 @@ def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position
 
 def test_train_policy_cli_needs_attention_or_no_vision(tmp_path, capsys):
     assert main(["train-policy", "--out", str(tmp_path / "p.pt")]) == 2
-    assert "--attention FILE, or --no_vision" in capsys.readouterr().err
+    assert "--attention FILE, --rawpixels FILE" in capsys.readouterr().err
     assert main(["train-policy", "--task", "sweep", "--no_vision",
                  "--out", str(tmp_path / "p.pt")]) == 2
     assert "not supported" in capsys.readouterr().err
@@ -204,3 +204,33 @@ def test_gps_rollouts_in_workers_give_the_same_policy(trained, tmp_path):
     assert [r["cost"] for r in parallel["history"]] == [r["cost"] for r in summary["history"]]
     a, b = load_policy(out).state_dict(), load_policy(two).state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_raw_pixel_policy_trains_on_the_first_frames_points_and_evaluates(tmp_path, capsys):
+    """train-policy --rawpixels, tiny: the condition's held observation is the
+    shipped conv layers' feature points of its first frame; the policy file
+    carries those layers and `evaluate` runs it closed loop from the file alone."""
+    import numpy as np
+
+    from conftest import ROOT
+    from drake_objattn.gps.policy_net import PolicyConfig
+    from drake_objattn.perception.raw_pixels import load_rawpixels
+    from drake_objattn.world.mug_renderer import MugRenderer
+
+    raw = ROOT / "models" / "perception" / "rawpixels_brown.pt"
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    out = tmp_path / "raw.pt"
+    summary = train_policy(scenario, out=out, rawpixels=raw, conditions=1, config=TINY,
+                           progress=False, log=lambda m: None)
+    assert not summary["no_vision"] and summary["rawpixels"] == str(raw)
+    policy = load_policy(out)
+    assert policy.config == PolicyConfig(num_vectors=0, hidden=(40, 40), feature_dim=64)
+    spot = summary["conditions"][0]["mug_xy_yaw"]
+    renderer = MugRenderer(scenario)  # the same first frame, rendered independently
+    expected = load_rawpixels(raw).points_of_frame(renderer.render(*spot))
+    np.testing.assert_allclose(summary["conditions"][0]["nu_first"], expected, atol=2e-3)
+    assert main(["evaluate", "--policy", str(out), "--mugs", "brown", "--positions", "1",
+                 "--replay_dir", "none", "--quiet", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["raw_pixels"] and not result["no_vision"] and result["attention"] is None
+    assert result["cells"]["brown"]["n"] == 1
