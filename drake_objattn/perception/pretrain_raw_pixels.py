@@ -38,7 +38,7 @@ class RawPretrainConfig:
     seed: int = 0
     num_images: int = 2000
     heldout: int = 200  # the last images, never trained on
-    epochs: int = 8
+    epochs: int = 2  # held-out error 26 mm after 1, 4.2 mm after 2 (the shipped file)
     batch_size: int = 32
     lr: float = 3e-3
     num_threads: int = 1

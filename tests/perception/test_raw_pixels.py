@@ -87,8 +87,9 @@ def test_save_load_round_trip_and_refusals(tmp_path):
 
 def test_shipped_model_regresses_the_brown_mug_on_fresh_renders():
     """Spots the pretraining never drew (another seed stream): the regressed
-    (x, y) must be within 25 mm of the truth on average (the mug's region is
-    170 x 220 mm; predicting its centre errs by ~70 mm)."""
+    (x, y) must be within 12 mm of the truth on average (measured: 5.4 mm;
+    the held-out 200 of the pretraining: 4.2 mm; predicting the region's
+    mean position errs by 77 mm)."""
     from drake_objattn.scenario import load_scenario
     from drake_objattn.world.mug_renderer import MugRenderer
 
@@ -103,7 +104,7 @@ def test_shipped_model_regresses_the_brown_mug_on_fresh_renders():
         np.asarray(region.high) - np.asarray(region.low))
     errors = [1000 * np.linalg.norm(net.position_of_frame(renderer.render(*s)) - s[:2])
               for s in spots]
-    assert np.mean(errors) < 25.0, errors
+    assert np.mean(errors) < 12.0, errors
 
 
 def test_pretraining_is_seeded_and_resumes_to_the_same_weights(tmp_path):
