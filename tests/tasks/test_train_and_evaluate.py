@@ -225,10 +225,12 @@ def test_raw_pixel_policy_trains_on_the_first_frames_points_and_evaluates(tmp_pa
     assert not summary["no_vision"] and summary["rawpixels"] == str(raw)
     policy = load_policy(out)
     assert policy.config == PolicyConfig(num_vectors=0, hidden=(40, 40), feature_dim=64)
-    spot = summary["conditions"][0]["mug_xy_yaw"]
+    from drake_objattn.tasks.pour.conditions import condition_positions
+
+    spot = condition_positions(scenario, 1)[0]  # exact (the summary's is rounded)
     renderer = MugRenderer(scenario)  # the same first frame, rendered independently
     expected = load_rawpixels(raw).points_of_frame(renderer.render(*spot))
-    np.testing.assert_allclose(summary["conditions"][0]["nu_first"], expected, atol=2e-3)
+    np.testing.assert_allclose(summary["conditions"][0]["nu_first"], expected, atol=1e-3)
     assert main(["evaluate", "--policy", str(out), "--mugs", "brown", "--positions", "1",
                  "--replay_dir", "none", "--quiet", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
