@@ -5,6 +5,7 @@
     objattn robot-info --json
     objattn draw-diagram --scenario_file diagrams/pour.yaml --out diagrams/pour.svg
     objattn pretrain-proposals            # reproduces models/perception/region_proposer.pt
+    objattn pretrain-rawpixels            # reproduces models/perception/rawpixels_brown.pt
     objattn eval-proposals --json         # recall@10/30 per family, vs a depth baseline
     objattn show-proposals --scenario_file diagrams/pour_clutter.yaml --out proposals.png
 

@@ -174,13 +174,13 @@ class RawPixelPerception:
         self.num_threads = int(num_threads)
 
     @classmethod
-    def from_file(cls, path, **kwargs) -> "RawPixelPerception":
+    def from_file(cls, path, **kwargs) -> RawPixelPerception:
         from drake_objattn.perception.raw_pixels import load_rawpixels
 
         return cls(load_rawpixels(path), **kwargs)
 
     @classmethod
-    def from_payload(cls, payload, where: str, **kwargs) -> "RawPixelPerception":
+    def from_payload(cls, payload, where: str, **kwargs) -> RawPixelPerception:
         from drake_objattn.perception.raw_pixels import rawpixels_from_payload
 
         return cls(rawpixels_from_payload(payload, where), **kwargs)

@@ -78,7 +78,6 @@ def test_closed_loop_feeds_the_first_frames_points_to_a_raw_pixel_policy(percept
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
     from drake_objattn.diagram import MakeObjAttnDiagram
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
-    from drake_objattn.simulate import render_now
     from drake_objattn.tasks.pour.conditions import condition_scenario
     from drake_objattn.tasks.pour.gps import render_feature_points
 
