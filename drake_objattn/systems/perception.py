@@ -166,24 +166,20 @@ class RawPixelPerception:
     (`objattn pretrain-rawpixels`) or from the copy a raw-pixel policy file
     carries (`from_payload`)."""
 
-    def __init__(self, net, *, num_threads: int = 1):
-        import torch
-
-        self._torch = torch
+    def __init__(self, net):
         self.net = net.eval()
-        self.num_threads = int(num_threads)
 
     @classmethod
-    def from_file(cls, path, **kwargs) -> RawPixelPerception:
+    def from_file(cls, path) -> RawPixelPerception:
         from drake_objattn.perception.raw_pixels import load_rawpixels
 
-        return cls(load_rawpixels(path), **kwargs)
+        return cls(load_rawpixels(path))
 
     @classmethod
-    def from_payload(cls, payload, where: str, **kwargs) -> RawPixelPerception:
+    def from_payload(cls, payload, where: str) -> RawPixelPerception:
         from drake_objattn.perception.raw_pixels import rawpixels_from_payload
 
-        return cls(rawpixels_from_payload(payload, where), **kwargs)
+        return cls(rawpixels_from_payload(payload, where))
 
     @property
     def feature_dim(self) -> int:
