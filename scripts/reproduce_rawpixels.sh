@@ -5,8 +5,9 @@
 # JSON), the policy trained by the same MDGPS as ours (8 conditions, 20
 # iterations; the conv frozen, its 64 feature points of the first frame held
 # in place of nu; GPS wall time in the JSON), and its pour success per mug
-# preset at 16 held-out positions. Measured on 2 shared, busy cores:
-# pretraining ~30 min, GPS ~15-25 min, evaluation ~20 min.
+# preset at 16 held-out positions, and what the conv layers see of each mug
+# (benchmarks/rawpixels_mugs.py). Measured on 2 shared, busy cores:
+# pretraining ~15 min (2 epochs), GPS ~12 min, evaluation ~11 min.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -18,3 +19,4 @@ $O train-policy --task pour --rawpixels models/perception/rawpixels_brown.pt --o
     --plot results/gps_pour_rawpixels.png --quiet --json
 $O evaluate --policy policies/pour_rawpixels.pt --mugs brown,pink,white,blue,black_and_white,tall_green,short_red \
     --positions 16 --workers 2 --replay_dir results/eval_rawpixels --plot results/success_pour_rawpixels.png --quiet --json
+.venv/bin/python benchmarks/rawpixels_mugs.py --json
