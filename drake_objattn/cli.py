@@ -5,6 +5,7 @@
     objattn robot-info --json
     objattn draw-diagram --scenario_file diagrams/pour.yaml --out diagrams/pour.svg
     objattn pretrain-proposals            # reproduces models/perception/region_proposer.pt
+    objattn pretrain-rawpixels            # reproduces models/perception/rawpixels_brown.pt
     objattn eval-proposals --json         # recall@10/30 per family, vs a depth baseline
     objattn show-proposals --scenario_file diagrams/pour_clutter.yaml --out proposals.png
 
@@ -143,6 +144,20 @@ def cmd_pretrain_proposals(args) -> int:
                             num_threads=args.threads)
     summary = pretrain_proposals(config, out=args.out, data_dir=args.data_dir,
                                  progress=not args.quiet)
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_pretrain_rawpixels(args) -> int:
+    from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig, pretrain_raw_pixels
+    from drake_objattn.tasks.evaluate_policy import check_pour_scenario
+
+    scenario = _load(args)
+    check_pour_scenario(scenario)
+    config = RawPretrainConfig(seed=args.seed, num_images=args.num_images, heldout=args.heldout,
+                               epochs=args.epochs, num_threads=args.threads)
+    summary = pretrain_raw_pixels(scenario, config, out=args.out, progress=not args.quiet,
+                                  log=lambda m: print(m, file=sys.stderr))
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -292,15 +307,14 @@ def cmd_train_policy(args) -> int:
 
     if args.task != "pour":
         raise UserError(f"--task {args.task!r} is not supported (pour)")
-    if (args.attention is None) != args.no_vision:
-        raise UserError("give --attention FILE, or --no_vision for the "
-                         "baseline without nu")
+    _check_policy_inputs(args)
     from drake_objattn.tasks.evaluate_policy import check_pour_scenario
 
     scenario = _load(args)
     check_pour_scenario(scenario)
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
+                           rawpixels=args.rawpixels,
                            conditions=args.conditions, seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers, mug_scales=args.mug_scales)
@@ -396,6 +410,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_pretrain_proposals)
 
+    from drake_objattn.perception.pretrain_raw_pixels import DEFAULT_WEIGHTS as RAW_WEIGHTS
+    from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig
+
+    raw = RawPretrainConfig()
+    p = sub.add_parser("pretrain-rawpixels",
+                       help="the raw-pixel baseline's conv layers, pretrained to regress the "
+                            "training mug's position from rendered head-camera frames")
+    _add_scenario_args(p)
+    p.add_argument("--out", type=Path, default=RAW_WEIGHTS, help="weights file to write")
+    p.add_argument("--seed", type=int_at_least(0), default=raw.seed, help="the one random seed")
+    p.add_argument("--num_images", type=int_at_least(2, 100000), default=raw.num_images,
+                   help="rendered, labelled frames (the last --heldout are never trained on)")
+    p.add_argument("--heldout", type=int_at_least(1), default=raw.heldout,
+                   help="held-out frames whose regression error [mm] is recorded")
+    p.add_argument("--epochs", type=int_at_least(1, 1000), default=raw.epochs)
+    p.add_argument("--threads", type=int_at_least(1, 64), default=raw.num_threads,
+                   help="torch threads")
+    p.add_argument("--json", action="store_true", help="one-line JSON summary")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_pretrain_rawpixels)
+
     p = sub.add_parser("eval-proposals",
                        help="recall of the proposer (and a depth baseline) on held-out scenes")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS)
@@ -477,6 +512,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--attention", type=Path, default=None,
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
+    p.add_argument("--rawpixels", type=Path, default=None,
+                   help="the raw-pixel baseline (Levine et al. 2016): this pretrain-rawpixels "
+                        "file's frozen conv feature points in place of nu, a 2x40 network")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--conditions", type=int_at_least(1, 64), default=8,
                    help="mug positions to train on")
@@ -529,6 +567,7 @@ OUTPUTS = {
     "simulate": [("record", "file"), ("save_image", "file")],
     "draw-diagram": [("out", "file")],
     "pretrain-proposals": [("out", "file"), ("data_dir", "dir")],
+    "pretrain-rawpixels": [("out", "file")],
     "show-proposals": [("out", "file")],
     "collect-demos": [("out", "file")],
     "train-attention": [("out", "file")],  # and its checkpoint <out>.checkpoint beside it
@@ -543,7 +582,7 @@ INPUTS = {
     "train-attention": ["demos", "init", "init_crop"],
     "eval-attention": ["attention"],
     "show-attention": ["attention"],
-    "train-policy": ["attention"],
+    "train-policy": ["attention", "rawpixels"],
     "evaluate": ["policy", "attention"],
 }
 
@@ -567,9 +606,23 @@ def _interrupted_note(args) -> str:
     if cmd == "pretrain-proposals":
         return (f"the rendered shards and the last epoch's checkpoint in {args.data_dir} (if any) "
                 "are kept; run the same command again to resume")
+    if cmd == "pretrain-rawpixels":
+        return (f"the rendered images (in the cache) and the last epoch's checkpoint "
+                f"{args.out}.checkpoint (if any) are kept; run the same command again to resume")
     if cmd == "collect-demos":
         return f"{args.out} was not written (the demos are written when all are recorded)"
     return "no output was written; run the command again to start over"
+
+
+def _check_policy_inputs(args) -> None:
+    """train-policy sees exactly one of --attention, --no_vision, --rawpixels."""
+    given = [name for name, on in (("--attention", args.attention is not None),
+                                   ("--no_vision", args.no_vision),
+                                   ("--rawpixels", args.rawpixels is not None)) if on]
+    if len(given) != 1:
+        raise UserError("give --attention FILE, --rawpixels FILE (the raw-pixel baseline) or "
+                        "--no_vision (the baseline without nu)"
+                        + (f", not {' and '.join(given)} together" if given else ""))
 
 
 def precheck(args) -> None:
@@ -585,6 +638,8 @@ def precheck(args) -> None:
             raise UserError(f"--duration {args.duration:g} must be in [0, {MAX_DURATION:g}] s")
     if cmd == "collect-demos":
         _feature_config(args.features)
+    if cmd == "pretrain-rawpixels" and not args.heldout < args.num_images:
+        raise UserError(f"--heldout {args.heldout} must be below --num_images {args.num_images}")
     if cmd == "train-attention":
         if args.names is not None:
             names = args.names.split(",")
@@ -603,8 +658,7 @@ def precheck(args) -> None:
     if cmd == "train-policy":
         if args.task != "pour":
             raise UserError(f"--task {args.task!r} is not supported (pour)")
-        if (args.attention is None) != args.no_vision:
-            raise UserError("give --attention FILE, or --no_vision for the baseline without nu")
+        _check_policy_inputs(args)
     if cmd in ("eval-attention", "evaluate") and getattr(args, "targets", None) is not None:
         targets = args.targets.split(",")
         if not all(targets) or len(set(targets)) != len(targets):
