@@ -29,30 +29,53 @@ def target_container(scenario):
     return targets[0]
 
 
-def _target_region(scenario, num):
-    """(fixed, low, high): `num` copies of the target's fixed placement (and
-    no region), or None and its region's (x, y, yaw_deg) bounds."""
+def _placement(scenario, name):
+    """The placement `name`, or the pour target (see target_container) when None."""
+    if name is None:
+        return target_container(scenario)
+    found = [p for p in scenario.objects if p.name == name]
+    if not found:
+        raise ValueError(f"no object named {name!r} in the scenario "
+                         f"(objects: {[p.name for p in scenario.objects]})")
+    return found[0]
+
+
+def _target_region(scenario, num, name=None):
+    """(fixed, low, high): `num` copies of the placement's fixed pose (and
+    no region), or None and its region's (x, y, yaw_deg) bounds. `name`: the
+    placement (None: the pour target)."""
     if int(num) != num or num < 1:
         raise ValueError(f"num={num!r} must be a positive integer")
-    target = target_container(scenario)
+    target = _placement(scenario, name)
     if target.region is None:
         return [tuple(target.xy_yaw)] * int(num), None, None
     return (None, np.asarray(target.region.low, float),
             np.asarray(target.region.high, float))
 
 
-def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tuple]:
-    """`num` target placements (x, y, yaw_deg) over the target's region.
+def _stream(name) -> tuple:
+    """The extra seed entries of placement `name` (none for the pour target,
+    so its positions are those the shipped policies were trained on)."""
+    if name is None:
+        return ()
+    return (int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little") % (2**31),)
+
+
+def condition_positions(scenario, num: int, *, seed_offset: int = 0, name: str | None = None
+                        ) -> list[tuple]:
+    """`num` placements (x, y, yaw_deg) of the placement `name` (None: the pour
+    target) over its region.
 
     A grid of about sqrt(num) x sqrt(num) cells (more columns along the
     longer side), one uniform draw inside each cell, cells taken in a seeded
-    random order; seed = (scenario.random_seed, seed_offset). GPS trains on
-    them; evaluation draws its own (`heldout_positions`).
+    random order; seed = (scenario.random_seed, seed_offset, 5[, name's
+    stream]). GPS trains on them; evaluation draws its own
+    (`heldout_positions`).
     """
-    fixed, low, high = _target_region(scenario, num)
+    fixed, low, high = _target_region(scenario, num, name)
     if fixed is not None:
         return fixed
-    rng = np.random.default_rng([int(scenario.random_seed), int(seed_offset), 5])
+    rng = np.random.default_rng([int(scenario.random_seed), int(seed_offset), 5, *_stream(name)])
     span = high[:2] - low[:2]
     rows = max(1, int(np.floor(np.sqrt(num * span[0] / max(span[1], 1e-9)))))
     cols = int(np.ceil(num / rows))
@@ -73,19 +96,32 @@ def condition_positions(scenario, num: int, *, seed_offset: int = 0) -> list[tup
 HELDOUT_STREAM = 17
 
 
-def heldout_positions(scenario, num: int) -> list[tuple]:
-    """`num` evaluation placements (x, y, yaw_deg) of the target mug, each
-    drawn independently and uniformly over its whole region (x, y and yaw)
-    from their own seed (scenario.random_seed, HELDOUT_STREAM). Unlike the
-    training grid, nothing ties them to its cells: some fall near a training
-    position, some between or beyond them (evaluate reports the distance to
-    the nearest one)."""
-    fixed, low, high = _target_region(scenario, num)
+def heldout_positions(scenario, num: int, *, name: str | None = None) -> list[tuple]:
+    """`num` evaluation placements (x, y, yaw_deg) of the placement `name`
+    (None: the pour target), each drawn independently and uniformly over its
+    whole region (x, y and yaw) from their own seed (scenario.random_seed,
+    HELDOUT_STREAM[, name's stream]). Unlike the training grid, nothing ties
+    them to its cells: some fall near a training position, some between or
+    beyond them (evaluate reports the distance to the nearest one)."""
+    fixed, low, high = _target_region(scenario, num, name)
     if fixed is not None:
         return fixed
-    rng = np.random.default_rng([int(scenario.random_seed), HELDOUT_STREAM])
+    rng = np.random.default_rng([int(scenario.random_seed), HELDOUT_STREAM, *_stream(name)])
     draws = low + rng.uniform(size=(int(num), 3)) * (high - low)
     return [tuple(float(v) for v in row) for row in draws]
+
+
+def fix_placements(scenario, poses: dict):
+    """A copy of the scenario with each named placement fixed at its (x, y,
+    yaw_deg) in `poses` (its region removed)."""
+    out = copy.deepcopy(scenario)
+    by_name = {p.name: p for p in out.objects}
+    for name, xy_yaw in poses.items():
+        if name not in by_name:
+            raise ValueError(f"no object named {name!r} in the scenario")
+        by_name[name].region = None
+        by_name[name].xy_yaw = [float(v) for v in xy_yaw]
+    return out
 
 
 def nearest_distance_m(spot, positions) -> float | None:

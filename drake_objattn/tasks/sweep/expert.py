@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 
-from drake_objattn.tasks.planning import ExpertPlan, level_tool, solve_arm_ik, spline_through
+from drake_objattn.tasks.planning import ExpertPlan, PlanningError, level_tool, solve_arm_ik, spline_through
 from drake_objattn.timing import EPISODE_S
 from drake_objattn.world.counterbalance import make_counterbalance_plant
 from drake_objattn.world.pr2 import TOOL_FRAME
@@ -14,33 +14,81 @@ from drake_objattn.world.pr2 import TOOL_FRAME
 #: The brush's front edge in the tool frame (x ahead, z below).
 BRUSH_FRONT_X = 0.155
 BRUSH_BOTTOM_Z = -0.0625
+#: Where the push ends: the brush's front edge this far [m] short of the
+#: dustpan's lip, along the push (the orange rolls on into the pan).
+PUSH_END_BEFORE_LIP = -0.05
+#: The brush's bristles this high [m] over the table while pushing: over the
+#: dustpan's floor (4 mm) as it follows the orange past the lip, well below
+#: the orange's centre (34 mm), where the push meets it.
+BRUSH_CLEARANCE = 0.012
+#: The brush's front edge goes down this far [m] behind the orange's centre.
+START_BEHIND = 0.055
+#: The approach passes this high [m] over the push's start.
+VIA_HEIGHT = 0.15
+#: How far the brush turns from square to the push toward square to the pan.
+TURN = 1.0
 
 
-def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0
-               ) -> ExpertPlan:
+#: The push: from the brush down behind the orange to its end, in this many
+#: straight-line segments.
+PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES = 2.7, 4.4, 4
+
+
+def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0, *,
+               push_end_before_lip: float | None = None) -> ExpertPlan:
     """Keyframes: start, brush raised behind the orange, brush down, push to
     the dustpan's opening, lift."""
     plant, pr2 = make_counterbalance_plant(scenario, payload=False)
     tool = pr2.frame(TOOL_FRAME)
     # The dustpan's opening edge faces its +x.
     entry = dustpan_X_WO @ np.array([0.12, 0.0, 0.0])
+    lip = dustpan_X_WO @ np.array([0.09, 0.0, 0.0])
     orange = np.array([orange_xy[0], orange_xy[1]])
     u = entry[:2] - orange
     u /= max(np.linalg.norm(u), 1e-6)
-    yaw = float(np.arctan2(u[1], u[0]))
-    height = table_top - BRUSH_BOTTOM_Z + 0.004
+    # The brush starts square to the push and turns, along it, to face into
+    # the dustpan (its -x) at the end: an oblique brush catches the pan's
+    # side wall at the lip, and square to the pan from the start the arm
+    # cannot reach the near orange positions.
+    axis = -dustpan_X_WO.rotation().matrix()[:2, 0]
+    yaw_push = float(np.arctan2(u[1], u[0]))
+    yaw_pan = yaw_push + float(np.angle(np.exp(1j * (np.arctan2(axis[1], axis[0]) - yaw_push))))
+    height = table_top - BRUSH_BOTTOM_Z + BRUSH_CLEARANCE
 
-    def tool_at(front_xy, z):
-        return np.array([*(front_xy - BRUSH_FRONT_X * u), z])
+    def tool_at(front_xy, z, yaw):
+        return np.array([*(front_xy - BRUSH_FRONT_X * np.array([np.cos(yaw), np.sin(yaw)])), z])
 
-    start = orange - 0.07 * u
-    end = entry[:2] - 0.10 * u
-    R = level_tool(yaw)
-    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06), R, q0, what="sweep approach")
-    q_down = solve_arm_ik(plant, tool, tool_at(start, height), R, q_up, what="sweep start")
-    q_end = solve_arm_ik(plant, tool, tool_at(end, height), R, q_down, what="sweep end")
-    q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06), R, q_end, what="sweep lift")
-    times = np.array([0.0, 2.0, 2.7, 4.4, EPISODE_S])
-    knots = np.array([q0, q_up, q_down, q_end, q_lift])
+    start = orange - START_BEHIND * u
+    d = PUSH_END_BEFORE_LIP if push_end_before_lip is None else float(push_end_before_lip)
+    end = lip[:2] - d * u
+    R = level_tool(yaw_push)
+    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R, q0,
+                        what="sweep approach")
+    # High over the start first: a joint-space spline from q0 straight to
+    # the low approach can swing the forearm through the table.
+    # (Lower when the arm cannot reach that high there.)
+    for via in (VIA_HEIGHT, 0.5 * (VIA_HEIGHT + 0.06), 0.06):
+        try:
+            q_via = solve_arm_ik(plant, tool, tool_at(start, height + via, yaw_push), R, q_up,
+                                 what="sweep via")
+            break
+        except PlanningError:
+            continue
+    q_down = solve_arm_ik(plant, tool, tool_at(start, height, yaw_push), R, q_up,
+                          what="sweep start")
+    # The push is a straight line: IK keyframes along it (a joint-space
+    # spline between its two ends alone bows the brush off the line).
+    push = [q_down]
+    for s in np.linspace(0.0, 1.0, PUSH_KEYFRAMES + 1)[1:]:
+        yaw = yaw_push + TURN * s * (yaw_pan - yaw_push)
+        push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),
+                                 level_tool(yaw), push[-1], what="sweep push"))
+    q_end = push[-1]
+    yaw = yaw_push + TURN * (yaw_pan - yaw_push)
+    q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06, yaw), level_tool(yaw), q_end,
+                          what="sweep lift")
+    push_times = np.linspace(PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES + 1)
+    times = np.array([0.0, 1.2, 2.0, *push_times, EPISODE_S])
+    knots = np.array([q0, q_via, q_up, *push, q_lift])
     return ExpertPlan(times, knots, spline_through(times, knots),
                       {"push_start": start, "push_end": end, "direction": u})

@@ -1,0 +1,67 @@
+"""Physical success of the scripted sweeping expert (the foundation of the
+sweep policy: its keyframes are the GPS nominal's).
+
+    python benchmarks/expert_sweep.py --positions 16 --json
+
+Runs the demonstrator of tasks/sweep/expert.py (InverseDynamicsController
+tracking the keyframe spline; no perception) for the 5 s horizon in the full
+world: the brush held in the gripper, the orange a free body rolling under
+real contact, the dustpan free on the table; the orange and the dustpan at
+the evaluation's held-out layouts (tasks/sweep/conditions.heldout_poses).
+Success (tasks/sweep/success.py): the orange's centre ends inside the
+dustpan's footprint, behind its lip. Prints k/n with the Wilson interval.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "sweep.yaml")
+    parser.add_argument("--positions", type=int, default=16)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+
+    from pydrake.systems.analysis import Simulator
+
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.collect_demos import build_expert_rig
+    from drake_objattn.tasks.evaluate_policy import wilson_interval
+    from drake_objattn.tasks.planning import PlanningError
+    from drake_objattn.tasks.sweep.conditions import flat_pose, heldout_poses, sweep_scenario
+    from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+    from drake_objattn.timing import EPISODE_S
+
+    scenario = load_scenario(filename=args.scenario_file)
+    fruit, pan = sweep_objects(scenario)
+    rows, start = [], time.perf_counter()
+    for k, poses in enumerate(heldout_poses(scenario, args.positions)):
+        episode = sweep_scenario(scenario, poses)
+        layout = [round(v, 4) for v in flat_pose(poses, scenario)]
+        try:
+            rig = build_expert_rig(episode, None)
+        except PlanningError as e:  # out of the arm's reach: a failure of the expert
+            rows.append({"position": k, "layout": layout, "success": False,
+                         "unreachable": str(e)})
+            continue
+        simulator = Simulator(rig.diagram)
+        simulator.AdvanceTo(EPISODE_S)
+        context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
+        out = sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit, dustpan=pan)
+        rows.append({"position": k, "layout": layout, **out.as_dict()})
+    k = sum(r["success"] for r in rows)
+    result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
+              "positions": len(rows), "horizon_s": EPISODE_S,
+              "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},
+              "wall_s": round(time.perf_counter() - start, 1), "rollouts": rows}
+    print(json.dumps(result, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()

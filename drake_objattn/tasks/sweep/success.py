@@ -1,0 +1,89 @@
+"""The sweep's physical success check: the orange ends in the dustpan.
+
+At the end of a rollout the fruit's centre (its body origin is the base
+centre; the centre is half its height above) is expressed in the dustpan's
+frame (world/families/tools.py make_dustpan: origin at the floor's centre,
+the open front edge, its lip, on +x at depth/2, the back wall at -depth/2,
+the side walls at +-width/2). Success: the centre lies over the floor's
+footprint, behind the lip (x < depth/2), inside the walls (|y| < width/2 -
+wall, x > -depth/2 + wall) and not above the pan's back wall (the fruit rests
+on the floor or a wall, not flying or carried on the brush).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+#: The dustpan's wall thickness (make_dustpan's default; the shape exposes
+#: width and depth but not the wall).
+DUSTPAN_WALL = 0.004
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepOutcome:
+    """Where the fruit's centre ended, in the dustpan frame [m]."""
+
+    fruit_in_pan: np.ndarray  # (3,) centre in the dustpan frame
+    behind_lip_m: float  # depth/2 - x: > 0 once past the lip
+    inside: bool
+
+    @property
+    def success(self) -> bool:
+        return bool(self.inside)
+
+    def as_dict(self) -> dict:
+        return {"success": self.success, "fruit_in_pan_m": np.round(self.fruit_in_pan, 4).tolist(),
+                "behind_lip_m": round(float(self.behind_lip_m), 4)}
+
+
+def dustpan_params(world, name: str) -> dict:
+    """width, depth, back_height of the dustpan `name` (as built)."""
+    from drake_objattn.world import shapes
+
+    obj = world.objects[name]
+    if obj.kind != "dustpan":
+        raise ValueError(f"object {name!r} is a {obj.kind}, not a dustpan")
+    return dict(shapes.make_dustpan(name=name).params)
+
+
+def fruit_centre_offset(world, name: str) -> float:
+    """Height [m] of the fruit's centre above its body origin (the base)."""
+    from drake_objattn.world import shapes
+
+    obj = world.objects[name]
+    fruit = shapes.make_fruit(obj.variant, np.random.default_rng(0), name=name)
+    lo, hi = fruit.visual.bounds
+    return float(0.5 * (lo[2] + hi[2]))
+
+
+def in_dustpan(p_D: np.ndarray, params: dict, *, wall: float = DUSTPAN_WALL,
+               fruit_radius: float = 0.0) -> bool:
+    """Is the point p_D (dustpan frame) inside the pan (see the module docstring)?"""
+    x, y, z = (float(v) for v in p_D)
+    depth, width = float(params["depth"]), float(params["width"])
+    return bool(-depth / 2 + wall < x < depth / 2 and abs(y) < width / 2 - wall
+                and -0.01 < z < float(params["back_height"]) + fruit_radius)
+
+
+def sweep_outcome(plant, plant_context, world, *, fruit: str, dustpan: str) -> SweepOutcome:
+    """Judges the fruit `fruit` against the dustpan `dustpan` in this context."""
+    params = dustpan_params(world, dustpan)
+    X_WD = plant.EvalBodyPoseInWorld(plant_context, world.objects[dustpan].body)
+    X_WF = plant.EvalBodyPoseInWorld(plant_context, world.objects[fruit].body)
+    lift = fruit_centre_offset(world, fruit)
+    p_W = X_WF.multiply(np.array([0.0, 0.0, lift]))
+    p_D = X_WD.inverse().multiply(p_W)
+    return SweepOutcome(fruit_in_pan=np.asarray(p_D), behind_lip_m=params["depth"] / 2 - p_D[0],
+                        inside=in_dustpan(p_D, params, fruit_radius=lift))
+
+
+def sweep_objects(scenario) -> tuple[str, str]:
+    """(fruit name, dustpan name) of a sweep scenario (ValueError naming the problem)."""
+    fruits = [p.name for p in scenario.objects if p.role == "target" and p.kind == "fruit"]
+    pans = [p.name for p in scenario.objects if p.role == "target" and p.kind == "dustpan"]
+    if len(fruits) != 1 or len(pans) != 1:
+        raise ValueError(f"a sweep scenario needs exactly one fruit and one dustpan with role "
+                         f"target, found fruits {fruits} and dustpans {pans}")
+    return fruits[0], pans[0]
