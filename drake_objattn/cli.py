@@ -285,19 +285,30 @@ def cmd_show_attention(args) -> int:
     return 0
 
 
+def _task_scenario_default(args):
+    """--task sweep without --scenario_file/--scenario_text: the shipped sweep.yaml."""
+    from drake_objattn.resources import scenario_path
+
+    if (getattr(args, "task", "pour") != "pour" and args.scenario_text is None
+            and Path(args.scenario_file) == scenario_path("pour")):
+        args.scenario_file = scenario_path(args.task)
+    return args
+
+
 def cmd_train_policy(args) -> int:
     from drake_objattn.gps.mdgps import MdgpsConfig
     from drake_objattn.tasks.train_policy import train_policy
 
-    if args.task != "pour":
-        raise UserError(f"--task {args.task!r} is not supported (pour)")
     if (args.attention is None) != args.no_vision:
         raise UserError("give --attention FILE, or --no_vision for the "
                          "baseline without nu")
-    from drake_objattn.tasks.evaluate_policy import check_pour_scenario
+    from drake_objattn.tasks.evaluate_policy import check_task_scenario
 
-    scenario = _load(args)
-    check_pour_scenario(scenario)
+    scenario = _load(_task_scenario_default(args))
+    if scenario.task != args.task:
+        raise UserError(f"--task {args.task}: the scenario is a {scenario.task} scenario "
+                        f"(task: {scenario.task!r}); give a {args.task} --scenario_file")
+    check_task_scenario(scenario)
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            conditions=args.conditions, seed=args.seed, config=config,
@@ -472,7 +483,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_show_attention)
     p = sub.add_parser("train-policy", help="guided policy search (MDGPS) for the torque policy")
     _add_scenario_args(p)
-    p.add_argument("--task", default="pour")
+    p.add_argument("--task", default="pour",
+                   help="pour or sweep (sweep: default --scenario_file diagrams/sweep.yaml)")
     p.add_argument("--attention", type=Path, default=None,
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
@@ -597,8 +609,10 @@ def precheck(args) -> None:
         if wanted > args.vectors:
             raise UserError(f"{wanted} init crops/objects for --vectors {args.vectors}")
     if cmd == "train-policy":
-        if args.task != "pour":
-            raise UserError(f"--task {args.task!r} is not supported (pour)")
+        from drake_objattn.tasks.train_policy import PROBLEMS
+
+        if args.task not in PROBLEMS:
+            raise UserError(f"--task {args.task!r} is not supported ({', '.join(PROBLEMS)})")
         if (args.attention is None) != args.no_vision:
             raise UserError("give --attention FILE, or --no_vision for the baseline without nu")
     if cmd in ("eval-attention", "evaluate") and getattr(args, "targets", None) is not None:

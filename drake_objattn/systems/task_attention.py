@@ -40,12 +40,23 @@ class TaskAttention(LeafSystem):
     ``hypotheses_held=True`` says that its input is latched too (the
     closed loop's ObjectFeaturizer(latch=True)): after nu is latched the
     update is skipped, since the probabilities could not change either.
+
+    ``hold_below`` (the sweep's setting, with ``latch=False``): nu follows
+    the frames (the orange rolls), but a vector whose argmax probability
+    falls below ``hold_below`` keeps its last box from a frame where it was
+    at least that (the object is hidden, by the arm or the brush, and the
+    argmax has moved to whatever is left): `hold_confident`. Its probability
+    entry is the current frame's.
     """
 
     def __init__(self, *, model, width: int, height: int, period: float,
                  offset: float = 3e-3, soft: bool = False, latch: bool = False,
-                 hypotheses_held: bool = False):
+                 hypotheses_held: bool = False, hold_below: float | None = None):
         super().__init__()
+        if hold_below is not None and (latch or not 0.0 < hold_below < 1.0):
+            raise ValueError(f"hold_below={hold_below!r} needs latch=False and a probability "
+                             "in (0, 1)")
+        self._hold_below = None if hold_below is None else float(hold_below)
         self._hypotheses_held = bool(hypotheses_held)
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")
@@ -58,6 +69,8 @@ class TaskAttention(LeafSystem):
             "object_hypotheses", AbstractValue.Make(ObjectHypotheses.empty(self._size)))
         self._nu_state = self.DeclareDiscreteState(5 * self._m)
         self._latched_state = self.DeclareDiscreteState(1)  # 1 once nu is latched
+        # hold_below: per vector, 1 once it had a confident box.
+        self._confident_state = self.DeclareDiscreteState(max(self._m, 1))
         self._probs_state = self.DeclareAbstractState(
             AbstractValue.Make(np.zeros((self._m, 0), np.float32)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
@@ -102,11 +115,34 @@ class TaskAttention(LeafSystem):
             return  # nu is held, and so are the hypotheses (and thus probabilities)
         hypotheses = self._hypotheses_port.Eval(context)
         nu, probs = self.attend(hypotheses)
+        if self._hold_below is not None:
+            confident = context.get_discrete_state(self._confident_state).get_value()[:self._m]
+            previous = context.get_discrete_state(self._nu_state).get_value().reshape(self._m, 5)
+            nu, confident = hold_confident(previous, confident > 0.5, nu, self._hold_below,
+                                           has_hypotheses=len(hypotheses) > 0)
+            state.get_mutable_discrete_state(self._confident_state).SetFromVector(
+                np.concatenate([confident.astype(float), np.zeros(max(self._m, 1) - self._m)]))
         if not (self._latch and latched):
             state.get_mutable_discrete_state(self._nu_state).SetFromVector(nu.reshape(-1))
             if self._latch and len(hypotheses):
                 state.get_mutable_discrete_state(self._latched_state).SetAtIndex(0, 1.0)
         state.get_mutable_abstract_state(self._probs_state).set_value(probs)
+
+
+def hold_confident(previous, had_confident, nu, hold_below: float, *,
+                   has_hypotheses: bool = True):
+    """(nu (M, 5), confident (M,) bools) after one frame of the hold rule:
+    vector j takes this frame's box when its probability is >= `hold_below`
+    (or it never had a confident one), else keeps `previous[j]`'s box with
+    this frame's probability. A frame without hypotheses holds every vector
+    that had a box."""
+    previous = np.asarray(previous, np.float32).reshape(-1, 5)
+    nu = np.array(nu, np.float32, copy=True).reshape(-1, 5)
+    had = np.asarray(had_confident, bool).reshape(-1)
+    good = (nu[:, 4] >= hold_below) & bool(has_hypotheses)
+    hold = ~good & had
+    nu[hold, :4] = previous[hold, :4]
+    return nu, had | good
 
 
 def nu_from_vector(vector, num_vectors: int) -> np.ndarray:

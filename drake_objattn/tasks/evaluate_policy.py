@@ -177,6 +177,26 @@ def check_pour_scenario(scenario) -> None:
                          "needs >= 1")
 
 
+def check_sweep_scenario(scenario) -> None:
+    """A scenario the sweep success check can judge (ValueError naming the key)."""
+    from drake_objattn.tasks.sweep.success import sweep_objects
+
+    if scenario.task != "sweep":
+        raise ValueError(f"task: {scenario.task!r}: the sweep success check needs task sweep")
+    if scenario.held.kind != "sweeper":
+        raise ValueError(f"held.kind: {scenario.held.kind!r}: the sweep pushes the orange with "
+                         "the held brush; needs held.kind sweeper")
+    sweep_objects(scenario)  # one fruit and one dustpan, role target
+
+
+def check_task_scenario(scenario) -> None:
+    """check_pour_scenario or check_sweep_scenario, by the scenario's task."""
+    if scenario.task == "sweep":
+        check_sweep_scenario(scenario)
+    else:
+        check_pour_scenario(scenario)
+
+
 def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1) -> dict:

@@ -1,4 +1,8 @@
-"""`objattn train-policy`: MDGPS for the pour policy, resumable and seeded.
+"""`objattn train-policy`: MDGPS for the pour or sweep policy, resumable and seeded.
+
+The task's GPS problem comes from PROBLEMS (pour: tasks/pour/gps.py,
+sweep: tasks/sweep/gps.py); the policy file records the task
+(extra["task"]) so that evaluate knows what it is judging.
 
 The run's state (network, local controllers, step sizes, data set, random
 generators) is written atomically after every iteration next to the output
@@ -14,6 +18,24 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+
+def gps_problem_class(task: str):
+    """The GPS problem class of a task (ValueError naming the supported ones)."""
+    if task == "pour":
+        from drake_objattn.tasks.pour.gps import PourGpsProblem
+
+        return PourGpsProblem
+    if task == "sweep":
+        from drake_objattn.tasks.sweep.gps import SweepGpsProblem
+
+        return SweepGpsProblem
+    raise ValueError(f"train-policy supports --task {' or '.join(PROBLEMS)}, the scenario is "
+                     f"{task!r}")
+
+
+#: Tasks with a GPS problem.
+PROBLEMS = ("pour", "sweep")
 
 
 def state_path(out) -> Path:
@@ -37,11 +59,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, save_policy
-    from drake_objattn.tasks.pour.gps import PourGpsProblem
     from drake_objattn.torch_io import save_payload, torch_load
 
-    if scenario.task != "pour":
-        raise ValueError(f"train-policy supports --task pour, the scenario is {scenario.task!r}")
+    problem_class = gps_problem_class(scenario.task)
     config = config or MdgpsConfig()
     seed = int(scenario.random_seed if seed is None else seed)
     torch.set_num_threads(1)  # measured faster than 2 for these small batches
@@ -49,7 +69,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     attention_model = load_attention(attention) if attention is not None else None
     if attention_model is not None:
         perception = perception or perception_for(attention_model)
-    problem = PourGpsProblem(scenario, num_conditions=conditions, perception=perception,
+    problem = problem_class(scenario, num_conditions=conditions, perception=perception,
                              attention_model=attention_model, progress=progress,
                              workers=workers)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
@@ -94,19 +114,22 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         "sample_s": round(sum(r["seconds"]["sample"] for r in gps.history), 1),
         **executor.describe(workers),
         "kto_seconds_max": round(max(c.nominal.solve_seconds for c in problem.conditions), 4),
+        "task": scenario.task,
         "history": [{k: v for k, v in row.items() if k != "conditions"} for row in gps.history],
         "policy_mouth_error_mm": errors,
     }
     save_policy(net, out, extra={"gps": {k: summary[k] for k in (
         "seed", "iterations", "conditions", "no_vision", "attention", "config", "wall_s",
-        "policy_mouth_error_mm")}, "scenario_seed": int(scenario.random_seed)})
+        "policy_mouth_error_mm")}, "scenario_seed": int(scenario.random_seed),
+        "task": scenario.task})
     return summary
 
 
 def policy_mouth_errors(problem, net) -> dict:
     """The noise-free policy on the arm-only plant, per condition: the
     bottle mouth's distance [mm] from its planned pour point at the end of
-    the tilt (3.4 s) and at the end (5 s)."""
+    the tilt (3.4 s) and at the end (5 s) (the sweep: the brush's front edge
+    from its planned path, mid-push and at the end)."""
     rows = []
     for i, cond in enumerate(problem.conditions):
         X, _ = problem.sample_policy(i, net.act_on_observation)

@@ -152,7 +152,9 @@ class ArmKinematics:
         from drake_objattn.world.pr2 import TOOL_FRAME
 
         self.plant, pr2 = make_counterbalance_plant(scenario, payload=False)
-        self.mouth = self.plant.GetFrameByName("bottle_mouth")
+        # (None for the brush: tasks/sweep/gps.py's BrushKinematics has its own point.)
+        self.mouth = (self.plant.GetFrameByName("bottle_mouth")
+                      if self.plant.HasFrameNamed("bottle_mouth") else None)
         self.tool = pr2.frame(TOOL_FRAME)
         self._context = self.plant.CreateDefaultContext()
         self._wrt = JacobianWrtVariable.kV

@@ -1,0 +1,220 @@
+"""Guided policy search for sweeping: the Drake side of MDGPS for the sweep.
+
+The same problem as the pour's (tasks/pour/gps.py, PourGpsProblem, whose
+sampling, linearisation and observation machinery this reuses), with:
+
+* **Conditions** (`tasks/sweep/conditions.condition_poses`): the orange and
+  the dustpan each on its own jittered grid over its region, paired; a
+  layout the expert cannot reach is replaced by the next grid's.
+* **Nominal**: KinematicTrajectoryOptimization through the sweep expert's
+  keyframes (tasks/sweep/expert.py: via, approach, brush down behind the
+  orange, a straight push past the dustpan's lip, lift) planned from the
+  privileged orange and dustpan poses, torques by inverse dynamics on the
+  arm model.
+* **Cost** (`SweepCost` = PourCost on `BrushKinematics`): the brush's front
+  edge p_b(q) against the nominal's front-edge path (which is planned
+  relative to the orange and the dustpan), the brush's heading (tool x)
+  against the nominal's, joint-space terms and torque; the push weights
+  from the push's start (PUSH_START_S).
+* **Samples**: the arm-only plant, as for the pour. The orange (0.19 kg,
+  rolling) is not in the GPS loop: it is light against the arm and its
+  push is what the nominal encodes; the evaluation's diagram has it under
+  real contact (tasks/evaluate_policy.py, tasks/sweep/success.py).
+* **nu** (`expert_nu`): the orange rolls, so nu follows the frames. Along
+  each condition it is what the head camera sees along the expert's own
+  full-contact rollout of that condition (the orange and dustpan pushed by
+  the real brush): RegionProposer and ObjectFeaturizer at the camera's
+  rate, the frozen attention at every control step, with the same hold rule
+  as the closed loop's TaskAttention(hold_below=HOLD_BELOW)
+  (systems/task_attention.hold_confident): a vector whose argmax
+  probability drops below HOLD_BELOW (its object hidden by the arm or the
+  brush) keeps its last confident box.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drake_objattn.tasks.pour.gps import (
+    ArmKinematics,
+    PourCondition,
+    PourCost,
+    PourCostWeights,
+    PourGpsProblem,
+    _skew,
+    nominal_trajectory,
+)
+from drake_objattn.timing import CONTROL_DT, HORIZON
+
+#: TaskAttention's hold threshold for the sweep (benchmarks/nu_tracking.py
+#: measures what it costs and saves).
+HOLD_BELOW = 0.5
+
+
+def sweep_cost_weights() -> PourCostWeights:
+    """PourCostWeights for the push: the front edge tracked hard from the
+    push's start, no penalty on moving then (the push moves)."""
+    from drake_objattn.tasks.sweep.expert import PUSH_START_S
+
+    return PourCostWeights(mouth_approach=300.0, mouth_pour=3000.0, axis_approach=30.0,
+                           axis_pour=300.0, velocity_pour=0.0, pour_start=PUSH_START_S)
+
+
+class BrushKinematics(ArmKinematics):
+    """ArmKinematics whose 'mouth' is the brush's front edge (the centre of
+    the bristles' front bottom edge) and whose 'axis' is the brush's heading
+    (the tool's x: the push direction)."""
+
+    def __init__(self, scenario):
+        from drake_objattn.tasks.sweep.expert import BRUSH_BOTTOM_Z, BRUSH_FRONT_X
+
+        if scenario.held.kind != "sweeper":
+            raise ValueError(f"held.kind: {scenario.held.kind!r}: the sweep needs held.kind sweeper")
+        super().__init__(scenario)
+        self.p_TB = np.array([BRUSH_FRONT_X, 0.0, BRUSH_BOTTOM_Z])
+
+    def mouth_and_axis(self, q):
+        """(p_b (3,), a (3,), J_p (3, 7), J_a (3, 7)): the front edge, the
+        heading and their Jacobians in q."""
+        plant, ctx, world = self.plant, self._context, self.plant.world_frame()
+        plant.SetPositions(ctx, q)
+        X = self.tool.CalcPoseInWorld(ctx)
+        J = plant.CalcJacobianSpatialVelocity(ctx, self._wrt, self.tool, self.p_TB, world, world)
+        a = X.rotation().matrix()[:, 0]
+        return X.multiply(self.p_TB), a, J[3:], -_skew(a) @ J[:3]
+
+
+@dataclasses.dataclass
+class NuTrace:
+    """Along one full-contact expert rollout: nu with and without the hold,
+    the argmax probabilities and the ground-truth boxes (normalised xyxy,
+    NaN when fewer than 20 pixels are visible), per control step."""
+
+    nu: np.ndarray  # (T, M, 4) with the hold (what the policy is trained on)
+    nu_raw: np.ndarray  # (T, M, 4) the per-frame argmax
+    prob: np.ndarray  # (T, M)
+    gt: np.ndarray  # (T, M, 4) the vector's object (by vector name)
+    success: bool  # the expert's own rollout
+
+
+def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD_BELOW,
+              horizon: int = HORIZON, dt: float = CONTROL_DT) -> NuTrace:
+    """nu along the expert's full-contact rollout of `scenario` (one layout)."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_objattn.systems.task_attention import TaskAttention, hold_confident
+    from drake_objattn.tasks.collect_demos import build_expert_rig, gt_boxes_from_label
+    from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+
+    rig = build_expert_rig(scenario, perception)
+    info = rig.parts.camera_info
+    W, H = info.width(), info.height()
+    attention = TaskAttention(model=attention_model, width=W, height=H, period=dt)
+    M = attention.num_vectors
+    names = list(getattr(attention_model, "extra", {}).get("vector_names") or [])
+    fruit, pan = sweep_objects(scenario)
+    targets = [fruit if n in ("orange", "citrus", "fruit", fruit) else pan for n in names]
+    if len(targets) != M:
+        targets = [fruit, pan][:M]
+    objects = {n: rig.parts.world.objects[n] for n in set(targets)}
+    simulator = Simulator(rig.diagram)
+    context = simulator.get_mutable_context()
+    hyp_port = rig.diagram.GetOutputPort("perception.object_hypotheses")
+    label_port = rig.diagram.GetOutputPort("camera.label_image")
+    nu = np.zeros((horizon, M, 4), np.float32)
+    raw = np.zeros((horizon, M, 4), np.float32)
+    prob = np.zeros((horizon, M), np.float32)
+    gt = np.full((horizon, M, 4), np.nan, np.float32)
+    held = np.zeros((M, 5), np.float32)
+    confident = np.zeros(M, bool)
+    scale = np.array([W, H, W, H], np.float32)
+    simulator.Initialize()
+    for k in range(horizon):
+        simulator.AdvanceTo(k * dt + 3e-3)  # after the camera and perception of tick k
+        hypotheses = hyp_port.Eval(context)
+        frame, _ = attention.attend(hypotheses)
+        raw[k], prob[k] = frame[:, :4], frame[:, 4]
+        held, confident = hold_confident(held, confident, frame, hold_below,
+                                         has_hypotheses=len(hypotheses) > 0)
+        nu[k] = held[:, :4]
+        if k % 2 == 0:
+            label = np.asarray(label_port.Eval(context).data[..., 0])
+            boxes = gt_boxes_from_label(label, objects)
+        gt[k] = np.array([boxes[n] / scale for n in targets])
+    simulator.AdvanceTo(horizon * dt)
+    plant_context = rig.parts.plant.GetMyContextFromRoot(context)
+    outcome = sweep_outcome(rig.parts.plant, plant_context, rig.parts.world, fruit=fruit,
+                            dustpan=pan)
+    return NuTrace(nu=nu, nu_raw=raw, prob=prob, gt=gt, success=outcome.success)
+
+
+class SweepGpsProblem(PourGpsProblem):
+    """The sweeping conditions with everything MDGPS asks of them: the
+    interface of PourGpsProblem (gps/mdgps.py), two attention vectors
+    (orange, dustpan) or none (the no-vision baseline)."""
+
+    def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
+                 seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
+                 weights: PourCostWeights | None = None, progress: bool = True,
+                 workers: int = 1, hold_below: float = HOLD_BELOW):
+        from tqdm import tqdm
+
+        from drake_objattn.diagram import MakeObjAttnDiagram
+        from drake_objattn.tasks.collect_demos import plan_for
+        from drake_objattn.tasks.planning import PlanningError
+        from drake_objattn.tasks.sweep.conditions import condition_poses, flat_pose, sweep_scenario
+        from drake_objattn.world.arm_dynamics import ArmStepModel
+        from drake_objattn.tasks.pour.gps import ArmSampler
+
+        if scenario.task != "sweep":
+            raise ValueError(f"SweepGpsProblem needs a sweep scenario, got task {scenario.task!r}")
+        if attention_model is not None and perception is None:
+            raise ValueError("nu needs the perception pipeline: pass perception")
+        if int(num_conditions) != num_conditions or num_conditions < 1:
+            raise ValueError(f"num_conditions={num_conditions!r} must be a positive integer")
+        self.T, self.dt = int(horizon), float(dt)
+        self.scenario, self.workers = scenario, int(workers)
+        self.num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
+        self.kinematics = BrushKinematics(scenario)
+        self.dynamics = ArmStepModel(scenario, control_dt=dt)
+        self.sampler = ArmSampler(scenario, horizon=horizon, dt=dt)
+        self.x0 = np.concatenate([np.asarray(scenario.pr2.right_arm_q0, float), np.zeros(7)])
+        self.conditions: list[PourCondition] = []
+        self.stations, self.traces, self.skipped = [], [], []
+        weights = weights or sweep_cost_weights()
+        wanted = condition_poses(scenario, num_conditions, seed_offset=seed_offset)
+        spare = iter(p for k in range(1, 20)
+                     for p in condition_poses(scenario, num_conditions,
+                                              seed_offset=seed_offset + 1000 * k))
+        bar = tqdm(total=int(num_conditions), desc="conditions", disable=not progress)
+        for poses in wanted:
+            while True:
+                cond = sweep_scenario(scenario, poses)
+                station = MakeObjAttnDiagram(cond)
+                try:
+                    plan = plan_for(cond, station.world)
+                    break
+                except PlanningError as e:  # out of reach: the next spare layout
+                    self.skipped.append({"layout": flat_pose(poses, scenario), "why": str(e)})
+                    poses = next(spare)
+            nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon, dt=dt)
+            cost = PourCost(self.kinematics, nominal, weights, dt=dt)
+            if attention_model is not None:
+                trace = expert_nu(cond, perception, attention_model, hold_below=hold_below,
+                                  horizon=horizon, dt=dt)
+                nu = trace.nu
+                self.traces.append(trace)
+            else:
+                nu = np.zeros((self.T, 0, 4), np.float32)
+            self.stations.append(station)
+            self.conditions.append(PourCondition(len(self.conditions),
+                                                 tuple(flat_pose(poses, scenario)), cond,
+                                                 nominal, cost, nu))
+            bar.update(1)
+        bar.close()
+
+    def describe(self) -> list[dict]:
+        return [{"condition": c.index, "layout": [round(v, 4) for v in c.xy_yaw],
+                 "nu_first": c.nu[0].round(3).tolist()} for c in self.conditions]
