@@ -340,6 +340,15 @@ def cmd_evaluate(args) -> int:
         print(json.dumps(result))
         return 0
     for row in result["rollouts"]:
+        if result.get("task") == "sweep":
+            print(f"sweep, {row['mug']} at layout {row['position']} "
+                  f"(orange x {row['layout'][0]:.3f}, y {row['layout'][1]:.3f}; dustpan x "
+                  f"{row['layout'][3]:.3f}, y {row['layout'][4]:.3f}): "
+                  f"{'SUCCESS' if row['success'] else 'failure'}: the orange's centre "
+                  f"{row['behind_lip_m'] * 100:.1f} cm behind the lip "
+                  f"(real-time factor {row['realtime_factor']:.2f})"
+                  + (f"; replay {row['replay']}" if "replay" in row else ""))
+            continue
         print(f"pour, {row['mug']} mug at position {row['position']} "
               f"(x {row['mug_xy_yaw'][0]:.3f}, y {row['mug_xy_yaw'][1]:.3f}): "
               f"{'SUCCESS' if row['success'] else 'failure'}: {row['in_mug']} almonds in the "

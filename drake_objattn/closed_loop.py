@@ -39,7 +39,8 @@ class ClosedLoop:
 
 
 def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
-                          meshcat=None, lazy_perception: bool = True) -> ClosedLoop:
+                          meshcat=None, lazy_perception: bool = True,
+                          hold_below: float | None = None) -> ClosedLoop:
     """The world with perception, attention and policy closing the loop.
     With a no-vision policy (num_vectors = 0) the perception chain is left
     out and the policy sees only the robot.
@@ -49,7 +50,13 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
     latched (the same nu, the same rollout: benchmarks/closed_loop_profile.py
     measures the difference). False is the loop as first built: a discrete
     camera rendering colour, depth and label at every frame and the proposer
-    running on every frame (benchmarks' baseline)."""
+    running on every frame (benchmarks' baseline).
+
+    nu's timing follows the task: latched on the first frame for the pour
+    (the scene is static), following every frame for the sweep (the orange
+    rolls), with TaskAttention's hold of the last confident box below
+    `hold_below` (default tasks/sweep/gps.HOLD_BELOW, the threshold the
+    policy's training nu used; 0: no hold, the raw argmax of every frame)."""
     builder = DiagramBuilder()
     # The camera renders on demand: its colour image is sampled at the
     # camera's rate only until nu is latched (diagram.AddPerception), and
@@ -74,12 +81,18 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         if wanted != have:
             raise ValueError(f"the attention was trained on f(o) {wanted}, the perception "
                              f"computes {have}; build it with attention.pipeline.perception_for")
-        _, featurizer = AddPerception(builder, parts, perception, latch=True,
-                                      latch_proposals=lazy_perception)
+        latch = scenario.task != "sweep"
+        if not latch and hold_below is None:
+            from drake_objattn.tasks.sweep.gps import HOLD_BELOW
+
+            hold_below = HOLD_BELOW
+        _, featurizer = AddPerception(builder, parts, perception, latch=latch,
+                                      latch_proposals=lazy_perception and latch)
         attention = builder.AddNamedSystem("task_attention", TaskAttention(
             model=attention_model, width=parts.camera_info.width(),
-            height=parts.camera_info.height(), period=CONTROL_DT, latch=True,
-            hypotheses_held=lazy_perception))
+            height=parts.camera_info.height(), period=CONTROL_DT, latch=latch,
+            hypotheses_held=lazy_perception and latch,
+            hold_below=None if latch or not hold_below else hold_below))
         builder.Connect(featurizer.get_object_hypotheses_output_port(),
                         attention.get_object_hypotheses_input_port())
         builder.Connect(attention.get_nu_output_port(), mlp.get_nu_input_port())

@@ -21,8 +21,10 @@ import numpy as np
 
 
 def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
-            duration: float | None = None) -> dict:
-    """One closed-loop episode; returns almond counts, timing and nu."""
+            duration: float | None = None, hold_below: float | None = None) -> dict:
+    """One closed-loop episode; returns the outcome (pour: almond counts;
+    sweep: where the orange ended, tasks/sweep/success.py), timing and nu.
+    `hold_below`: the sweep's nu hold (closed_loop.MakeClosedLoopDiagram)."""
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
@@ -32,7 +34,8 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
 
     duration = HORIZON * CONTROL_DT if duration is None else float(duration)
     loop = MakeClosedLoopDiagram(scenario, perception=perception,
-                                 attention_model=attention_model, policy=policy, meshcat=meshcat)
+                                 attention_model=attention_model, policy=policy, meshcat=meshcat,
+                                 hold_below=hold_below)
     station = loop.station
     simulator = Simulator(station.diagram)
     if meshcat is not None:
@@ -44,9 +47,16 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     wall = time.perf_counter() - start
     context = simulator.get_context()
     plant_context = station.plant.GetMyContextFromRoot(context)
-    mug = target_container(scenario).name
-    counts = count_almonds(station.plant, plant_context, station.world, mug_name=mug,
-                           almond_radius=scenario.held.almond_radius)
+    if scenario.task == "sweep":
+        from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+
+        fruit, pan = sweep_objects(scenario)
+        counts = sweep_outcome(station.plant, plant_context, station.world, fruit=fruit,
+                               dustpan=pan)
+    else:
+        mug = target_container(scenario).name
+        counts = count_almonds(station.plant, plant_context, station.world, mug_name=mug,
+                               almond_radius=scenario.held.almond_radius)
     out = {**counts.as_dict(), "simulated_s": round(context.get_time(), 3),
            "wall_s": round(wall, 2), "realtime_factor": round(context.get_time() / wall, 3),
            "terminated": bool(station.diagram.GetOutputPort("policy.terminated").Eval(context)[0])}
@@ -72,6 +82,7 @@ class RolloutJob:
     nearest_training_mm: float | None = None  # to the policy's training positions
     replay: str | None = None  # write a Meshcat replay here
     overlay: str | None = None  # write the first frame's attention overlay here
+    hold_below: float | None = None  # the sweep's nu hold (None: its default)
 
 
 _MODELS: dict = {}
@@ -112,7 +123,7 @@ def success_cell(rows) -> dict:
     k, n = int(sum(bool(r["success"]) for r in rows)), len(rows)
     return {"k": k, "n": n, "ci95": wilson_interval(k, n),
             **{f"{key}_mean": round(float(np.mean([r[key] for r in rows])), 2)
-               for key in ("in_mug", "spilled", "in_bottle")}}
+               for key in ("in_mug", "spilled", "in_bottle") if rows and key in rows[0]}}
 
 
 def _summary(values, scale: float = 1.0) -> dict | None:
@@ -153,11 +164,12 @@ def run_rollout_job(job: RolloutJob) -> dict:
 
         show_attention(job.scenario, attention=job.attention, out=Path(job.overlay),
                        meshcat=meshcat)
+    where = "layout" if job.scenario.task == "sweep" else "mug_xy_yaw"
     row = {"mug": job.mug, "position": job.position,
-           "mug_xy_yaw": [round(v, 4) for v in job.mug_xy_yaw],
+           where: [round(v, 4) for v in job.mug_xy_yaw],
            "nearest_training_mm": job.nearest_training_mm,
            **rollout(job.scenario, policy=policy, attention_model=attention_model,
-                     perception=perception, meshcat=meshcat)}
+                     perception=perception, meshcat=meshcat, hold_below=job.hold_below)}
     if meshcat is not None:
         row["replay"] = str(atomic_write(job.replay, meshcat.StaticHtml()))
     return row
@@ -199,7 +211,7 @@ def check_task_scenario(scenario) -> None:
 
 def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
-                    workers: int = 1) -> dict:
+                    workers: int = 1, hold_below: float | None = None) -> dict:
     """Success per mug preset over `positions` held-out mug positions.
 
     `mugs`: mug presets that replace the scenario's target mug in turn; None
@@ -224,6 +236,13 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
 
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
+    if scenario.task == "sweep":
+        if mugs:
+            raise ValueError(f"--mugs {','.join(mugs)}: a sweep scenario has no mug; leave "
+                             "--mugs out")
+        return evaluate_sweep(policy_path, scenario, positions=positions, attention=attention,
+                              replay_dir=replay_dir, overlay=overlay, progress=progress,
+                              workers=workers, hold_below=hold_below)
     check_pour_scenario(scenario)
     target = target_container(scenario)
     if not mugs and target.kind == "mug":
@@ -244,6 +263,7 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     from drake_objattn.gps.policy_net import load_policy  # torch: after the cheap checks
 
     policy = load_policy(policy_path)
+    _check_policy_task(policy, policy_path, scenario)
     if policy.config.num_vectors == 0 and attention is not None:
         raise ValueError(f"--attention {attention}: {policy_path} is a no-vision policy (it sees "
                          "no attention box nu); leave --attention out")
@@ -301,6 +321,111 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "almonds_spilled_mean": round(float(np.mean([r["spilled"] for r in rows])), 2),
         "almonds_in_bottle_mean": round(float(np.mean([r["in_bottle"] for r in rows])), 2),
         "realtime_factor_mean": round(float(np.mean([r["realtime_factor"] for r in rows])), 3),
+        "overlay": None if overlay is None or attention is None else str(overlay),
+        **executor.describe(workers),
+        "failed_jobs": failed,
+        "rollouts": rows,
+    }
+
+
+def _check_policy_task(policy, policy_path, scenario) -> None:
+    """The policy file's task (extra["task"]; pour for files from before it
+    was recorded) must be the scenario's."""
+    task = policy.extra.get("task", "pour")
+    if task != scenario.task:
+        raise ValueError(f"{policy_path} is a {task} policy, the scenario is a {scenario.task} "
+                         f"scenario; give a {task} --scenario_file (or a {scenario.task} policy)")
+
+
+def _policy_attention(policy, policy_path, attention):
+    """The attention file a vision policy needs (None for a no-vision one)."""
+    if policy.config.num_vectors == 0 and attention is not None:
+        raise ValueError(f"--attention {attention}: {policy_path} is a no-vision policy (it sees "
+                         "no attention box nu); leave --attention out")
+    if policy.config.num_vectors == 0:
+        return None
+    attention = attention if attention is not None else policy.extra.get("gps", {}).get(
+        "attention")
+    if attention is None:
+        raise ValueError(f"{policy_path}: the policy needs an attention file; pass --attention")
+    return str(_beside_policy(attention, policy_path))
+
+
+def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None,
+                   replay_dir=None, overlay=None, progress: bool = True, workers: int = 1,
+                   hold_below: float | None = None) -> dict:
+    """Sweep success of a policy at `positions` held-out layouts (orange and
+    dustpan each uniform over its region from its own seed,
+    tasks/sweep/conditions.heldout_poses), closed loop with the orange
+    rolling under real contact; success = the orange's centre ends inside
+    the dustpan, behind its lip (tasks/sweep/success.py). One cell, keyed by
+    the fruit's variant. `hold_below`: the nu hold (None: the default the
+    policy was trained with; 0: none)."""
+    from tqdm import tqdm
+
+    from drake_objattn import executor
+    from drake_objattn.gps.policy_net import load_policy
+    from drake_objattn.tasks.pour.conditions import HELDOUT_STREAM
+    from drake_objattn.tasks.sweep.conditions import flat_pose, heldout_poses, sweep_scenario
+    from drake_objattn.tasks.sweep.success import sweep_objects
+
+    check_sweep_scenario(scenario)
+    fruit, _ = sweep_objects(scenario)
+    label = next(p.variant for p in scenario.objects if p.name == fruit)
+    policy = load_policy(policy_path)
+    _check_policy_task(policy, policy_path, scenario)
+    attention = _policy_attention(policy, policy_path, attention)
+    models = _models(str(policy_path), attention, policy) if workers == 1 else None
+    if attention is not None:
+        from drake_objattn.attention.model import load_attention
+
+        model = models[1] if models is not None else load_attention(attention)
+        if model.config.num_vectors != policy.config.num_vectors:
+            raise ValueError(f"attention file {attention} has {model.config.num_vectors} "
+                             f"vector(s); the policy {policy_path} was trained on "
+                             f"{policy.config.num_vectors}")
+    layouts = heldout_poses(scenario, positions)
+    trained = [c["layout"] for c in policy.extra.get("gps", {}).get("conditions", [])
+               if "layout" in c]
+
+    def nearest(row):
+        if not trained:
+            return None
+        t = np.asarray(trained, float)[:, [0, 1, 3, 4]]
+        return round(1000 * float(np.linalg.norm(t - np.asarray(row)[[0, 1, 3, 4]],
+                                                 axis=1).min()), 1)
+
+    jobs = [RolloutJob(
+        policy=str(policy_path), attention=attention, scenario=sweep_scenario(scenario, poses),
+        mug=label, position=k, mug_xy_yaw=tuple(flat_pose(poses, scenario)),
+        nearest_training_mm=nearest(flat_pose(poses, scenario)),
+        replay=(str(Path(replay_dir) / f"sweep_{label}.html")
+                if replay_dir is not None and k == 0 else None),
+        overlay=str(overlay) if overlay is not None and k == 0 else None,
+        hold_below=hold_below)
+        for k, poses in enumerate(layouts)]
+    bar = tqdm(total=len(jobs), desc="evaluate sweep", unit="rollout", disable=not progress)
+    rows = executor.map_jobs(run_rollout_job, jobs, workers=workers,
+                             on_done=lambda _: bar.update(1))
+    bar.close()
+    failed = executor.failures(rows)
+    rows = [r for r in rows if not isinstance(r, executor.JobFailure)]
+    cell = success_cell(rows)
+    return {
+        "benchmark": "evaluate_policy", "task": "sweep", "policy": str(policy_path),
+        "no_vision": policy.config.num_vectors == 0,
+        "attention": None if attention is None else str(attention),
+        "hold_below": hold_below, "positions": len(layouts),
+        "position_seed": [int(scenario.random_seed), HELDOUT_STREAM, "per object"],
+        "nearest_training_mm": _summary([j.nearest_training_mm for j in jobs
+                                         if j.nearest_training_mm is not None]),
+        "success": {label: round(cell["k"] / max(cell["n"], 1), 4)},
+        "success_overall": round(cell["k"] / max(cell["n"], 1), 4),
+        "cells": {label: cell},
+        "behind_lip_m_median": (round(float(np.median([r["behind_lip_m"] for r in rows])), 4)
+                                if rows else None),
+        "realtime_factor_mean": (round(float(np.mean([r["realtime_factor"] for r in rows])), 3)
+                                 if rows else None),
         "overlay": None if overlay is None or attention is None else str(overlay),
         **executor.describe(workers),
         "failed_jobs": failed,
