@@ -97,9 +97,9 @@ def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position
 def test_train_policy_cli_needs_attention_or_no_vision(tmp_path, capsys):
     assert main(["train-policy", "--out", str(tmp_path / "p.pt")]) == 2
     assert "--attention FILE, or --no_vision" in capsys.readouterr().err
-    assert main(["train-policy", "--task", "sweep", "--no_vision",
+    assert main(["train-policy", "--task", "fly", "--no_vision",
                  "--out", str(tmp_path / "p.pt")]) == 2
-    assert "not supported" in capsys.readouterr().err
+    assert "not supported (pour, sweep)" in capsys.readouterr().err
 
 
 def test_shipped_policy_pours_into_the_unseen_pink_mug(capsys, tmp_path):

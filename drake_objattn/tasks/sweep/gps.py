@@ -96,6 +96,8 @@ class NuTrace:
     nu_raw: np.ndarray  # (T, M, 4) the per-frame argmax
     prob: np.ndarray  # (T, M)
     gt: np.ndarray  # (T, M, 4) the vector's object (by vector name)
+    centre: np.ndarray  # (T, M, 2) its true centre projected into the image (normalised),
+    #                     seen or hidden
     success: bool  # the expert's own rollout
 
 
@@ -106,7 +108,11 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
 
     from drake_objattn.systems.task_attention import TaskAttention, hold_confident
     from drake_objattn.tasks.collect_demos import build_expert_rig, gt_boxes_from_label
-    from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+    from drake_objattn.tasks.sweep.success import (
+        fruit_centre_offset,
+        sweep_objects,
+        sweep_outcome,
+    )
 
     rig = build_expert_rig(scenario, perception)
     info = rig.parts.camera_info
@@ -127,6 +133,12 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
     raw = np.zeros((horizon, M, 4), np.float32)
     prob = np.zeros((horizon, M), np.float32)
     gt = np.full((horizon, M, 4), np.nan, np.float32)
+    centre = np.zeros((horizon, M, 2), np.float32)
+    pose_port = rig.diagram.GetOutputPort("camera.body_pose")
+    plant = rig.parts.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    lifts = {n: fruit_centre_offset(rig.parts.world, n) if objects[n].kind == "fruit" else 0.02
+             for n in objects}
     held = np.zeros((M, 5), np.float32)
     confident = np.zeros(M, bool)
     scale = np.array([W, H, W, H], np.float32)
@@ -143,11 +155,17 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
             label = np.asarray(label_port.Eval(context).data[..., 0])
             boxes = gt_boxes_from_label(label, objects)
         gt[k] = np.array([boxes[n] / scale for n in targets])
+        X_WC = pose_port.Eval(context)
+        for j, n in enumerate(targets):
+            p_W = plant.EvalBodyPoseInWorld(plant_context, objects[n].body).multiply(
+                np.array([0.0, 0.0, lifts[n]]))
+            x, y, z = X_WC.inverse().multiply(p_W)
+            centre[k, j] = [(info.focal_x() * x / z + info.center_x()) / W,
+                            (info.focal_y() * y / z + info.center_y()) / H]
     simulator.AdvanceTo(horizon * dt)
-    plant_context = rig.parts.plant.GetMyContextFromRoot(context)
     outcome = sweep_outcome(rig.parts.plant, plant_context, rig.parts.world, fruit=fruit,
                             dustpan=pan)
-    return NuTrace(nu=nu, nu_raw=raw, prob=prob, gt=gt, success=outcome.success)
+    return NuTrace(nu=nu, nu_raw=raw, prob=prob, gt=gt, centre=centre, success=outcome.success)
 
 
 class SweepGpsProblem(PourGpsProblem):
