@@ -28,15 +28,30 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def nu_errors(traces, image_size) -> dict:
+def rehold(trace, hold_below: float) -> np.ndarray:
+    """(T, M, 4) the trace's raw per-frame nu under the hold rule at `hold_below`."""
+    from drake_objattn.systems.task_attention import hold_confident
+
+    M = trace.nu_raw.shape[1]
+    held, confident = np.zeros((M, 5), np.float32), np.zeros(M, bool)
+    out = np.zeros_like(trace.nu_raw)
+    for k in range(len(trace.nu_raw)):
+        frame = np.hstack([trace.nu_raw[k], trace.prob[k][:, None]])
+        held, confident = hold_confident(held, confident, frame, hold_below)
+        out[k] = held[:, :4]
+    return out
+
+
+def nu_errors(traces, image_size, thresholds=()) -> dict:
     W, H = image_size
     out = {}
     for j, name in enumerate(["orange", "dustpan"]):
         rows = {}
-        for which in ("held", "raw"):
+        for which in ("held", "raw", *[f"hold_below_{t:g}" for t in thresholds]):
             errs = {"seen": [], "hidden": []}
             for tr in traces:
-                nu = tr.nu if which == "held" else tr.nu_raw
+                nu = (tr.nu if which == "held" else tr.nu_raw if which == "raw"
+                      else rehold(tr, float(which.rsplit("_", 1)[1])))
                 c = 0.5 * (nu[:, j, :2] + nu[:, j, 2:])
                 e = np.hypot((c[:, 0] - tr.centre[:, j, 0]) * W, (c[:, 1] - tr.centre[:, j, 1]) * H)
                 hidden = np.isnan(tr.gt[:, j, 0])
@@ -61,6 +76,9 @@ def main() -> None:
     parser.add_argument("--policy", type=Path, default=None, help="part 2: this policy")
     parser.add_argument("--eval_positions", type=int, default=16)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--thresholds", default="",
+                        help="part 1: also these hold thresholds (comma-separated), "
+                             "re-held offline from the same frames")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -86,7 +104,7 @@ def main() -> None:
                 skipped += 1
         size = (scenario.camera.width, scenario.camera.height)
         result["expert_nu"] = {"layouts": len(traces), "unreachable": skipped,
-                               "image": list(size), **nu_errors(traces, size)}
+                               "image": list(size), **nu_errors(traces, size, [float(t) for t in args.thresholds.split(",") if t])}
     if args.policy is not None:
         from drake_objattn.tasks.evaluate_policy import evaluate_sweep
 
