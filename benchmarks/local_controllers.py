@@ -1,13 +1,17 @@
 """Pour success of GPS's initial local controllers in the full simulation.
 
     python benchmarks/local_controllers.py --json [--conditions 8]
+    python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json
 
 For each training condition (tasks/pour/gps.py): the TVLQR controller from
 the KinematicTrajectoryOptimization nominal runs as a LinearGaussianController
 (zero noise) on the PR2 in the full world (bottle with 8 almonds, mug,
 table), and the almonds are counted after the 5 s horizon. This is what the
 global policy is taught to do; it checks that controllers designed on the
-arm-only model pour in the world with contacts and almonds.
+arm-only model pour in the world with contacts and almonds. With a sweep
+scenario (tasks/sweep/gps.py): the brush, the orange rolling under real
+contact and the dustpan; success = the orange's centre in the dustpan
+behind its lip (tasks/sweep/success.py).
 """
 
 import argparse
@@ -38,12 +42,20 @@ def main() -> None:
     from drake_objattn.tasks.pour.success import count_almonds
 
     scenario = load_scenario(filename=args.scenario_file)
-    problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions, progress=False)
+    sweep = scenario.task == "sweep"
+    if sweep:
+        from drake_objattn.tasks.sweep.gps import SweepGpsProblem
+        from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+
+        problem = SweepGpsProblem(scenario, num_conditions=args.conditions, progress=False)
+    else:
+        problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions,
+                                          progress=False)
     rows = []
     for i, cond in enumerate(problem.conditions):
         policy = problem.initial_controller(i, init_var=MdgpsConfig().init_var)
-        world = condition_scenario(cond.scenario, cond.xy_yaw,
-                                            num_almonds=scenario.held.num_almonds)
+        world = (cond.scenario if sweep else condition_scenario(
+            cond.scenario, cond.xy_yaw, num_almonds=scenario.held.num_almonds))
         builder = DiagramBuilder()
         parts = AddObjAttnWorld(builder, world)
         controller = LinearGaussianController.AddToBuilder(
@@ -60,12 +72,18 @@ def main() -> None:
         start = time.perf_counter()
         simulator.Initialize()
         simulator.AdvanceTo(problem.T * problem.dt)
-        counts = count_almonds(parts.plant, parts.plant.GetMyContextFromRoot(context),
-                               parts.world, mug_name="mug",
-                               almond_radius=world.held.almond_radius)
+        plant_context = parts.plant.GetMyContextFromRoot(context)
+        if sweep:
+            fruit, pan = sweep_objects(world)
+            counts = sweep_outcome(parts.plant, plant_context, parts.world, fruit=fruit,
+                                   dustpan=pan)
+        else:
+            counts = count_almonds(parts.plant, plant_context, parts.world, mug_name="mug",
+                                   almond_radius=world.held.almond_radius)
         rows.append({"condition": i, **counts.as_dict(),
                      "wall_s": round(time.perf_counter() - start, 2)})
-    result = {"benchmark": "local_controllers", "conditions": rows,
+    result = {"benchmark": "local_controllers", "scenario": str(args.scenario_file),
+              "conditions": rows,
               "success_rate": sum(r["success"] for r in rows) / len(rows)}
     print(json.dumps(result, indent=None if args.json else 2))
 

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Reproduces the shipped sweep policies with guided policy search (orange +
+# dustpan, 8 training layouts, 20 MDGPS iterations; the vision policy sees
+# the two-vector attention attention/sweep_orange_dustpan.pt) and prints the
+# README's sweep figures: the scripted expert's own success in full contact,
+# the local controllers', the policies' success at 16 held-out layouts drawn
+# uniformly over both regions (the orange rolling under real contact), and
+# what occlusion costs nu and the policy. About 40-50 minutes on 2 quiet cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+O=.venv/bin/objattn
+P=.venv/bin/python
+mkdir -p policies results
+rm -f policies/sweep.pt.gps_state.pt policies/sweep_novision.pt.gps_state.pt
+$P benchmarks/expert_sweep.py --positions 16 --json
+$O train-policy --task sweep --attention attention/sweep_orange_dustpan.pt --out policies/sweep.pt --plot results/gps_sweep.png --workers 2 --quiet --json
+$O train-policy --task sweep --no_vision --out policies/sweep_novision.pt --plot results/gps_sweep_novision.png --workers 2 --quiet --json
+$P benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json
+$O evaluate --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --positions 16 --replay_dir results/eval --workers 2 --quiet --json
+$O evaluate --policy policies/sweep_novision.pt --scenario_file diagrams/sweep.yaml --positions 16 --replay_dir none --workers 2 --quiet --json
+$P benchmarks/sweep_occlusion.py --positions 8 --thresholds 0.5,0.7,0.8,0.95 --json
+$P benchmarks/sweep_occlusion.py --positions 0 --policy policies/sweep.pt --eval_positions 16 --workers 2 --json
