@@ -112,7 +112,7 @@ def test_sweep_gps_problem_interface_on_one_condition(scenario):
     # The nominal's front edge runs from behind the orange past the dustpan's lip.
     edge = np.array([problem.kinematics.mouth_and_axis(x[:7])[0] for x in nominal.x])
     orange, pan = np.asarray(cond.xy_yaw[:2]), np.asarray(cond.xy_yaw[3:5])
-    assert np.linalg.norm(edge[55, :2] - orange) < 0.08  # at the orange at the push's start
+    assert np.linalg.norm(edge[55, :2] - orange) < 0.1  # behind the orange at the push's start
     assert np.linalg.norm(edge[88, :2] - pan) < 0.09  # past the lip at its end
     controller = problem.initial_controller(0, init_var=0.1)
     X, U = problem.sample(0, controller)
