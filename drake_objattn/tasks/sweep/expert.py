@@ -21,9 +21,8 @@ PUSH_END_BEFORE_LIP = -0.05
 #: dustpan's floor (4 mm) as it follows the orange past the lip, well below
 #: the orange's centre (34 mm), where the push meets it.
 BRUSH_CLEARANCE = 0.012
-#: The brush's front edge goes down this far [m] behind the orange's centre
-#: (the first the arm reaches: 4.6 cm clear of its surface, else 2.1 cm).
-START_BEHIND = (0.08, 0.055)
+#: The brush's front edge goes down this far [m] behind the orange's centre.
+START_BEHIND = 0.055
 #: The approach passes this high [m] over the push's start.
 VIA_HEIGHT = 0.15
 #: How far the brush turns from square to the push toward square to the pan.
@@ -59,19 +58,12 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     def tool_at(front_xy, z, yaw):
         return np.array([*(front_xy - BRUSH_FRONT_X * np.array([np.cos(yaw), np.sin(yaw)])), z])
 
+    start = orange - START_BEHIND * u
     d = PUSH_END_BEFORE_LIP if push_end_before_lip is None else float(push_end_before_lip)
     end = lip[:2] - d * u
     R = level_tool(yaw_push)
-    # As far behind the orange as the arm reaches (a near orange: closer).
-    for behind in START_BEHIND:
-        start = orange - behind * u
-        try:
-            q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R, q0,
-                                what="sweep approach")
-            break
-        except PlanningError:
-            if behind == START_BEHIND[-1]:
-                raise
+    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R, q0,
+                        what="sweep approach")
     # High over the start first: a joint-space spline from q0 straight to
     # the low approach can swing the forearm through the table.
     # (Lower when the arm cannot reach that high there.)

@@ -60,13 +60,11 @@ HOLD_BELOW = 0.9
 
 def sweep_cost_weights() -> PourCostWeights:
     """PourCostWeights for the push: the front edge tracked hard from the
-    brush's arrival over the orange (0.7 s before the push starts: its
-    descent behind the orange is as tight as the push), no penalty on moving
-    then (the push moves)."""
+    push's start, no penalty on moving then (the push moves)."""
     from drake_objattn.tasks.sweep.expert import PUSH_START_S
 
     return PourCostWeights(mouth_approach=300.0, mouth_pour=3000.0, axis_approach=30.0,
-                           axis_pour=300.0, velocity_pour=0.0, pour_start=PUSH_START_S - 0.7)
+                           axis_pour=300.0, velocity_pour=0.0, pour_start=PUSH_START_S)
 
 
 class BrushKinematics(ArmKinematics):
