@@ -301,17 +301,34 @@ def cmd_show_attention(args) -> int:
     return 0
 
 
+def _task_scenario_default(args):
+    """--task sweep without --scenario_file/--scenario_text: the shipped sweep.yaml."""
+    from drake_objattn.resources import scenario_path
+
+    if (getattr(args, "task", "pour") != "pour" and args.scenario_text is None
+            and Path(args.scenario_file) == scenario_path("pour")):
+        args.scenario_file = scenario_path(args.task)
+    return args
+
+
 def cmd_train_policy(args) -> int:
     from drake_objattn.gps.mdgps import MdgpsConfig
     from drake_objattn.tasks.train_policy import train_policy
 
-    if args.task != "pour":
-        raise UserError(f"--task {args.task!r} is not supported (pour)")
     _check_policy_inputs(args)
-    from drake_objattn.tasks.evaluate_policy import check_pour_scenario
+    if args.rawpixels is not None and args.task != "pour":
+        raise UserError(f"--rawpixels: the raw-pixel baseline is built for --task pour, not "
+                        f"{args.task}")
+    if tuple(args.mug_scales) != (1.0,) and args.task != "pour":
+        raise UserError(f"--mug_scales: the scaled training mugs are for --task pour, not "
+                        f"{args.task}")
+    from drake_objattn.tasks.evaluate_policy import check_task_scenario
 
-    scenario = _load(args)
-    check_pour_scenario(scenario)
+    scenario = _load(_task_scenario_default(args))
+    if scenario.task != args.task:
+        raise UserError(f"--task {args.task}: the scenario is a {scenario.task} scenario "
+                        f"(task: {scenario.task!r}); give a {args.task} --scenario_file")
+    check_task_scenario(scenario)
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            rawpixels=args.rawpixels,
@@ -344,6 +361,15 @@ def cmd_evaluate(args) -> int:
         print(json.dumps(result))
         return 0
     for row in result["rollouts"]:
+        if result.get("task") == "sweep":
+            print(f"sweep, {row['mug']} at layout {row['position']} "
+                  f"(orange x {row['layout'][0]:.3f}, y {row['layout'][1]:.3f}; dustpan x "
+                  f"{row['layout'][3]:.3f}, y {row['layout'][4]:.3f}): "
+                  f"{'SUCCESS' if row['success'] else 'failure'}: the orange's centre "
+                  f"{row['behind_lip_m'] * 100:.1f} cm behind the lip "
+                  f"(real-time factor {row['realtime_factor']:.2f})"
+                  + (f"; replay {row['replay']}" if "replay" in row else ""))
+            continue
         print(f"pour, {row['mug']} mug at position {row['position']} "
               f"(x {row['mug_xy_yaw'][0]:.3f}, y {row['mug_xy_yaw'][1]:.3f}): "
               f"{'SUCCESS' if row['success'] else 'failure'}: {row['in_mug']} almonds in the "
@@ -508,7 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_show_attention)
     p = sub.add_parser("train-policy", help="guided policy search (MDGPS) for the torque policy")
     _add_scenario_args(p)
-    p.add_argument("--task", default="pour")
+    p.add_argument("--task", default="pour",
+                   help="pour or sweep (sweep: default --scenario_file diagrams/sweep.yaml)")
     p.add_argument("--attention", type=Path, default=None,
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
@@ -656,8 +683,10 @@ def precheck(args) -> None:
         if wanted > args.vectors:
             raise UserError(f"{wanted} init crops/objects for --vectors {args.vectors}")
     if cmd == "train-policy":
-        if args.task != "pour":
-            raise UserError(f"--task {args.task!r} is not supported (pour)")
+        from drake_objattn.tasks.train_policy import PROBLEMS
+
+        if args.task not in PROBLEMS:
+            raise UserError(f"--task {args.task!r} is not supported ({', '.join(PROBLEMS)})")
         _check_policy_inputs(args)
     if cmd in ("eval-attention", "evaluate") and getattr(args, "targets", None) is not None:
         targets = args.targets.split(",")
