@@ -302,12 +302,13 @@ def cmd_show_attention(args) -> int:
 
 
 def _task_scenario_default(args):
-    """--task sweep without --scenario_file/--scenario_text: the shipped sweep.yaml."""
+    """train-policy without --scenario_file: the shipped scenario of --task
+    (diagrams/pour.yaml or diagrams/sweep.yaml). A --scenario_file given is
+    kept as given (a mismatch with --task is refused by the caller)."""
     from drake_objattn.resources import scenario_path
 
-    if (getattr(args, "task", "pour") != "pour" and args.scenario_text is None
-            and Path(args.scenario_file) == scenario_path("pour")):
-        args.scenario_file = scenario_path(args.task)
+    if args.scenario_file is None:
+        args.scenario_file = scenario_path(getattr(args, "task", "pour"))
     return args
 
 
@@ -536,6 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p)
     p.add_argument("--task", default="pour",
                    help="pour or sweep (sweep: default --scenario_file diagrams/sweep.yaml)")
+    p.set_defaults(scenario_file=None)  # the task's own scenario (_task_scenario_default)
     p.add_argument("--attention", type=Path, default=None,
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")

@@ -22,6 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 POUR = (ROOT / "diagrams" / "pour.yaml").read_text()
+POUR_FILE = str(ROOT / "diagrams" / "pour.yaml")
 SWEEP = str(ROOT / "diagrams" / "sweep.yaml")
 POLICY = str(ROOT / "policies" / "pour.pt")
 NOVISION = str(ROOT / "policies" / "pour_novision.pt")
@@ -285,6 +286,16 @@ CASES = [
     Case("train-policy-task-scenario", ["train-policy", "--task", "pour", "--no_vision",
                                         "--scenario_file", SWEEP, "--out", "{tmp}/p.pt"],
          r"--task pour: the scenario is a sweep scenario"),
+    # A --scenario_file given is kept, not swapped for the task's default.
+    Case("train-policy-sweep-on-pour-file", ["train-policy", "--task", "sweep", "--no_vision",
+                                             "--scenario_file", POUR_FILE, "--out", "{tmp}/p.pt"],
+         r"--task sweep: the scenario is a pour scenario"),
+    Case("train-policy-mug-scales-sweep", ["train-policy", "--task", "sweep", "--no_vision",
+                                           "--mug_scales", "0.8,1", "--out", "{tmp}/p.pt"],
+         r"--mug_scales: the scaled training mugs are for --task pour"),
+    Case("train-policy-mug-scales-range", ["train-policy", "--no_vision", "--mug_scales", "0.2",
+                                           "--out", "{tmp}/p.pt"],
+         r"--mug_scales: scale 0\.2 must be in \[0\.5, 1\.5\]"),
     Case("evaluate-unknown-mug", ["evaluate", "--policy", NOVISION, "--mugs", "brown,teal"],
          r"unknown mug\(s\) \['teal'\]"),
     Case("evaluate-positions-0", ["evaluate", "--policy", NOVISION, "--positions", "0"],
