@@ -320,7 +320,8 @@ def cmd_evaluate(args) -> int:
     result = evaluate_policy(args.policy, _load(args), mugs=mugs,
                              positions=args.positions, attention=args.attention,
                              replay_dir=replay_dir, overlay=args.overlay,
-                             progress=not args.quiet, workers=args.workers)
+                             progress=not args.quiet, workers=args.workers,
+                             redraw_layout=args.redraw_layout)
     if args.plot:
         from drake_objattn.plots import plot_success
 
@@ -501,6 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the scenario's own target, a mug or a container mesh)")
     p.add_argument("--positions", type=int_at_least(1, 1000), default=8,
                    help="held-out mug positions per mug")
+    p.add_argument("--redraw_layout", action="store_true",
+                   help="draw the other objects (distractor mugs, clutter) afresh at each "
+                        "position, from the position's own seed (default: one layout)")
     p.add_argument("--replay_dir", default="results/eval",
                    help="write a Meshcat replay of one rollout per mug here "
                         "(default results/eval; 'none' for no replays)")

@@ -89,6 +89,7 @@ def _meshcat_overlay(meshcat, station, hypotheses, probs) -> None:
     fx, fy, cx, cy = info.focal_x(), info.focal_y(), info.center_x(), info.center_y()
     weight = probs.max(axis=0) / max(float(probs.max()), 1e-9) if probs.size else []
     meshcat.Delete("/attention")
+    best, framed = int(np.argmax(weight)) if len(weight) else -1, False
     for i, (x0, y0, x1, y1) in enumerate(hypotheses.boxes):
         u, v = int((x0 + x1) / 2), int((y0 + y1) / 2)
         z = float(depth[min(v, depth.shape[0] - 1), min(u, depth.shape[1] - 1)])
@@ -101,3 +102,12 @@ def _meshcat_overlay(meshcat, station, hypotheses, probs) -> None:
         meshcat.SetObject(f"/attention/box{i}", Box(*size), color)
         meshcat.SetTransform(f"/attention/box{i}",
                              X_WC @ RigidTransform(p_C - [0, 0, 0.01]))
+        if i == best:  # the replay opens on the attended object
+            from drake_objattn.replay_view import frame_on
+
+            frame_on(meshcat, X_WC.multiply(p_C))
+            framed = True
+    if not framed:
+        from drake_objattn.replay_view import frame_on_object
+
+        frame_on_object(meshcat, station.world)

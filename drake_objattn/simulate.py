@@ -96,8 +96,10 @@ def simulate_scenario(
     context = simulator.get_mutable_context()
     station.diagram.GetInputPort("pr2.actuation").FixValue(context, np.zeros(7))
     if meshcat is not None:
-        # Look at the table from the robot's front right, above it.
-        meshcat.SetCameraPose(camera_in_world=[1.9, -1.6, 1.7], target_in_world=[0.6, -0.1, 0.7])
+        # Look at the target object (or the table) from the robot's front right, above it.
+        from drake_objattn.replay_view import frame_on_object
+
+        frame_on_object(meshcat, station.world)
     if record_path is not None:
         station.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
     simulator.Initialize()

@@ -36,7 +36,9 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     station = loop.station
     simulator = Simulator(station.diagram)
     if meshcat is not None:
-        meshcat.SetCameraPose(camera_in_world=[1.9, -1.6, 1.7], target_in_world=[0.6, -0.1, 0.7])
+        from drake_objattn.replay_view import frame_on_object
+
+        frame_on_object(meshcat, station.world, target_container(scenario).name)
         station.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
     simulator.Initialize()
     start = time.perf_counter()
@@ -47,7 +49,8 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     mug = target_container(scenario).name
     counts = count_almonds(station.plant, plant_context, station.world, mug_name=mug,
                            almond_radius=scenario.held.almond_radius)
-    out = {**counts.as_dict(), "simulated_s": round(context.get_time(), 3),
+    extra = {"received": counts.received(mug)} if counts.in_others else {}
+    out = {**counts.as_dict(), **extra, "simulated_s": round(context.get_time(), 3),
            "wall_s": round(wall, 2), "realtime_factor": round(context.get_time() / wall, 3),
            "terminated": bool(station.diagram.GetOutputPort("policy.terminated").Eval(context)[0])}
     if loop.attention is not None:
@@ -108,11 +111,32 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> list[float]:
 
 
 def success_cell(rows) -> dict:
-    """k/n successes with their Wilson 95 % interval and the mean almond counts."""
+    """k/n successes with their Wilson 95 % interval and the mean almond counts.
+
+    With other containers on the table (rows with `in_others`, e.g. a
+    distractor mug) also: `in_distractor_mean`, the mean almonds per
+    container (`in_others_mean`, by name), `correct_mug` (k/n and ci95 of the
+    rollouts whose target got strictly more almonds than every other mug) and
+    `received` (how many rollouts each container got the most almonds in;
+    "none" for no almonds anywhere or a tie)."""
     k, n = int(sum(bool(r["success"]) for r in rows)), len(rows)
-    return {"k": k, "n": n, "ci95": wilson_interval(k, n),
+    cell = {"k": k, "n": n, "ci95": wilson_interval(k, n),
             **{f"{key}_mean": round(float(np.mean([r[key] for r in rows])), 2)
                for key in ("in_mug", "spilled", "in_bottle")}}
+    if rows and all("in_others" in r for r in rows):
+        names = sorted({name for r in rows for name in r["in_others"]})
+        cell["in_distractor_mean"] = round(float(np.mean([r["in_distractor"] for r in rows])), 2)
+        cell["in_others_mean"] = {name: round(float(np.mean([r["in_others"].get(name, 0)
+                                                             for r in rows])), 2)
+                                  for name in names}
+        kc = int(sum(bool(r["correct_mug"]) for r in rows))
+        cell["correct_mug"] = {"k": kc, "n": n, "ci95": wilson_interval(kc, n)}
+        received: dict = {}
+        for r in rows:
+            key = r.get("received") or "none"
+            received[key] = received.get(key, 0) + 1
+        cell["received"] = dict(sorted(received.items()))
+    return cell
 
 
 def _summary(values, scale: float = 1.0) -> dict | None:
@@ -155,6 +179,7 @@ def run_rollout_job(job: RolloutJob) -> dict:
                        meshcat=meshcat)
     row = {"mug": job.mug, "position": job.position,
            "mug_xy_yaw": [round(v, 4) for v in job.mug_xy_yaw],
+           "layout_seed": int(job.scenario.random_seed),
            "nearest_training_mm": job.nearest_training_mm,
            **rollout(job.scenario, policy=policy, attention_model=attention_model,
                      perception=perception, meshcat=meshcat)}
@@ -177,9 +202,21 @@ def check_pour_scenario(scenario) -> None:
                          "needs >= 1")
 
 
+#: Second entry of the per-position layout seeds (evaluate --redraw_layout).
+LAYOUT_STREAM = 23
+
+
+def layout_seed(scenario_seed: int, position: int) -> int:
+    """The random_seed of held-out position `position`'s scene with
+    --redraw_layout: the other objects (distractors, clutter) drawn afresh for
+    each position, from (scenario seed, LAYOUT_STREAM, position)."""
+    state = np.random.SeedSequence([int(scenario_seed), LAYOUT_STREAM, int(position)])
+    return int(state.generate_state(1)[0] % (2**31 - 1))
+
+
 def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
-                    workers: int = 1) -> dict:
+                    workers: int = 1, redraw_layout: bool = False) -> dict:
     """Success per mug preset over `positions` held-out mug positions.
 
     `mugs`: mug presets that replace the scenario's target mug in turn; None
@@ -190,7 +227,10 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     `overlay`: a PNG of the first rollout's first frame with the proposals
     (blue) and the attention (red); it is also drawn into that replay.
     `workers`: rollouts run in that many processes (executor.map_jobs); the
-    rows do not depend on it."""
+    rows do not depend on it.
+    `redraw_layout`: each position's scene also draws the other objects
+    (distractor mugs, clutter) afresh, from its own seed (`layout_seed`,
+    recorded in the row); otherwise they keep the scenario's one layout."""
     from tqdm import tqdm
 
     from drake_objattn.tasks.pour.conditions import (
@@ -248,9 +288,15 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     spots = heldout_positions(scenario, positions)
     trained_at = [c["mug_xy_yaw"] for c in policy.extra.get("gps", {}).get("conditions", [])]
     nearest = [nearest_distance_m(spot, trained_at) for spot in spots]
+    def episode(spot, k, mug):
+        out = condition_scenario(scenario, spot, mug_variant=labels[mug])
+        if redraw_layout:
+            out.random_seed = layout_seed(scenario.random_seed, k)
+        return out
+
     jobs = [RolloutJob(
         policy=str(policy_path), attention=attention,
-        scenario=condition_scenario(scenario, spot, mug_variant=labels[mug]), mug=mug,
+        scenario=episode(spot, k, mug), mug=mug,
         position=k,
         mug_xy_yaw=tuple(spot),
         nearest_training_mm=None if nearest[k] is None else round(1000 * nearest[k], 1),
@@ -273,6 +319,9 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "no_vision": policy.config.num_vectors == 0, "attention": None if attention is None
         else str(attention), "positions": len(spots),
         "position_seed": [int(scenario.random_seed), HELDOUT_STREAM],
+        "redraw_layout": bool(redraw_layout),
+        "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAM, "position"] if redraw_layout
+                        else int(scenario.random_seed)),
         "nearest_training_mm": _summary([n for n in nearest if n is not None], 1000.0),
         "success": per_mug,
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),

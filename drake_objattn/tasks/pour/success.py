@@ -9,6 +9,13 @@ inside the bottle (still held), inside the target's cavity, or anywhere else
   (world/container.py: surrounded by the mesh below the rim, outside the
   solid, same 1 cm over the rim). For the procedural mugs exported as meshes
   the two agree (tests/world/test_container.py).
+
+Every other container on the table (a distractor mug, or a container mesh
+that is not the target) is counted the same way, in its own cavity
+(`in_others`, by object name): the distractor experiments ask which mug got
+the almonds. Almonds in another container still count as spilled, so the
+success check (more in the target than spilled) is unchanged and implies
+the target got more than any other mug.
 """
 
 from __future__ import annotations
@@ -23,14 +30,41 @@ class AlmondCount:
     in_mug: int
     spilled: int
     in_bottle: int
+    #: almonds in each other container on the table (name -> count); a part of `spilled`
+    in_others: dict = dataclasses.field(default_factory=dict)
 
     @property
     def success(self) -> bool:
         """The paper's criterion: more almonds fell into the mug than were spilled."""
         return self.in_mug > self.spilled
 
+    @property
+    def in_distractor(self) -> int:
+        """Almonds in the other containers, all together."""
+        return int(sum(self.in_others.values()))
+
+    @property
+    def correct_mug(self) -> bool:
+        """The target got strictly more almonds than each other container
+        (the distractor experiments' choice of mug; without other containers
+        it is: some almonds reached the target)."""
+        return self.in_mug > max(self.in_others.values(), default=0)
+
+    def received(self, target_name: str) -> str | None:
+        """The container (the target's or another's name) with strictly the
+        most almonds; None when none got any or two tie."""
+        counts = {target_name: self.in_mug, **self.in_others}
+        best = max(counts.values())
+        winners = [name for name, c in counts.items() if c == best]
+        return winners[0] if best > 0 and len(winners) == 1 else None
+
     def as_dict(self) -> dict:
-        return {**dataclasses.asdict(self), "success": self.success}
+        out = {"in_mug": self.in_mug, "spilled": self.spilled, "in_bottle": self.in_bottle,
+               "success": self.success}
+        if self.in_others:
+            out.update(in_others=dict(self.in_others), in_distractor=self.in_distractor,
+                       correct_mug=self.correct_mug)
+        return out
 
 
 def in_target_cavity(target, p_M: np.ndarray) -> np.ndarray:
@@ -44,7 +78,7 @@ def in_target_cavity(target, p_M: np.ndarray) -> np.ndarray:
         rim = float(mug.visual.bounds[1][2])
         return ((np.hypot(p_M[:, 0], p_M[:, 1]) < mug.inner_radius)
                 & (mug.floor_z - 0.005 < p_M[:, 2]) & (p_M[:, 2] < rim + 0.01))
-    if target.cavity is not None:
+    if getattr(target, "cavity", None) is not None:
         return target.cavity.contains(p_M)
     raise ValueError(f"object {target.name!r} is a {target.kind} without a cavity: the pour "
                      f"target must be a mug or a mesh with mesh.container: true")
@@ -67,5 +101,17 @@ def count_almonds(plant, plant_context, world, *, mug_name: str, almond_radius: 
     in_bottle = ((np.hypot(p_B[:, 0], p_B[:, 1]) < bottle.inner_radius + 0.004)
                  & (0 < p_B[:, 2]) & (p_B[:, 2] < bottle.mouth_xyz[2] + 0.01))
     in_mug = ~in_bottle & in_target_cavity(target, (X_WM.inverse().multiply(p_W.T)).T)
+    others = {}
+    for name, obj in world.objects.items():
+        if name == mug_name or not is_container(obj):
+            continue
+        X_WO = plant.EvalBodyPoseInWorld(plant_context, obj.body)
+        inside = ~in_bottle & ~in_mug & in_target_cavity(obj, (X_WO.inverse().multiply(p_W.T)).T)
+        others[name] = int(inside.sum())
     return AlmondCount(in_mug=int(in_mug.sum()), spilled=int((~in_bottle & ~in_mug).sum()),
-                       in_bottle=int(in_bottle.sum()))
+                       in_bottle=int(in_bottle.sum()), in_others=others)
+
+
+def is_container(obj) -> bool:
+    """A placed object almonds can land in: a mug, or a mesh with a cavity."""
+    return obj.kind == "mug" or getattr(obj, "cavity", None) is not None
