@@ -176,6 +176,10 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
                          f"frame of any of the {episodes} episode(s): nothing to score (is the "
                          "target on the part of the table the camera sees?)")
     per_variant = {k: round(correct[k] / total[k], 4) for k in sorted(total)}
+    from drake_objattn.tasks.evaluate_policy import wilson_interval
+
+    cells = {k: {"k": int(correct[k]), "n": int(total[k]),
+                 "ci95": wilson_interval(int(correct[k]), int(total[k]))} for k in sorted(total)}
     return {
         "benchmark": "eval_attention",
         "attention": str(attention_path),
@@ -184,6 +188,7 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
         "episodes": episodes,
         "accuracy": per_variant,
         "accuracy_all": round(sum(correct.values()) / max(1, sum(total.values())), 4),
+        "cells": cells,  # k/n argmaxes on the target per variant, Wilson 95 %
         "frames": dict(sorted(total.items())),
         "argmax_on_other_object": {k: round(v / max(1, sum(total.values())), 4)
                                    for k, v in sorted(confusions.items())},
