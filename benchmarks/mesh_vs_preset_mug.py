@@ -4,6 +4,7 @@ the geometric cavity): how many almonds end up inside each.
 
     python benchmarks/mesh_vs_preset_mug.py --drops 10          # no robot
     python benchmarks/mesh_vs_preset_mug.py --policy policies/pour.pt --positions 8
+    python benchmarks/mesh_vs_preset_mug.py --policy policies/pour.pt --positions 16 --mesh_only
 
 --drops: N random drops of 8 almonds from above each mug (mostly over the
   opening, some over the rim), preset and mesh from the same points.
@@ -81,7 +82,8 @@ def drops(variants, count: int, seed: int) -> dict:
     return out
 
 
-def policy(variants, policy_path: str, positions: int, workers: int) -> dict:
+def policy(variants, policy_path: str, positions: int, workers: int,
+           mesh_only: bool = False) -> dict:
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.evaluate_policy import evaluate_policy
 
@@ -89,8 +91,12 @@ def policy(variants, policy_path: str, positions: int, workers: int) -> dict:
     out = {}
     for variant in variants:
         kw = dict(positions=positions, replay_dir=None, progress=False, workers=workers)
-        preset = evaluate_policy(policy_path, base, mugs=[variant], **kw)
         mesh = evaluate_policy(policy_path, mesh_target_scenario(base, variant), **kw)
+        if mesh_only:
+            out[variant] = {"mesh": next(iter(mesh["cells"].values())),
+                            "in_mug": [m["in_mug"] for m in mesh["rollouts"]]}
+            continue
+        preset = evaluate_policy(policy_path, base, mugs=[variant], **kw)
         pairs = [(p["in_mug"], m["in_mug"]) for p, m in zip(preset["rollouts"], mesh["rollouts"])]
         out[variant] = {"preset": preset["cells"][variant], "mesh": next(iter(mesh["cells"].values())),
                         "in_mug_pairs": pairs,
@@ -106,6 +112,9 @@ def main() -> int:
     parser.add_argument("--policy", default=None, help="a policy file: evaluate both targets")
     parser.add_argument("--positions", type=int, default=8, help="held-out positions per mug")
     parser.add_argument("--workers", type=int, default=1, help="rollout processes")
+    parser.add_argument("--mesh_only", action="store_true",
+                        help="with --policy: only the mesh targets (the presets are evaluated "
+                             "by objattn evaluate)")
     args = parser.parse_args()
     variants = [v for v in args.mugs.split(",") if v]
     if not args.drops and not args.policy:
@@ -114,7 +123,9 @@ def main() -> int:
     if args.drops:
         result["drops"] = drops(variants, args.drops, args.seed)
     if args.policy:
-        result["policy"] = policy(variants, args.policy, args.positions, args.workers)
+        result["policy"] = policy(variants, args.policy, args.positions, args.workers,
+                                  mesh_only=args.mesh_only)
+        result["positions"] = args.positions
     print(json.dumps(result))
     return 0
 

@@ -345,6 +345,28 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_paper_table(args) -> int:
+    from drake_objattn.paper_table import ROWS, paper_table
+
+    if args.list:
+        for row in ROWS:
+            print(f"{row.key}: {row.what}: python {' '.join(row.command)}")
+        return 0
+    table = paper_table(Path("."), rows=args.rows.split(",") if args.rows else None,
+                        force=args.force, progress=not args.quiet,
+                        log=lambda m: print(m, file=sys.stderr))
+    if args.json:
+        print(json.dumps(table))
+        return 0
+    for row in table["rows"]:
+        cells = "; ".join(f"{c['label']} {c['k']}/{c['n']}" for c in row["cells"])
+        print(f"{row['row']}: {row['status']}" + (f": {cells}" if cells else "")
+              + (f" ({row['reason']})" if row["reason"] else ""))
+    print(f"table: docs/results/paper_table.md, docs/results/paper_table.json; figure "
+          f"{table['figure']}; this run took {table['this_run_wall_s'] / 60:.1f} min")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="objattn", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -517,6 +539,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
+    p = sub.add_parser("paper-table",
+                       help="run the paper's experiments (training what is missing) and write "
+                            "docs/results/paper_table.md/.json and pouring.png")
+    p.add_argument("--rows", default=None, help="comma-separated row keys (default: all; "
+                                                "see --list)")
+    p.add_argument("--force", action="store_true", help="rerun rows that are cached")
+    p.add_argument("--list", action="store_true", help="list the rows and their commands")
+    p.add_argument("--json", action="store_true", help="print the table as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_paper_table)
+
     for p in sub.choices.values():
         p.add_argument("--debug", action="store_true",
                        help="show the Python traceback of an error (for bug reports)")
@@ -609,6 +642,14 @@ def precheck(args) -> None:
         targets = args.targets.split(",")
         if not all(targets) or len(set(targets)) != len(targets):
             raise UserError(f"--targets {args.targets!r} must be distinct non-empty object names")
+    if cmd == "paper-table" and args.rows is not None:
+        from drake_objattn.paper_table import ROWS
+
+        known = [row.key for row in ROWS]
+        unknown = [k for k in args.rows.split(",") if k not in known]
+        if unknown:
+            raise UserError(f"--rows {args.rows!r}: unknown row(s) {', '.join(unknown)}; choose "
+                            f"from {', '.join(known)}")
     if hasattr(args, "executor"):
         from drake_objattn import executor
 

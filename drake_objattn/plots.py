@@ -58,3 +58,54 @@ def plot_success(result: dict, path) -> Path:
     ax.tick_params(axis="x", rotation=30)
     ax.grid(axis="y", alpha=0.3)
     return _save(fig, path)
+
+
+#: The pouring figure's bar groups, in order, and their colours.
+POURING_SERIES = (("ours", "#b5523b"), ("raw pixels", "#4a7ab5"), ("no vision", "#8c8c8c"))
+
+
+def plot_pouring(table: dict, path) -> Path:
+    """The paper's pouring figure from a paper_table.json: success per mug,
+    one bar per series (ours, raw pixels, no vision), Wilson 95 % whiskers;
+    a series that is not measured is marked "n/a" at its place."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    cells = {}
+    for row in table["rows"]:
+        for c in row.get("cells") or []:
+            if c.get("series") and c.get("mug"):
+                cells[(c["series"], c["mug"])] = c
+    mugs = list(dict.fromkeys(m for _, m in cells)) or ["brown"]
+    fig, ax = plt.subplots(figsize=(1.3 * len(mugs) + 2.5, 3.6))
+    width = 0.8 / len(POURING_SERIES)
+    x = np.arange(len(mugs))
+    for s, (series, colour) in enumerate(POURING_SERIES):
+        xs = x - 0.4 + width * (s + 0.5)
+        have = [(xi, cells[(series, m)]) for xi, m in zip(xs, mugs) if (series, m) in cells]
+        label = series if have else f"{series} (not available)"
+        if have:
+            rates = [c["k"] / c["n"] for _, c in have]
+            lo = [r - c["ci95"][0] for r, (_, c) in zip(rates, have)]
+            hi = [c["ci95"][1] - r for r, (_, c) in zip(rates, have)]
+            ax.bar([xi for xi, _ in have], rates, width, color=colour, label=label,
+                   yerr=[lo, hi], capsize=2, error_kw={"elinewidth": 0.8})
+        else:
+            ax.bar([], [], width, color=colour, label=label)
+        for xi, m in zip(xs, mugs):
+            if (series, m) not in cells:
+                ax.text(xi, 0.02, "n/a", ha="center", va="bottom", fontsize=6, rotation=90,
+                        color=colour)
+    n = sorted({c["n"] for c in cells.values()})
+    ax.set_xticks(x, [m.replace("_", " ") for m in mugs], rotation=20)
+    ax.set_ylim(0, 1.08)
+    ax.set_ylabel("pour success")
+    ax.set_title("pouring into unseen mugs (only brown seen in training); "
+                 f"{'/'.join(map(str, n)) or '?'} held-out positions per bar, Wilson 95 %",
+                 fontsize=9)
+    ax.legend(fontsize=8, loc="upper right", ncol=3)
+    ax.grid(axis="y", alpha=0.3)
+    return _save(fig, path)

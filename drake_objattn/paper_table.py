@@ -1,0 +1,503 @@
+"""`objattn paper-table`: the paper's experiment table from one command.
+
+Each row is a declared command (an `objattn` subcommand or a benchmark
+script, run as a subprocess from the project root, its JSON read from
+stdout) and a parser that turns that JSON into cells (k/n with the Wilson
+95 % interval, beside the paper's number and the goal). A row needs files
+(policies, attention files); a missing one is made first by its declared
+commands (`MAKE`), so the table trains whatever is missing.
+
+A row whose command this checkout does not have (the command, or one that
+makes its inputs, exits 2: an unknown subcommand or option, an unsupported
+--task) is reported "not available" with that error line, never faked; when
+the code arrives the same command fills it in.
+
+Resume: each measured row's result is cached in `docs/results/rows/<row>.json`
+with its command, the commit that produced it and its wall time; a cached row
+whose command is unchanged is not run again (`--force` reruns, `--rows`
+picks rows). `docs/results/paper_table.md` and `.json` are written from the
+cache after every row, and `docs/results/pouring.png` (bars per mug for ours,
+raw pixels and no vision with Wilson whiskers, the paper's pouring figure).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+#: The mug presets of the pouring figure, training mug first.
+MUGS = ("brown", "pink", "white", "blue", "black_and_white", "tall_green", "short_red")
+POSITIONS = 16
+ROWS_DIR = Path("docs/results/rows")
+OUT_DIR = Path("docs/results")
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    """One experiment: `command` (argv after the interpreter: ["-m",
+    "drake_objattn.cli", ...] or ["benchmarks/x.py", ...]) prints JSON that
+    `parse` turns into cells; `needs`: files that must exist first (see MAKE)."""
+
+    key: str
+    what: str
+    command: tuple
+    parse: Callable[[dict], list]
+    needs: tuple = ()
+    group: str = ""
+
+
+def objattn(*args) -> tuple:
+    return ("-m", "drake_objattn.cli", *args)
+
+
+#: How each needed file is made when it is missing: commands in order.
+MAKE = {
+    "attention/pour_brown.pt": [
+        objattn("collect-demos", "--scenario_file", "diagrams/pour.yaml", "--num", "10",
+                "--out", "demos/pour_brown.hdf5", "--workers", "2", "--quiet", "--json"),
+        objattn("train-attention", "--scenario_file", "diagrams/pour.yaml", "--init_object",
+                "mug", "--demos", "demos/pour_brown.hdf5", "--vectors", "1", "--names", "mug",
+                "--out", "attention/pour_brown.pt", "--quiet", "--json")],
+    "attention/pour_brown_distractor.pt": [
+        objattn("collect-demos", "--scenario_file", "diagrams/pour_distractor.yaml", "--num", "6",
+                "--out", "demos/pour_distractor.hdf5", "--workers", "2", "--quiet", "--json"),
+        objattn("train-attention", "--init", "attention/pour_brown.pt", "--demos",
+                "demos/pour_distractor.hdf5", "--out", "attention/pour_brown_distractor.pt",
+                "--quiet", "--json")],
+    "attention/sweep_citrus_dustpan.pt": [
+        objattn("collect-demos", "--scenario_file", "diagrams/sweep.yaml", "--num", "10",
+                "--out", "demos/sweep_ctx.hdf5", "--workers", "2", "--quiet", "--json"),
+        objattn("collect-demos", "--scenario_file", "diagrams/sweep_citrus_distractors.yaml",
+                "--num", "8", "--out", "demos/sweep_citrus_distractors_ctx.hdf5", "--workers", "2",
+                "--quiet", "--json"),
+        objattn("train-attention", "--scenario_file", "diagrams/sweep.yaml", "--init_object",
+                "orange", "--init_object", "dustpan", "--demos", "demos/sweep_ctx.hdf5",
+                "--vectors", "2", "--names", "orange,dustpan", "--out",
+                "attention/sweep_orange_dustpan_ctx.pt", "--quiet", "--json"),
+        objattn("train-attention", "--init", "attention/sweep_orange_dustpan_ctx.pt", "--demos",
+                "demos/sweep_citrus_distractors_ctx.hdf5", "--vectors", "2", "--names",
+                "citrus,dustpan", "--out", "attention/sweep_citrus_dustpan.pt", "--quiet",
+                "--json")],
+    "policies/pour.pt": [
+        objattn("train-policy", "--task", "pour", "--attention", "attention/pour_brown.pt",
+                "--out", "policies/pour.pt", "--workers", "2", "--quiet", "--json")],
+    "policies/pour_novision.pt": [
+        objattn("train-policy", "--task", "pour", "--no_vision", "--out",
+                "policies/pour_novision.pt", "--workers", "2", "--quiet", "--json")],
+    "models/perception/rawpixels_brown.pt": [
+        objattn("pretrain-rawpixels", "--out", "models/perception/rawpixels_brown.pt")],
+    "policies/pour_rawpixels.pt": [
+        objattn("train-policy", "--task", "pour", "--rawpixels",
+                "models/perception/rawpixels_brown.pt", "--out", "policies/pour_rawpixels.pt",
+                "--workers", "2", "--quiet", "--json")],
+    "policies/sweep.pt": [
+        objattn("train-policy", "--task", "sweep", "--attention",
+                "attention/sweep_orange_dustpan.pt", "--out", "policies/sweep.pt", "--workers",
+                "2", "--quiet", "--json")],
+    "policies/sweep_novision.pt": [
+        objattn("train-policy", "--task", "sweep", "--no_vision", "--out",
+                "policies/sweep_novision.pt", "--workers", "2", "--quiet", "--json")],
+}
+#: Files a made file needs first.
+MAKE_NEEDS = {
+    "attention/pour_brown_distractor.pt": ("attention/pour_brown.pt",),
+    "policies/pour.pt": ("attention/pour_brown.pt",),
+    "policies/pour_rawpixels.pt": ("models/perception/rawpixels_brown.pt",),
+}
+
+
+# ---------------------------------------------------------------- parsers
+
+
+def _cell(label, paper, goal, k, n, ci95, **extra) -> dict:
+    return {"label": label, "paper": paper, "goal": goal, "k": int(k), "n": int(n),
+            "rate": round(k / n, 4) if n else None, "ci95": ci95, **extra}
+
+
+def _almonds(cell: dict) -> dict:
+    keep = ("in_mug_mean", "spilled_mean", "in_bottle_mean", "in_distractor_mean")
+    return {k: cell[k] for k in keep if k in cell}
+
+
+def per_mug(prefix: str, paper: dict, goal: dict, series: str) -> Callable[[dict], list]:
+    """Cells of an `objattn evaluate` JSON, one per mug (`series`: the
+    pouring figure's bar group: ours, raw pixels, no vision)."""
+    def parse(result: dict) -> list:
+        return [_cell(f"{prefix}{mug}", paper.get(mug, paper.get("*", "")),
+                      goal.get(mug, goal.get("*", "")), c["k"], c["n"], c["ci95"],
+                      mug=mug, series=series, **_almonds(c))
+                for mug, c in result["cells"].items()]
+    return parse
+
+
+def mesh_mugs(result: dict) -> list:
+    """Cells of benchmarks/mesh_vs_preset_mug.py --mesh_only."""
+    out = []
+    for mug, entry in result["policy"].items():
+        c = entry["mesh"]
+        out.append(_cell(f"mesh mug: {mug}", "high", ">= 0.9", c["k"], c["n"], c["ci95"],
+                         mug=mug, **_almonds(c)))
+    return out
+
+
+def distractor(label: str, paper: str, goal: str) -> Callable[[dict], list]:
+    """The distractor rows: k/n = the pour succeeded into the target (more
+    almonds in it than anywhere else outside the bottle, the distractor's
+    counted as spilled, so it implies the target beat the distractor);
+    `correct_mug` beside it: k/n with the target getting more than the
+    distractor, whatever was spilled."""
+    def parse(result: dict) -> list:
+        (c,) = result["cells"].values()
+        cm = c["correct_mug"]
+        return [_cell(label, paper, goal, c["k"], c["n"], c["ci95"],
+                      correct_mug=f"{cm['k']}/{cm['n']}", correct_mug_ci95=cm["ci95"],
+                      received=c["received"], **_almonds(c))]
+    return parse
+
+
+def four_mugs(label: str) -> Callable[[dict], list]:
+    """Which mug received the most almonds: one cell per mug, k = rollouts in
+    which it got strictly the most (ties and no almonds: 'none')."""
+    def parse(result: dict) -> list:
+        from drake_objattn.tasks.evaluate_policy import wilson_interval
+
+        (c,) = result["cells"].values()
+        rows = result["rollouts"]
+        n = len(rows)
+        names = ["mug", *c["in_others_mean"]]
+        means = {"mug": c["in_mug_mean"], **c["in_others_mean"]}
+        out = []
+        for name in [*names, "none"]:
+            k = int(c["received"].get(name, 0))
+            shown = "brown_mug" if name == "mug" else name
+            extra = {"almonds_mean": means[name]} if name in means else {}
+            out.append(_cell(f"{label}: received by {shown}",
+                             "pink chosen" if name == "pink_mug" else "",
+                             "measured", k, n, wilson_interval(k, n), **extra))
+        return out
+    return parse
+
+
+def attention_cells(variants: dict) -> Callable[[dict], list]:
+    """eval-attention cells (`variants`: JSON cell key -> (label, paper, goal))."""
+    def parse(result: dict) -> list:
+        out = []
+        for key, (label, paper, goal) in variants.items():
+            c = result["cells"][key]
+            out.append(_cell(label, paper, goal, c["k"], c["n"], c["ci95"]))
+        return out
+    return parse
+
+
+def sweep_cells(label: str, paper: str, goal: str) -> Callable[[dict], list]:
+    """The sweep's evaluate JSON: every cell it reports."""
+    def parse(result: dict) -> list:
+        return [_cell(f"{label}" + ("" if len(result["cells"]) == 1 else f" ({name})"),
+                      paper, goal, c["k"], c["n"], c["ci95"])
+                for name, c in result["cells"].items()]
+    return parse
+
+
+def _evaluate(*args, replay_dir: str = "none") -> tuple:
+    return objattn("evaluate", *args, "--positions", str(POSITIONS), "--workers", "2",
+                   "--replay_dir", replay_dir, "--quiet", "--json")
+
+
+ROWS = (
+    Row("pour_ours", "pour, ours (attention), plain table",
+        _evaluate("--policy", "policies/pour.pt", "--mugs", ",".join(MUGS),
+                  replay_dir="results/paper/replays"),
+        per_mug("", {"brown": "high (training mug)", "*": "high"},
+                {"brown": ">= 0.95", "*": ">= 0.9"}, "ours"),
+        needs=("policies/pour.pt",), group="pour"),
+    Row("pour_mesh_mugs", "pour, ours, our mugs loaded as container meshes",
+        ("benchmarks/mesh_vs_preset_mug.py", "--policy", "policies/pour.pt", "--positions",
+         str(POSITIONS), "--mugs", ",".join(MUGS), "--mesh_only", "--workers", "2"),
+        mesh_mugs, needs=("policies/pour.pt",), group="pour"),
+    Row("pour_rawpixels", "pour, raw pixels (Levine et al. 2016)",
+        _evaluate("--policy", "policies/pour_rawpixels.pt", "--mugs", ",".join(MUGS)),
+        per_mug("raw pixels: ", {"brown": "works (training mug)", "*": "~0"},
+                {"*": "measured, gap shown"}, "raw pixels"),
+        needs=("policies/pour_rawpixels.pt",), group="pour"),
+    Row("pour_novision", "pour, no vision",
+        _evaluate("--policy", "policies/pour_novision.pt", "--mugs", ",".join(MUGS)),
+        per_mug("no vision: ", {"*": "low"}, {"*": "measured"}, "no vision"),
+        needs=("policies/pour_novision.pt",), group="pour"),
+    Row("distractor_pink_before", "distractor pink, shipped attention",
+        _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
+                  "--scenario_file", "diagrams/pour_distractor.yaml", "--redraw_layout"),
+        distractor("distractor pink, not finetuned", "50%", "measured"),
+        needs=("policies/pour.pt", "attention/pour_brown.pt"), group="distractor"),
+    Row("distractor_pink_finetuned", "distractor pink, finetuned attention",
+        _evaluate("--policy", "policies/pour.pt", "--attention",
+                  "attention/pour_brown_distractor.pt", "--scenario_file",
+                  "diagrams/pour_distractor.yaml", "--redraw_layout"),
+        distractor("distractor pink, finetuned", "100%", ">= 0.95"),
+        needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"), group="distractor"),
+    Row("distractor_bw_before", "distractor black-and-white, shipped attention",
+        _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
+                  "--scenario_file", "diagrams/pour_distractor_bw.yaml", "--redraw_layout"),
+        distractor("distractor black-and-white, not finetuned", "(50%, pink)", "measured"),
+        needs=("policies/pour.pt", "attention/pour_brown.pt"), group="distractor"),
+    Row("distractor_bw_finetuned", "distractor black-and-white, finetuned attention",
+        _evaluate("--policy", "policies/pour.pt", "--attention",
+                  "attention/pour_brown_distractor.pt", "--scenario_file",
+                  "diagrams/pour_distractor_bw.yaml", "--redraw_layout"),
+        distractor("distractor black-and-white, finetuned", "100%", ">= 0.95"),
+        needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"), group="distractor"),
+    Row("four_mugs", "all four mugs at once, shipped attention",
+        _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
+                  "--scenario_file", "diagrams/pour_four_mugs.yaml", "--redraw_layout"),
+        four_mugs("four mugs, not finetuned"),
+        needs=("policies/pour.pt", "attention/pour_brown.pt"), group="four mugs"),
+    Row("four_mugs_finetuned", "all four mugs at once, finetuned attention",
+        _evaluate("--policy", "policies/pour.pt", "--attention",
+                  "attention/pour_brown_distractor.pt", "--scenario_file",
+                  "diagrams/pour_four_mugs.yaml", "--redraw_layout"),
+        four_mugs("four mugs, finetuned"),
+        needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"), group="four mugs"),
+    Row("sweep_ours", "sweep, ours",
+        objattn("evaluate", "--policy", "policies/sweep.pt", "--scenario_file",
+                "diagrams/sweep.yaml", "--positions", str(POSITIONS), "--workers", "2",
+                "--replay_dir", "none", "--quiet", "--json"),
+        sweep_cells("sweep, ours", "77%", ">= 0.85"), needs=("policies/sweep.pt",),
+        group="sweep"),
+    Row("sweep_novision", "sweep, no vision",
+        objattn("evaluate", "--policy", "policies/sweep_novision.pt", "--scenario_file",
+                "diagrams/sweep.yaml", "--positions", str(POSITIONS), "--workers", "2",
+                "--replay_dir", "none", "--quiet", "--json"),
+        sweep_cells("sweep, no vision", "11%", "measured"), needs=("policies/sweep_novision.pt",),
+        group="sweep"),
+    Row("citrus", "citrus attention (argmax on the fruit), after broadening",
+        objattn("eval-attention", "--attention", "attention/sweep_citrus_dustpan.pt",
+                "--scenario_file", "diagrams/eval_citrus.yaml", "--targets", "fruit,dustpan",
+                "--episodes", "60", "--workers", "2", "--quiet", "--json"),
+        attention_cells({"fruit:lemon": ("citrus attention: lemon", "qualitative", ">= 0.9"),
+                         "fruit:lime": ("citrus attention: lime", "qualitative", ">= 0.9"),
+                         "fruit:orange": ("citrus attention: orange", "qualitative", "")}),
+        needs=("attention/sweep_citrus_dustpan.pt",), group="citrus"),
+)
+
+
+# ---------------------------------------------------------------- running
+
+
+def git_commit(root: Path) -> str:
+    """HEAD's hash, '+dirty' when tracked files under drake_objattn/, diagrams/,
+    benchmarks/, policies/ or attention/ differ from it; 'unknown' outside git."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
+                                "drake_objattn", "diagrams", "benchmarks", "policies",
+                                "attention"], cwd=root, capture_output=True, text=True,
+                               check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
+@dataclasses.dataclass
+class Outcome:
+    returncode: int
+    stdout: str
+    stderr: str
+    wall_s: float
+
+
+def run_command(argv: tuple, root: Path, log: Callable[[str], None]) -> Outcome:
+    """Runs `python argv...` in `root`; stderr (progress, logs) goes to the
+    log and is kept (its last line names an error)."""
+    log("$ python " + " ".join(argv))
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, *argv], cwd=root, capture_output=True, text=True)
+    return Outcome(proc.returncode, proc.stdout, proc.stderr, time.perf_counter() - start)
+
+
+class NotAvailable(Exception):
+    """A row's command, or one that makes its inputs, is not in this checkout."""
+
+
+def _last_line(text: str) -> str:
+    lines = [line for line in text.strip().splitlines() if line.strip()]
+    return lines[-1].strip() if lines else ""
+
+
+def _check(outcome: Outcome, argv: tuple) -> None:
+    if outcome.returncode == 2:
+        raise NotAvailable(_last_line(outcome.stderr) or f"exit 2: python {' '.join(argv)}")
+    if outcome.returncode != 0:
+        raise RuntimeError(f"python {' '.join(argv)} failed (exit {outcome.returncode}): "
+                           f"{_last_line(outcome.stderr)}")
+
+
+def make_file(path: str, root: Path, run, log, made: list, seen=()) -> None:
+    """Makes `path` (and what it needs) with MAKE's commands when it is missing."""
+    if (root / path).is_file():
+        return
+    if path in seen or path not in MAKE:
+        raise NotAvailable(f"{path} is missing and the table knows no command that makes it")
+    for need in MAKE_NEEDS.get(path, ()):
+        make_file(need, root, run, log, made, (*seen, path))
+    for argv in MAKE[path]:
+        outcome = run(argv, root, log)
+        _check(outcome, argv)
+        made.append({"file": path, "command": " ".join(argv), "wall_s": round(outcome.wall_s, 1)})
+    if not (root / path).is_file():
+        raise RuntimeError(f"the commands that make {path} ran but did not write it")
+
+
+def cached(root: Path, row: Row) -> dict | None:
+    path = root / ROWS_DIR / f"{row.key}.json"
+    if not path.is_file():
+        return None
+    entry = json.loads(path.read_text())
+    return entry if entry.get("command") == list(row.command) else None
+
+
+def run_row(row: Row, root: Path, *, run=run_command, log=print) -> dict:
+    """Runs one row (making its inputs first) -> its cache entry; a row that
+    cannot run here -> {"status": "not available", "reason": ...}."""
+    made: list = []
+    start = time.perf_counter()
+    try:
+        for need in row.needs:
+            make_file(need, root, run, log, made)
+        outcome = run(row.command, root, log)
+        _check(outcome, row.command)
+    except NotAvailable as e:
+        return {"row": row.key, "status": "not available", "reason": str(e),
+                "command": list(row.command)}
+    result = json.loads(outcome.stdout.strip().splitlines()[-1])
+    return {"row": row.key, "status": "measured", "what": row.what,
+            "command": list(row.command), "commit": git_commit(root),
+            "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "wall_s": round(time.perf_counter() - start, 1), "made": made,
+            "cells": row.parse(result), "seeds": _seeds(result), "result": result}
+
+
+def _seeds(result: dict) -> dict:
+    keys = ("position_seed", "layout_seed", "redraw_layout", "episodes", "seed")
+    return {k: result[k] for k in keys if k in result}
+
+
+def paper_table(root: Path = Path("."), *, rows=None, force: bool = False, run=run_command,
+                log=print, progress: bool = True) -> dict:
+    """Runs the table's rows (cached ones skipped unless `force`), then
+    writes docs/results/paper_table.{md,json} and pouring.png."""
+    from tqdm import tqdm
+
+    from drake_objattn.atomic_io import atomic_write
+
+    root = Path(root)
+    known = {row.key: row for row in ROWS}
+    chosen = list(known) if not rows else list(rows)
+    unknown = [k for k in chosen if k not in known]
+    if unknown:
+        raise ValueError(f"--rows {','.join(unknown)}: unknown row(s); choose from "
+                         f"{', '.join(known)}")
+    start = time.perf_counter()
+    entries: dict = {}
+    for key in tqdm(chosen, desc="paper table", unit="row", disable=not progress):
+        row = known[key]
+        entry = None if force else cached(root, row)
+        if entry is None:
+            entry = run_row(row, root, run=run, log=log)
+            if entry["status"] == "measured":
+                atomic_write(root / ROWS_DIR / f"{key}.json", json.dumps(entry, indent=1))
+        entries[key] = entry
+        write_outputs(root, _all_entries(root, entries))
+    table = write_outputs(root, _all_entries(root, entries))
+    table["this_run_wall_s"] = round(time.perf_counter() - start, 1)
+    return table
+
+
+def _all_entries(root: Path, fresh: dict) -> dict:
+    """Every row of ROWS: this run's entry, else its cached one, else not run."""
+    out = {}
+    for row in ROWS:
+        entry = fresh.get(row.key) or cached(root, row)
+        out[row.key] = entry or {"row": row.key, "status": "not run",
+                                 "reason": "not run yet (objattn paper-table --rows "
+                                           f"{row.key})", "command": list(row.command)}
+    return out
+
+
+def write_outputs(root: Path, entries: dict) -> dict:
+    """paper_table.json, paper_table.md and pouring.png from the entries."""
+    from drake_objattn.atomic_io import atomic_write
+
+    rows = []
+    for row in ROWS:
+        e = entries[row.key]
+        rows.append({"row": row.key, "what": row.what, "group": row.group,
+                     "status": e["status"], "reason": e.get("reason"),
+                     "command": "python " + " ".join(row.command),
+                     "commit": e.get("commit"), "wall_s": e.get("wall_s"),
+                     "seeds": e.get("seeds"), "cells": e.get("cells", [])})
+    measured = [r for r in rows if r["status"] == "measured"]
+    table = {"benchmark": "paper_table", "rows": rows,
+             "rows_measured": len(measured), "rows_total": len(rows),
+             "wall_s_sum_of_rows": round(sum(r["wall_s"] or 0 for r in measured), 1)}
+    out = root / OUT_DIR
+    atomic_write(out / "paper_table.json", json.dumps(table, indent=1))
+    atomic_write(out / "paper_table.md", render_markdown(table))
+    from drake_objattn.plots import plot_pouring
+
+    table["figure"] = str(plot_pouring(table, out / "pouring.png"))
+    return table
+
+
+def _fmt_cell(c: dict) -> str:
+    lo, hi = c["ci95"]
+    return f"{c['k']}/{c['n']} = {c['rate']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def _extras(c: dict) -> str:
+    parts = []
+    if "in_mug_mean" in c:
+        parts.append(f"almonds {c['in_mug_mean']:g} in / {c['spilled_mean']:g} spilled / "
+                     f"{c['in_bottle_mean']:g} in bottle")
+    if "in_distractor_mean" in c:
+        parts.append(f"{c['in_distractor_mean']:g} in the distractor")
+    if "correct_mug" in c:
+        lo, hi = c["correct_mug_ci95"]
+        parts.append(f"correct mug {c['correct_mug']} [{lo:.2f}, {hi:.2f}]")
+    if "almonds_mean" in c:
+        parts.append(f"{c['almonds_mean']:g} almonds on average")
+    return "; ".join(parts)
+
+
+def render_markdown(table: dict) -> str:
+    lines = [
+        "# The paper's experiment table, measured",
+        "",
+        "Written by `objattn paper-table` (`bash scripts/reproduce_paper.sh`); "
+        "each row's result is cached in `docs/results/rows/<row>.json`. "
+        f"Measured rows: {table['rows_measured']} of {table['rows_total']}; "
+        f"their wall time summed: {table['wall_s_sum_of_rows'] / 60:.1f} min. k/n with the "
+        "Wilson 95 % interval; pour success = more almonds in the target mug than spilled "
+        "(almonds in another mug count as spilled); held-out positions uniform over the "
+        "region from their own seed.",
+        "",
+        "| row | paper | goal | measured: k/n = rate [95 % CI] | details | commit |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in table["rows"]:
+        if r["status"] != "measured":
+            lines.append(f"| {r['what']} | | | **{r['status']}** | {r['reason'] or ''} | |")
+            continue
+        for c in r["cells"]:
+            lines.append(f"| {c['label']} | {c['paper']} | {c['goal']} | {_fmt_cell(c)} | "
+                         f"{_extras(c)} | `{(r['commit'] or '')[:10]}` |")
+    lines += ["", "## Commands", ""]
+    for r in table["rows"]:
+        took = f" ({r['wall_s'] / 60:.1f} min)" if r.get("wall_s") else ""
+        seeds = f"; seeds {json.dumps(r['seeds'])}" if r.get("seeds") else ""
+        lines.append(f"- `{r['row']}` ({r['status']}{took}{seeds}): `{r['command']}`")
+    return "\n".join(lines) + "\n"
