@@ -32,3 +32,48 @@ def test_almonds_are_counted_where_they_are():
     count = count_almonds(plant, context, world, mug_name="mug", almond_radius=r)
     assert (count.in_mug, count.spilled) == (3, 4) and not count.success
     np.testing.assert_equal(count.in_bottle, 1)
+
+
+def test_almonds_in_the_distractor_mug_are_counted_and_spilled():
+    scenario = load_scenario(filename=DIAGRAMS / "pour_distractor.yaml")
+    station = MakeObjAttnDiagram(scenario)
+    plant, world = station.plant, station.world
+    context = plant.CreateDefaultContext()
+    r = scenario.held.almond_radius
+    start = count_almonds(plant, context, world, mug_name="mug", almond_radius=r)
+    assert start.in_others == {"distractor_mug": 0} and start.received("mug") is None
+    X_WM, X_WD = world.objects["mug"].X_WO, world.objects["distractor_mug"].X_WO
+    almonds = world.almonds
+    for i, body in enumerate(almonds[:3]):  # three in the distractor
+        plant.SetFreeBodyPose(context, body, X_WD @ RigidTransform([0.01 * (i - 1), 0, 0.012]))
+    for i, body in enumerate(almonds[3:5]):  # two in the target
+        plant.SetFreeBodyPose(context, body, X_WM @ RigidTransform([0.01 * i, 0, 0.012]))
+    count = count_almonds(plant, context, world, mug_name="mug", almond_radius=r)
+    assert (count.in_mug, count.in_distractor, count.spilled, count.in_bottle) == (2, 3, 3, 3)
+    assert not count.success and not count.correct_mug  # the distractor's count as spilled
+    assert count.received("mug") == "distractor_mug"
+    row = count.as_dict()
+    assert row["in_others"] == {"distractor_mug": 3} and row["correct_mug"] is False
+    for i, body in enumerate(almonds[5:8]):  # three more in the target: 5 vs 3
+        plant.SetFreeBodyPose(context, body, X_WM @ RigidTransform([-0.01 * i, 0.01, 0.012]))
+    count = count_almonds(plant, context, world, mug_name="mug", almond_radius=r)
+    assert (count.in_mug, count.in_distractor, count.spilled) == (5, 3, 3)
+    assert count.success and count.correct_mug and count.received("mug") == "mug"
+
+
+def test_success_cell_with_a_distractor():
+    from drake_objattn.tasks.evaluate_policy import success_cell, wilson_interval
+
+    rows = [dict(success=True, in_mug=6, spilled=1, in_bottle=1, in_others={"d": 0},
+                 in_distractor=0, correct_mug=True, received="mug"),
+            dict(success=False, in_mug=0, spilled=7, in_bottle=1, in_others={"d": 6},
+                 in_distractor=6, correct_mug=False, received="d"),
+            dict(success=False, in_mug=0, spilled=8, in_bottle=0, in_others={"d": 0},
+                 in_distractor=0, correct_mug=False, received=None)]
+    cell = success_cell(rows)
+    assert (cell["k"], cell["n"]) == (1, 3)
+    assert cell["correct_mug"] == {"k": 1, "n": 3, "ci95": wilson_interval(1, 3)}
+    assert cell["received"] == {"d": 1, "mug": 1, "none": 1}
+    assert cell["in_distractor_mean"] == 2.0 and cell["in_others_mean"] == {"d": 2.0}
+    assert "correct_mug" not in success_cell([dict(success=True, in_mug=6, spilled=1,
+                                                   in_bottle=1)])
