@@ -80,7 +80,8 @@ MAKE = {
                 "--vectors", "2", "--names", "orange,dustpan", "--out",
                 "attention/sweep_orange_dustpan_ctx.pt", "--quiet", "--json"),
         objattn("train-attention", "--init", "attention/sweep_orange_dustpan_ctx.pt", "--demos",
-                "demos/sweep_citrus_distractors_ctx.hdf5", "--vectors", "2", "--names",
+                "demos/sweep_ctx.hdf5", "demos/sweep_citrus_distractors_ctx.hdf5", "--vectors",
+                "2", "--names",
                 "citrus,dustpan", "--out", "attention/sweep_citrus_dustpan.pt", "--quiet",
                 "--json")],
     "policies/pour.pt": [

@@ -304,6 +304,8 @@ CASES = [
          r"held\.num_almonds: 0: the pour success check cannot judge", check=no_file("p.pt*")),
     Case("pretrain-epochs-0", ["pretrain-proposals", "--epochs", "0", "--out", "{tmp}/w.pt"],
          r"--epochs: 0 must be >= 1"),
+    Case("paper-table-unknown-row", ["paper-table", "--rows", "pour_ours,sweep_it"],
+         r"--rows 'pour_ours,sweep_it': unknown row\(s\) sweep_it; choose from pour_ours"),
     # Ctrl-C in a long command: one line, exit 130.
     Case("ctrl-c-simulate", ["simulate", "--duration", "600"], r"interrupted: no output was written", code=130,
          interrupt_after="simulate:"),
