@@ -46,3 +46,18 @@ def test_simulate_record_opens_on_the_target_mug(tmp_path):
     assert np.hypot(*(target[:2] - mug[:2])) < 0.03  # on the target mug, not the distractor
     assert 0.0 < target[2] - world.table_top_z < 0.1
     assert np.linalg.norm(camera - target) < 1.0
+
+
+def test_show_attention_record_opens_on_the_attended_mug(tmp_path, meshcat):
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.overlays import show_attention
+    from drake_objattn.scenario import load_scenario
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    meshcat.Delete()
+    show_attention(scenario, attention=DIAGRAMS.parent / "attention" / "pour_brown.pt",
+                   out=tmp_path / "att.png", meshcat=meshcat)
+    camera, target = camera_pose_in_html(meshcat.StaticHtml())
+    mug = MakeObjAttnDiagram(scenario).world.objects["mug"].X_WO.translation()
+    assert np.hypot(*(target[:2] - mug[:2])) < 0.06  # the attended box is the brown mug
+    assert np.linalg.norm(camera - target) < 1.0
