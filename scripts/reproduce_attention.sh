@@ -7,7 +7,8 @@
 # each box, 224 px, through the whole EfficientNet-Lite0: the pooled 1280-d
 # head), and W starts from one example crop of the brown mug, as in the paper
 # (Sec. 3.2), before it is trained on the 10 brown-mug demonstrations on a
-# plain table. Sweeping keeps the stride-16 f(o) it was measured with.
+# plain table. Sweeping (orange, dustpan) keeps the stride-16 f(o) it was measured
+# with; the citrus attention uses the context-crop f(o).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -17,6 +18,10 @@ $O collect-demos --scenario_file diagrams/pour.yaml --num 10 --out demos/pour_br
 $O collect-demos --scenario_file diagrams/pour_distractor.yaml --num 6 --out demos/pour_distractor.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/sweep.yaml --num 10 --features shared:16 --out demos/sweep.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/sweep_citrus.yaml --num 6 --features shared:16 --out demos/sweep_citrus.hdf5 --quiet --json
+# the citrus attention uses the context-crop f(o): its own sweep demos, and
+# citrus demos with the apple and a cup on the table (hard negatives)
+$O collect-demos --scenario_file diagrams/sweep.yaml --num 10 --out demos/sweep_ctx.hdf5 --workers 2 --quiet --json
+$O collect-demos --scenario_file diagrams/sweep_citrus_distractors.yaml --num 8 --out demos/sweep_citrus_distractors_ctx.hdf5 --workers 2 --quiet --json
 # 1. brown mug only (W initialised from the brown mug's crop), then judged on
 #    mugs it never saw: plain table, clutter, and the six unseen mugs in clutter
 $O train-attention --scenario_file diagrams/pour.yaml --init_object mug --demos demos/pour_brown.hdf5 --vectors 1 --names mug --out attention/pour_brown.pt --quiet --json
@@ -32,5 +37,12 @@ $O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --in
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/sweep.yaml --episodes 50 --quiet --json
 # 3. orange attention on lemons/limes (with an apple and a cup about), before and after citrus demos
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
-$O train-attention --init attention/sweep_orange_dustpan.pt --demos demos/sweep_citrus.hdf5 --vectors 2 --names citrus,dustpan --out attention/sweep_citrus_dustpan.pt --quiet --json
-$O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --targets fruit,dustpan --episodes 60 --quiet --json
+#    The stride-16 orange attention above loses the lime to the apple (issue 12:
+#    lemon 0.94, lime 0.46). With the context-crop f(o) the orange-only
+#    attention already takes lemons and limes; finetuning on the citrus demos
+#    among decoys gives attention/sweep_citrus_dustpan.pt (the sweep policy
+#    keeps attention/sweep_orange_dustpan.pt).
+$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep_ctx.hdf5 --vectors 2 --names orange,dustpan --out attention/sweep_orange_dustpan_ctx.pt --quiet --json
+$O eval-attention --attention attention/sweep_orange_dustpan_ctx.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --workers 2 --quiet --json
+$O train-attention --init attention/sweep_orange_dustpan_ctx.pt --demos demos/sweep_ctx.hdf5 demos/sweep_citrus_distractors_ctx.hdf5 --vectors 2 --names citrus,dustpan --out attention/sweep_citrus_dustpan.pt --quiet --json
+$O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --targets fruit,dustpan --episodes 60 --workers 2 --quiet --json
