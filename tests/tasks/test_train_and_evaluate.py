@@ -204,3 +204,30 @@ def test_gps_rollouts_in_workers_give_the_same_policy(trained, tmp_path):
     assert [r["cost"] for r in parallel["history"]] == [r["cost"] for r in summary["history"]]
     a, b = load_policy(out).state_dict(), load_policy(two).state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_evaluate_with_a_distractor_counts_its_almonds_and_redraws_it(tmp_path):
+    """--redraw_layout: the distractor moves with each position (its own
+    seed per position, recorded); rows count the almonds in it; the replay
+    opens on the target mug."""
+    import numpy as np
+
+    from drake_objattn.replay_view import camera_pose_in_html
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy, layout_seed
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour_distractor_bw.yaml")
+    result = evaluate_policy(DIAGRAMS.parent / "policies" / "pour_novision.pt", scenario,
+                             positions=2, replay_dir=tmp_path, progress=False,
+                             redraw_layout=True)
+    rows = result["rollouts"]
+    assert [r["layout_seed"] for r in rows] == [layout_seed(1, 0), layout_seed(1, 1)]
+    assert len({r["layout_seed"] for r in rows} | {1}) == 3 and result["redraw_layout"]
+    for r in rows:
+        assert set(r["in_others"]) == {"distractor_mug"}
+        assert r["in_distractor"] == r["in_others"]["distractor_mug"] <= r["spilled"]
+        assert r["in_mug"] + r["spilled"] + r["in_bottle"] == 8
+        assert r["received"] in ("mug", "distractor_mug", None)
+    cell = result["cells"]["brown"]
+    assert cell["correct_mug"]["n"] == 2 and sum(cell["received"].values()) == 2
+    camera, target = camera_pose_in_html((tmp_path / "pour_brown.html").read_text())
+    np.testing.assert_allclose(target[:2], rows[0]["mug_xy_yaw"][:2], atol=0.03)
