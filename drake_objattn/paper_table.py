@@ -141,7 +141,8 @@ def mesh_mugs(result: dict) -> list:
     out = []
     for mug, entry in result["policy"].items():
         c = entry["mesh"]
-        out.append(_cell(f"mesh mug: {mug}", "high", ">= 0.9", c["k"], c["n"], c["ci95"],
+        out.append(_cell(f"pour, ours, mesh mug: {mug}", "high", ">= 0.9", c["k"], c["n"],
+                         c["ci95"],
                          mug=mug, **_almonds(c)))
     return out
 
@@ -213,7 +214,7 @@ ROWS = (
     Row("pour_ours", "pour, ours (attention), plain table",
         _evaluate("--policy", "policies/pour.pt", "--mugs", ",".join(MUGS),
                   replay_dir="results/paper/replays"),
-        per_mug("", {"brown": "high (training mug)", "*": "high"},
+        per_mug("pour, ours: ", {"brown": "high (training mug)", "*": "high"},
                 {"brown": ">= 0.95", "*": ">= 0.9"}, "ours"),
         needs=("policies/pour.pt",), group="pour"),
     Row("pour_mesh_mugs", "pour, ours, our mugs loaded as container meshes",
@@ -436,6 +437,8 @@ def write_outputs(root: Path, entries: dict) -> dict:
     rows = []
     for row in ROWS:
         e = entries[row.key]
+        if "result" in e:  # cells from the cached JSON, by today's parser
+            e = {**e, "cells": row.parse(e["result"])}
         rows.append({"row": row.key, "what": row.what, "group": row.group,
                      "status": e["status"], "reason": e.get("reason"),
                      "command": "python " + " ".join(row.command),
