@@ -101,11 +101,12 @@ def plot_pouring(table: dict, path) -> Path:
                         color=colour)
     n = sorted({c["n"] for c in cells.values()})
     ax.set_xticks(x, [m.replace("_", " ") for m in mugs], rotation=20)
-    ax.set_ylim(0, 1.08)
+    ax.set_ylim(0, 1.25)
+    ax.set_yticks(np.linspace(0, 1, 6))
     ax.set_ylabel("pour success")
     ax.set_title("pouring into unseen mugs (only brown seen in training); "
                  f"{'/'.join(map(str, n)) or '?'} held-out positions per bar, Wilson 95 %",
                  fontsize=9)
-    ax.legend(fontsize=8, loc="upper right", ncol=3)
+    ax.legend(fontsize=8, loc="upper center", ncol=3, frameon=False)
     ax.grid(axis="y", alpha=0.3)
     return _save(fig, path)
