@@ -91,7 +91,12 @@ def policy(variants, policy_path: str, positions: int, workers: int,
     out = {}
     for variant in variants:
         kw = dict(positions=positions, replay_dir=None, progress=False, workers=workers)
-        mesh = evaluate_policy(policy_path, mesh_target_scenario(base, variant), **kw)
+        try:
+            mesh = evaluate_policy(policy_path, mesh_target_scenario(base, variant), **kw)
+        except RuntimeError as e:  # e.g. the simulation of one rollout went non-finite
+            out[variant] = {"error": " ".join(str(e).split())[:300]}
+            print(f"mesh_vs_preset_mug: {variant}: {out[variant]['error']}", file=sys.stderr)
+            continue
         if mesh_only:
             out[variant] = {"mesh": next(iter(mesh["cells"].values())),
                             "in_mug": [m["in_mug"] for m in mesh["rollouts"]]}

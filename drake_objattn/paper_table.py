@@ -10,7 +10,9 @@ commands (`MAKE`), so the table trains whatever is missing.
 A row whose command this checkout does not have (the command, or one that
 makes its inputs, exits 2: an unknown subcommand or option, an unsupported
 --task) is reported "not available" with that error line, never faked; when
-the code arrives the same command fills it in.
+the code arrives the same command fills it in. A row that runs and fails
+(another exit code) is shown "failed" with its last error line and the
+table goes on; neither is cached.
 
 Resume: each measured row's result is cached in `docs/results/rows/<row>.json`
 with its command, the commit that produced it and its wall time; a cached row
@@ -140,6 +142,11 @@ def mesh_mugs(result: dict) -> list:
     """Cells of benchmarks/mesh_vs_preset_mug.py --mesh_only."""
     out = []
     for mug, entry in result["policy"].items():
+        if "error" in entry:  # its evaluation stopped: shown, not counted
+            out.append({"label": f"pour, ours, mesh mug: {mug}", "paper": "high",
+                        "goal": ">= 0.9", "k": None, "n": None, "rate": None, "ci95": None,
+                        "failed": entry["error"], "mug": mug})
+            continue
         c = entry["mesh"]
         out.append(_cell(f"pour, ours, mesh mug: {mug}", "high", ">= 0.9", c["k"], c["n"],
                          c["ci95"],
@@ -375,6 +382,9 @@ def run_row(row: Row, root: Path, *, run=run_command, log=print) -> dict:
     except NotAvailable as e:
         return {"row": row.key, "status": "not available", "reason": str(e),
                 "command": list(row.command)}
+    except RuntimeError as e:  # it ran and failed: shown in the table, not cached
+        return {"row": row.key, "status": "failed", "reason": " ".join(str(e).split())[:500],
+                "command": list(row.command)}
     result = json.loads(outcome.stdout.strip().splitlines()[-1])
     return {"row": row.key, "status": "measured", "what": row.what,
             "command": list(row.command), "commit": git_commit(root),
@@ -458,6 +468,8 @@ def write_outputs(root: Path, entries: dict) -> dict:
 
 
 def _fmt_cell(c: dict) -> str:
+    if c.get("failed"):
+        return f"**failed**: {c['failed']}"
     lo, hi = c["ci95"]
     return f"{c['k']}/{c['n']} = {c['rate']:.2f} [{lo:.2f}, {hi:.2f}]"
 

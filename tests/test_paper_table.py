@@ -117,3 +117,16 @@ def test_declared_rows_parse_their_commands_json():
                                                          "fruit:orange")}})
     assert [c["label"] for c in citrus][:2] == ["citrus attention: lemon",
                                                 "citrus attention: lime"]
+
+
+def test_a_failing_row_is_shown_failed_and_the_table_goes_on(rows, tmp_path, monkeypatch):
+    boom = pt.Row("boom", "pour, broken", ("-c", "import sys; sys.exit('simulation went NaN')"),
+                  rows[0].parse)
+    monkeypatch.setattr(pt, "ROWS", (boom, rows[0]))
+    table = pt.paper_table(tmp_path, log=lambda m: None, progress=False)
+    status = {r["row"]: (r["status"], r["reason"]) for r in table["rows"]}
+    assert status["boom"] == ("failed", status["boom"][1]) and "NaN" in status["boom"][1]
+    assert status["ours"][0] == "measured"
+    assert not (tmp_path / pt.ROWS_DIR / "boom.json").exists()
+    assert "| pour, broken | | | **failed** |" in (tmp_path / "docs/results/paper_table.md"
+                                                   ).read_text()
