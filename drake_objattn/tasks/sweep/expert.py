@@ -6,7 +6,13 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 
-from drake_objattn.tasks.planning import ExpertPlan, PlanningError, level_tool, solve_arm_ik, spline_through
+from drake_objattn.tasks.planning import (
+    ExpertPlan,
+    PlanningError,
+    level_tool,
+    solve_arm_ik,
+    spline_through,
+)
 from drake_objattn.timing import EPISODE_S
 from drake_objattn.world.counterbalance import make_counterbalance_plant
 from drake_objattn.world.pr2 import TOOL_FRAME

@@ -187,9 +187,9 @@ class SweepGpsProblem(PourGpsProblem):
         from drake_objattn.diagram import MakeObjAttnDiagram
         from drake_objattn.tasks.collect_demos import plan_for
         from drake_objattn.tasks.planning import PlanningError
+        from drake_objattn.tasks.pour.gps import ArmSampler
         from drake_objattn.tasks.sweep.conditions import condition_poses, flat_pose, sweep_scenario
         from drake_objattn.world.arm_dynamics import ArmStepModel
-        from drake_objattn.tasks.pour.gps import ArmSampler
 
         if scenario.task != "sweep":
             raise ValueError(f"SweepGpsProblem needs a sweep scenario, got task {scenario.task!r}")

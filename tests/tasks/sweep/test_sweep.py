@@ -120,8 +120,8 @@ def test_sweep_gps_problem_interface_on_one_condition(scenario):
     assert cond.cost.mouth_error(X).max() < 0.03
     C, c = problem.expand_cost(0, X, U)
     assert C.shape == (100, 21, 21) and c.shape == (100, 21)
-    O, D = problem.observations(0, X)
-    assert O.shape == (100, 20) and D.shape == (100, 20, 14)
+    obs, D = problem.observations(0, X)
+    assert obs.shape == (100, 20) and D.shape == (100, 20, 14)
     F, f = problem.linearize(0, X, U)
     assert F.shape == (99, 14, 21)
     assert problem.describe()[0]["layout"] == [round(v, 4) for v in cond.xy_yaw]
