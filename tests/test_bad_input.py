@@ -428,7 +428,12 @@ def _run(case: Case, tmp: Path, env: dict) -> tuple:
             time.sleep(0.2)
         time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=300)  # a loaded machine exits slowly
+        try:
+            out, _ = proc.communicate(timeout=300)  # a loaded machine exits slowly
+        except subprocess.TimeoutExpired:
+            proc.kill()  # no orphan left training after a failed case
+            proc.communicate()
+            raise
     return proc.returncode, out, err_path.read_text(), time.perf_counter() - start
 
 
