@@ -420,8 +420,12 @@ def _run(case: Case, tmp: Path, env: dict) -> tuple:
         return proc.returncode, proc.stdout, proc.stderr, time.perf_counter() - start
     err_path = tmp / f"{case.id}.stderr"
     with open(err_path, "w") as err:
+        # Ctrl-C as a user's terminal delivers it: a shell that started the
+        # tests in the background (`cmd &`) ignores SIGINT, and a child that
+        # inherits that never sees it.
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=err,
-                                text=True, stdin=subprocess.DEVNULL)
+                                text=True, stdin=subprocess.DEVNULL,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         deadline = time.monotonic() + 200
         while case.interrupt_after not in err_path.read_text() and time.monotonic() < deadline \
                 and proc.poll() is None:
