@@ -105,7 +105,8 @@ def policy(variants, policy_path: str, positions: int, workers: int,
         pairs = [(p["in_mug"], m["in_mug"]) for p, m in zip(preset["rollouts"], mesh["rollouts"])]
         out[variant] = {"preset": preset["cells"][variant], "mesh": next(iter(mesh["cells"].values())),
                         "in_mug_pairs": pairs,
-                        "within_one": sum(abs(a - b) <= 1 for a, b in pairs), "n": len(pairs)}
+                        "within_one": sum(a is not None and b is not None and abs(a - b) <= 1
+                                          for a, b in pairs), "n": len(pairs)}
     return out
 
 

@@ -143,12 +143,21 @@ def success_cell(rows) -> dict:
     container (`in_others_mean`, by name), `correct_mug` (k/n and ci95 of the
     rollouts whose target got strictly more almonds than every other mug) and
     `received` (how many rollouts each container got the most almonds in;
-    "none" for no almonds anywhere or a tie)."""
+    "none" for no almonds anywhere or a tie).
+
+    A rollout whose simulation went non-finite (`diverged`, see
+    diverged_outcome) is a failure in k/n and every k/n above, is left out of
+    the means, and is counted in `diverged`."""
     k, n = int(sum(bool(r["success"]) for r in rows)), len(rows)
     cell = {"k": k, "n": n, "ci95": wilson_interval(k, n),
-            **{f"{key}_mean": round(float(np.mean([r[key] for r in rows])), 2)
+            **{f"{key}_mean": _mean(rows, key)
                for key in ("in_mug", "spilled", "in_bottle") if rows and key in rows[0]}}
-    if rows and all("in_others" in r for r in rows):
+    diverged = sum(bool(r.get("diverged")) for r in rows)
+    if diverged:
+        cell["diverged"] = diverged
+    if rows and all("in_others" in r for r in rows if not r.get("diverged")) and any(
+            "in_others" in r for r in rows):
+        rows = [r for r in rows if not r.get("diverged")]
         names = sorted({name for r in rows for name in r["in_others"]})
         cell["in_distractor_mean"] = round(float(np.mean([r["in_distractor"] for r in rows])), 2)
         cell["in_others_mean"] = {name: round(float(np.mean([r["in_others"].get(name, 0)
@@ -160,6 +169,8 @@ def success_cell(rows) -> dict:
         for r in rows:
             key = r.get("received") or "none"
             received[key] = received.get(key, 0) + 1
+        if diverged:
+            received["diverged"] = diverged
         cell["received"] = dict(sorted(received.items()))
     return cell
 
@@ -184,6 +195,21 @@ def _beside_policy(path, policy_path) -> Path:
     return candidate if candidate.exists() else path
 
 
+def diverged_outcome(task: str, error) -> dict:
+    """The row of a rollout whose simulation went non-finite (a SceneGraph
+    NaN): a failed rollout, marked `diverged`, its almond counts unknown
+    (None; the cell's means leave it out and count it in `diverged`)."""
+    counts = {} if task == "sweep" else {"in_mug": None, "spilled": None, "in_bottle": None}
+    return {**counts, "success": False, "diverged": True,
+            "error": " ".join(str(error).split())[:200]}
+
+
+def _mean(rows, key, digits: int = 2):
+    """Mean of `key` over the rows that have a number there (None: none has)."""
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return round(float(np.mean(values)), digits) if values else None
+
+
 def run_rollout_job(job: RolloutJob) -> dict:
     """A RolloutJob -> its result row (see `rollout`)."""
     import torch
@@ -203,12 +229,17 @@ def run_rollout_job(job: RolloutJob) -> dict:
         show_attention(job.scenario, attention=job.attention, out=Path(job.overlay),
                        meshcat=meshcat)
     where = "layout" if job.scenario.task == "sweep" else "mug_xy_yaw"
+    try:
+        outcome = rollout(job.scenario, policy=policy, attention_model=attention_model,
+                          perception=perception, meshcat=meshcat, hold_below=job.hold_below)
+    except RuntimeError as error:  # the simulation went non-finite: a failed rollout
+        if "non-finite" not in str(error):
+            raise
+        outcome = diverged_outcome(job.scenario.task, error)
     row = {"mug": job.mug, "position": job.position,
            where: [round(v, 4) for v in job.mug_xy_yaw],
            "layout_seed": int(job.scenario.random_seed),
-           "nearest_training_mm": job.nearest_training_mm,
-           **rollout(job.scenario, policy=policy, attention_model=attention_model,
-                     perception=perception, meshcat=meshcat, hold_below=job.hold_below)}
+           "nearest_training_mm": job.nearest_training_mm, **outcome}
     if meshcat is not None:
         row["replay"] = str(atomic_write(job.replay, meshcat.StaticHtml()))
     return row
@@ -388,10 +419,11 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "success": per_mug,
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),
         "cells": cells,
-        "almonds_in_mug_mean": round(float(np.mean([r["in_mug"] for r in rows])), 2),
-        "almonds_spilled_mean": round(float(np.mean([r["spilled"] for r in rows])), 2),
-        "almonds_in_bottle_mean": round(float(np.mean([r["in_bottle"] for r in rows])), 2),
-        "realtime_factor_mean": round(float(np.mean([r["realtime_factor"] for r in rows])), 3),
+        "almonds_in_mug_mean": _mean(rows, "in_mug"),
+        "almonds_spilled_mean": _mean(rows, "spilled"),
+        "almonds_in_bottle_mean": _mean(rows, "in_bottle"),
+        "realtime_factor_mean": _mean(rows, "realtime_factor", 3),
+        "diverged": sum(bool(r.get("diverged")) for r in rows),
         "overlay": None if overlay is None or attention is None else str(overlay),
         **executor.describe(workers),
         "failed_jobs": failed,

@@ -23,3 +23,47 @@ def test_success_cell_counts_and_means():
     assert (cell["k"], cell["n"]) == (2, 3)
     assert cell["ci95"] == wilson_interval(2, 3)
     assert (cell["in_mug_mean"], cell["spilled_mean"], cell["in_bottle_mean"]) == (4.0, 2.33, 1.67)
+
+
+def test_a_diverged_rollout_is_a_failure_left_out_of_the_means():
+    from drake_objattn.tasks.evaluate_policy import diverged_outcome
+
+    nan = RuntimeError("SceneGraph encountered a non-finite value (e.g., NaN or infinity) on a "
+                       "pose input port.")
+    rows = [dict(success=True, in_mug=7, spilled=1, in_bottle=0),
+            diverged_outcome("pour", nan),
+            dict(success=True, in_mug=5, spilled=1, in_bottle=2)]
+    assert rows[1]["diverged"] and not rows[1]["success"] and rows[1]["in_mug"] is None
+    assert "non-finite" in rows[1]["error"]
+    cell = success_cell(rows)
+    assert (cell["k"], cell["n"], cell["diverged"]) == (2, 3, 1)
+    assert (cell["in_mug_mean"], cell["spilled_mean"], cell["in_bottle_mean"]) == (6.0, 1.0, 1.0)
+    assert "diverged" not in success_cell([rows[0], rows[2]])
+    assert set(diverged_outcome("sweep", nan)) == {"success", "diverged", "error"}
+
+
+def test_run_rollout_job_turns_a_non_finite_simulation_into_a_diverged_row(monkeypatch):
+    """Only the non-finite error becomes a row; any other error still raises."""
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks import evaluate_policy as ep
+
+    from conftest import DIAGRAMS, ROOT
+
+    scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    job = ep.RolloutJob(policy=str(ROOT / "policies" / "pour_novision.pt"), attention=None,
+                        scenario=scenario, mug="brown", position=3, mug_xy_yaw=(0.6, -0.2, 90.0))
+
+    def nan_rollout(*args, **kwargs):
+        raise RuntimeError("SceneGraph encountered a non-finite value on a pose input port")
+
+    monkeypatch.setattr(ep, "rollout", nan_rollout)
+    row = ep.run_rollout_job(job)
+    assert row["diverged"] and not row["success"] and row["position"] == 3
+    assert row["in_mug"] is None and row["mug_xy_yaw"] == [0.6, -0.2, 90.0]
+
+    def other_error(*args, **kwargs):
+        raise RuntimeError("something else broke")
+
+    monkeypatch.setattr(ep, "rollout", other_error)
+    with pytest.raises(RuntimeError, match="something else"):
+        ep.run_rollout_job(job)
