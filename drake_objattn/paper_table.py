@@ -128,7 +128,7 @@ def _cell(label, paper, goal, k, n, ci95, **extra) -> dict:
 
 
 def _almonds(cell: dict) -> dict:
-    keep = ("in_mug_mean", "spilled_mean", "in_bottle_mean", "in_distractor_mean")
+    keep = ("in_mug_mean", "spilled_mean", "in_bottle_mean", "in_distractor_mean", "diverged")
     return {k: cell[k] for k in keep if k in cell}
 
 
@@ -491,6 +491,9 @@ def _extras(c: dict) -> str:
         parts.append(f"correct mug {c['correct_mug']} [{lo:.2f}, {hi:.2f}]")
     if "almonds_mean" in c:
         parts.append(f"{c['almonds_mean']:g} almonds on average")
+    if c.get("diverged"):
+        parts.append(f"{c['diverged']} rollout(s) diverged (a non-finite simulation; counted "
+                     "as failed, left out of the almond means)")
     return "; ".join(parts)
 
 
