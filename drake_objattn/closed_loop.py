@@ -39,21 +39,11 @@ def AddFeaturePoints(builder, parts, perception, *, latch: bool = True):
     """The FeaturePoints system on the head camera at the camera's rate; with
     an on-demand camera a CameraSampler holds its colour image and, with
     `latch`, stops rendering once the points are latched."""
-    from pydrake.systems.sensors import RgbdSensor
-
-    from drake_objattn.systems.camera_sampler import CameraSampler
+    from drake_objattn.diagram import AddSampledCamera
     from drake_objattn.systems.feature_points import FeaturePoints
 
     width, height = parts.camera_info.width(), parts.camera_info.height()
-    sampler = None
-    if isinstance(parts.camera, RgbdSensor):
-        sampler = builder.AddNamedSystem("camera_sampler", CameraSampler(
-            width=width, height=height, period=1.0 / parts.scenario_camera_fps))
-        builder.Connect(parts.camera.color_image_output_port(),
-                        sampler.get_rgb_image_input_port())
-        camera = sampler
-    else:
-        camera = parts.camera
+    camera, sampler = AddSampledCamera(builder, parts)
     points = FeaturePoints.AddToBuilder(builder=builder, perception=perception,
                                         camera_port=camera.color_image_output_port(),
                                         width=width, height=height, period=camera.period(),

@@ -210,6 +210,23 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
                       meshcat_visualizer=visualizer, scenario_camera_fps=scenario.camera.fps)
 
 
+def AddSampledCamera(builder: DiagramBuilder, parts: WorldParts):
+    """(camera, sampler): the head camera as a system with a colour image
+    port and a period. An on-demand camera (RgbdSensor) gets a CameraSampler
+    that holds its colour image at the camera's rate (`sampler`, whose hold
+    input stops the rendering); a discrete camera is used as it is (sampler
+    None)."""
+    from drake_objattn.systems.camera_sampler import CameraSampler
+
+    if not isinstance(parts.camera, RgbdSensor):
+        return parts.camera, None
+    sampler = builder.AddNamedSystem("camera_sampler", CameraSampler(
+        width=parts.camera_info.width(), height=parts.camera_info.height(),
+        period=1.0 / parts.scenario_camera_fps))
+    builder.Connect(parts.camera.color_image_output_port(), sampler.get_rgb_image_input_port())
+    return sampler, sampler
+
+
 def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
                   period: float | None = None, latch: bool = False,
                   latch_proposals: bool | None = None):
@@ -220,20 +237,11 @@ def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
     once the proposals are latched (`latch_proposals`, default `latch`: the
     proposer holds its first frame with hypotheses too). Returns (proposer,
     featurizer)."""
-    from drake_objattn.systems.camera_sampler import CameraSampler
     from drake_objattn.systems.object_featurizer import ObjectFeaturizer
     from drake_objattn.systems.region_proposer import RegionProposer
 
     width, height = parts.camera_info.width(), parts.camera_info.height()
-    sampler = None
-    if isinstance(parts.camera, RgbdSensor):
-        sampler = builder.AddNamedSystem("camera_sampler", CameraSampler(
-            width=width, height=height, period=1.0 / parts.scenario_camera_fps))
-        builder.Connect(parts.camera.color_image_output_port(),
-                        sampler.get_rgb_image_input_port())
-        camera = sampler
-    else:
-        camera = parts.camera
+    camera, sampler = AddSampledCamera(builder, parts)
     period = period or camera.period()
     rgb = camera.color_image_output_port()
     latch_proposals = latch if latch_proposals is None else latch_proposals
