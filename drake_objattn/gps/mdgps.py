@@ -65,8 +65,15 @@ from drake_objattn.gps.noise import smoothed_noise
 @dataclasses.dataclass(frozen=True)
 class MdgpsConfig:
     """Defaults as in the reference code (FACTS.md) where they worked here:
-    5 samples, step multiplier in [0.5, 3], Adam 1e-3 with weight decay
-    5e-3, batch 256. Changed after measuring (4 conditions, pour): kl_step 2 (1 moved the on-policy controllers too little, 5 and 20
+    5 samples, step multiplier in [0.5, 3], Adam 1e-3, batch 256. Not its
+    weight decay 5e-3: in Adam the L2 gradient is normalised with the data
+    gradient, so once the fit is good it dominates and holds the network
+    back (the reference's 5e-3 is for plain SGD). Measured (pour, 8
+    conditions, 20 iterations, the noise-free policy on the arm-only plant):
+    the bottle mouth's error at 5 s, median over the conditions, 23.6 mm at
+    5e-3, 5.9 mm at 1e-5 (the sweep's brush edge 34.9 -> 9.7 mm); closed
+    loop, 7 mugs x 16 held-out positions: 96/112 -> 100/112 pours, tall_green
+    4/16 -> 14/16. Changed after measuring (4 conditions, pour): kl_step 2 (1 moved the on-policy controllers too little, 5 and 20
     oscillated), 1000 training steps per iteration on the aggregated data
     set, on-policy noise at 0.1 sqrt(Sigma_pi); 20 iterations instead of 12
     for the pour that empties the bottle (8 conditions; brown, pink and white
@@ -94,7 +101,7 @@ class MdgpsConfig:
     first_train_steps: int = 3000
     batch_size: int = 256
     learning_rate: float = 1e-3
-    weight_decay: float = 5e-3
+    weight_decay: float = 1e-5
 
     def __post_init__(self):
         for name in ("iterations", "samples", "train_steps", "first_train_steps", "batch_size"):

@@ -44,16 +44,21 @@ DEMO_POUR = PourStyle(tilt=2.0, clearance=0.07, lead=0.0, approach_height=0.07 +
 #: The pour that empties the bottle (guided policy search's nominal): the
 #: upright bottle's bottom clears the rim (it is 0.2 m tall); it tilts
 #: through 1.3 and 2.1 rad with the mouth 15 cm over the rim, so neither the
-#: lying bottle nor the fingers touch the mug, to 3.0 rad (mouth down, 8
-#: degrees short of vertical), full at 3.6 s, with the mouth 4 cm over the
-#: rim. Chosen by `benchmarks/expert_pour.py --study` (12 held-out positions
-#: of pour.yaml, inverse-dynamics expert, 5 s): 7.83 of 8 almonds in the mug,
-#: 0.17 spilled, 0 left, 12/12 successes. The earlier 2.6 rad end tilt left
-#: 3.75 of 8 in the bottle; 2.9 and 3.0 without the steeper mid tilts gave
-#: 7.5 and 7.58; reaching full tilt 0.6 s earlier spilled 0.8-0.9; 2 cm more
-#: lead spilled 2.1. With the mouth 6 cm over the rim at a single mid tilt,
-#: 0 of 8 succeeded: the bottle and the left finger pushed the mug 5 cm.
-GPS_POUR = PourStyle(tilt=3.0, clearance=0.04, lead=0.01, approach_height=0.23,
+#: lying bottle nor the fingers touch the mug, to pi (mouth straight down),
+#: full at 3.6 s, with the mouth 4 cm over the rim. The end tilt was 3.0 rad
+#: (8 degrees short of vertical) first, chosen with the inverse-dynamics
+#: expert (`benchmarks/expert_pour.py --style all`, 12 held-out positions:
+#: 7.83 in the mug, 0.17 spilled, 0 left). But the GPS local controllers,
+#: which track less stiffly, left almonds lodged in the tilted bottle:
+#: `benchmarks/local_controllers.py --json` (TVLQR on the nominal, full
+#: world, the 8 training conditions) gave 6.88 / 0.12 / 1.0 at 3.0 rad,
+#: 7.88 / 0.12 / 0 at pi, 7.5 / 0.5 / 0 at 3.2, 7.38 / 0.62 / 0 at 3.3 (the
+#: bottle past vertical throws the almonds wide). Earlier figures: 2.6 rad
+#: left 3.75 of 8 in the bottle; 2.9 and 3.0 without the steeper mid tilts
+#: gave 7.5 and 7.58; reaching full tilt 0.6 s earlier spilled 0.8-0.9; 2 cm
+#: more lead spilled 2.1. With the mouth 6 cm over the rim at a single mid
+#: tilt, 0 of 8 succeeded: the bottle and the left finger pushed the mug 5 cm.
+GPS_POUR = PourStyle(tilt=float(np.pi), clearance=0.04, lead=0.01, approach_height=0.23,
                      approach_lead=0.06, mid_tilts=(1.3, 2.1), mid_raise=0.11,
                      times=(0.0, 1.8, 2.4, 3.0, 3.6, EPISODE_S))
 #: The nominal the policies of the attention-issue era were trained on
