@@ -377,9 +377,6 @@ def sample_job(job):
     'controller', LinearGaussianPolicy, None, noise) or (spec, 'policy', nu
     (T, M, 4), network weights, noise) -> (X, U), as PourGpsProblem.sample /
     sample_policy compute it."""
-    import hashlib
-    import io
-
     import torch
 
     spec, kind, payload, weights, noise = job
@@ -387,6 +384,29 @@ def sample_job(job):
     sampler, kinematics, dynamics = _arm_models(spec)
     if kind == "controller":
         return sampler.rollout(spec.x0, payload, noise)
+    return policy_rollout(kinematics, dynamics, spec.x0, payload,
+                          network_from_weights(weights).act_on_observation, noise,
+                          horizon=spec.horizon)
+
+
+def network_weights(net) -> bytes:
+    """The policy network as bytes for a worker (`network_from_weights`)."""
+    import io
+
+    import torch
+
+    buffer = io.BytesIO()
+    torch.save({"config": net.config, "state": net.state_dict()}, buffer)
+    return buffer.getvalue()
+
+
+def network_from_weights(weights: bytes):
+    """The PolicyNet of `network_weights` bytes, built once per process and batch."""
+    import hashlib
+    import io
+
+    import torch
+
     from drake_objattn.gps.policy_net import PolicyNet
 
     digest = hashlib.sha256(weights).hexdigest()
@@ -396,8 +416,7 @@ def sample_job(job):
         net.load_state_dict(saved["state"])
         _NETS.clear()
         _NETS[digest] = net
-    return policy_rollout(kinematics, dynamics, spec.x0, payload, _NETS[digest].act_on_observation,
-                          noise, horizon=spec.horizon)
+    return _NETS[digest]
 
 
 def linearize_along(dynamics, X: np.ndarray, U: np.ndarray):
@@ -585,6 +604,14 @@ class PourGpsProblem:
     def sample(self, i: int, policy: LinearGaussianPolicy, noise=None):
         return self.sampler.rollout(self.x0, policy, noise)
 
+    #: One rollout job in any worker (sample_batch): the arm-only plant's.
+    sample_job_function = staticmethod(sample_job)
+
+    def sample_spec(self, i: int) -> SamplerSpec:
+        """What a worker needs for condition i's rollouts (the arm-only
+        plant is the same for every condition)."""
+        return SamplerSpec(self.scenario, self.T, self.dt, self.x0)
+
     def sample_batch(self, requests, net) -> list[tuple]:
         """[(X, U)] of MDGPS's rollout requests (Mdgps.sample_requests), through
         executor.map_jobs with `self.workers`: a worker builds the arm-only
@@ -596,23 +623,15 @@ class PourGpsProblem:
         if self.workers == 1 and executor.current()["executor"] in ("auto", "inprocess"):
             return [self.sample_policy(r[1], net.act_on_observation, r[2]) if r[0] == "policy"
                     else self.sample(r[1], r[2], r[3]) for r in requests]
-        spec = SamplerSpec(self.scenario, self.T, self.dt, self.x0)
-        weights = None
-        if any(r[0] == "policy" for r in requests):
-            import io
-
-            import torch
-
-            buffer = io.BytesIO()
-            torch.save({"config": net.config, "state": net.state_dict()}, buffer)
-            weights = buffer.getvalue()
+        weights = network_weights(net) if any(r[0] == "policy" for r in requests) else None
         jobs = []
         for r in requests:
+            spec = self.sample_spec(r[1])
             if r[0] == "policy":
                 jobs.append((spec, "policy", self.conditions[r[1]].nu, weights, r[2]))
             else:
                 jobs.append((spec, "controller", r[2], None, r[3]))
-        results = executor.map_jobs(sample_job, jobs, workers=self.workers)
+        results = executor.map_jobs(self.sample_job_function, jobs, workers=self.workers)
         failed = executor.failures(results)
         if failed:
             raise RuntimeError(f"GPS rollouts failed twice (their workers died): {failed}")

@@ -16,10 +16,12 @@ sampling, linearisation and observation machinery this reuses), with:
   relative to the orange and the dustpan), the brush's heading (tool x)
   against the nominal's, joint-space terms and torque; the push weights
   from the push's start (PUSH_START_S).
-* **Samples**: the arm-only plant, as for the pour. The orange (0.19 kg,
-  rolling) is not in the GPS loop: it is light against the arm and its
-  push is what the nominal encodes; the evaluation's diagram has it under
-  real contact (tasks/evaluate_policy.py, tasks/sweep/success.py).
+* **Samples**: the condition's full world under real contact (table,
+  orange, dustpan; tasks/sweep/contact_sampler.py), not the arm-only plant
+  the pour samples on: the bristles ride 12 mm over the table, and a brush
+  that dips there passes through the arm-only plant unpunished and drags in
+  the world. The linearisation stays the arm-only model's (ArmStepModel),
+  the samples' residuals about it carrying what contact adds.
 * **nu** (`expert_nu`): the orange rolls, so nu follows the frames. Along
   each condition it is what the head camera sees along the expert's own
   full-contact rollout of that condition (the orange and dustpan pushed by
@@ -45,6 +47,11 @@ from drake_objattn.tasks.pour.gps import (
     PourGpsProblem,
     _skew,
     nominal_trajectory,
+)
+from drake_objattn.tasks.sweep.contact_sampler import (
+    ContactSpec,
+    contact_sample_job,
+    contact_world,
 )
 from drake_objattn.timing import CONTROL_DT, HORIZON
 
@@ -187,7 +194,6 @@ class SweepGpsProblem(PourGpsProblem):
         from drake_objattn.diagram import MakeObjAttnDiagram
         from drake_objattn.tasks.collect_demos import plan_for
         from drake_objattn.tasks.planning import PlanningError
-        from drake_objattn.tasks.pour.gps import ArmSampler
         from drake_objattn.tasks.sweep.conditions import condition_poses, flat_pose, sweep_scenario
         from drake_objattn.world.arm_dynamics import ArmStepModel
 
@@ -202,7 +208,6 @@ class SweepGpsProblem(PourGpsProblem):
         self.num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
         self.kinematics = BrushKinematics(scenario)
         self.dynamics = ArmStepModel(scenario, control_dt=dt)
-        self.sampler = ArmSampler(scenario, horizon=horizon, dt=dt)
         self.x0 = np.concatenate([np.asarray(scenario.pr2.right_arm_q0, float), np.zeros(7)])
         self.conditions: list[PourCondition] = []
         self.stations, self.traces, self.skipped = [], [], []
@@ -237,6 +242,26 @@ class SweepGpsProblem(PourGpsProblem):
                                                  nominal, cost, nu))
             bar.update(1)
         bar.close()
+
+    #: One rollout job in any worker (sample_batch): the full world's.
+    sample_job_function = staticmethod(contact_sample_job)
+
+    def sample_spec(self, i: int) -> ContactSpec:
+        """Condition i's world (its orange and dustpan placed)."""
+        return ContactSpec(self.conditions[i].scenario, self.T, self.dt, self.x0)
+
+    def sample(self, i: int, policy, noise=None):
+        """(X, U) of local controller `policy` in condition i's full world."""
+        return contact_sample_job((self.sample_spec(i), "controller", policy, None, noise))
+
+    def sample_policy(self, i: int, act, noise=None):
+        """(X, U) of the global policy `act` in condition i's full world."""
+        from drake_objattn.tasks.pour.gps import policy_rollout
+
+        world, kinematics = contact_world(self.sample_spec(i))
+        world.reset(self.x0)
+        return policy_rollout(kinematics, world, self.x0, self.conditions[i].nu, act, noise,
+                              horizon=self.T, condition=i)
 
     def describe(self) -> list[dict]:
         return [{"condition": c.index, "layout": [round(v, 4) for v in c.xy_yaw],
