@@ -100,7 +100,7 @@ def test_task_attention_refuses_a_hold_with_the_latch():
 
 def test_sweep_gps_problem_interface_on_one_condition(scenario):
     """No vision, one condition: the problem MDGPS sees (shapes, a TVLQR
-    that tracks the brush's front edge on the arm-only plant)."""
+    that tracks the brush's front edge in the full world)."""
     from drake_objattn.tasks.sweep.gps import SweepGpsProblem
 
     problem = SweepGpsProblem(scenario, num_conditions=1, progress=False)
