@@ -5,7 +5,8 @@
 # README's sweep figures: the scripted expert's own success in full contact,
 # the local controllers', the policies' success at 16 held-out layouts drawn
 # uniformly over both regions (the orange rolling under real contact), and
-# what occlusion costs nu and the policy. About 40-50 minutes on 2 quiet cores.
+# what occlusion costs nu and the policy. About 60-70 minutes on 2 cores (GPS
+# samples the sweep in full contact: ~25 min per policy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

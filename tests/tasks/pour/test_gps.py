@@ -123,6 +123,10 @@ def test_nominal_passes_through_the_keyframes_with_inverse_dynamics_torques(prob
     assert np.hypot(end[0] - mug.xy_yaw[0], end[1] - mug.xy_yaw[1]) < 0.02
     assert 0.02 < end[2] - rim < 0.06
     assert np.all(np.abs(nominal.u) < problem.dynamics.effort_limits)
+    # It ends with the bottle upside down (tilt pi: its axis within 3 degrees
+    # of straight down; the earlier 3.0 rad left almonds lodged in it).
+    axis = problem.kinematics.mouth_and_axis(nominal.x[-1, :7])[1]
+    assert axis[2] < -np.cos(np.radians(3.0))
 
 
 def test_initial_lqr_controller_tracks_the_nominal_in_the_drake_sampler(problem):
