@@ -223,11 +223,13 @@ class SweepGpsProblem(PourGpsProblem):
                 station = MakeObjAttnDiagram(cond)
                 try:
                     plan = plan_for(cond, station.world)
+                    nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon,
+                                                 dt=dt)
                     break
-                except PlanningError as e:  # out of reach: the next spare layout
+                except PlanningError as e:  # out of reach (IK or the trajectory
+                    # optimisation through the keyframes): the next spare layout
                     self.skipped.append({"layout": flat_pose(poses, scenario), "why": str(e)})
                     poses = next(spare)
-            nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon, dt=dt)
             cost = PourCost(self.kinematics, nominal, weights, dt=dt)
             if attention_model is not None:
                 trace = expert_nu(cond, perception, attention_model, hold_below=hold_below,
