@@ -92,17 +92,18 @@ MAKE = {
                 "--json")],
     "policies/pour.pt": [
         objattn("train-policy", "--task", "pour", "--attention", "attention/pour_brown.pt",
-                "--out", "policies/pour.pt", "--workers", "2", "--quiet", "--json")],
+                "--conditions", "12", "--out", "policies/pour.pt", "--workers", "2", "--quiet",
+                "--json")],
     "policies/pour_novision.pt": [
-        objattn("train-policy", "--task", "pour", "--no_vision", "--out",
+        objattn("train-policy", "--task", "pour", "--no_vision", "--conditions", "12", "--out",
                 "policies/pour_novision.pt", "--workers", "2", "--quiet", "--json")],
     "models/perception/rawpixels_brown.pt": [
         objattn("pretrain-rawpixels", "--out", "models/perception/rawpixels_brown.pt",
                 "--epochs", "2", "--threads", "2", "--quiet", "--json")],
     "policies/pour_rawpixels.pt": [
         objattn("train-policy", "--task", "pour", "--rawpixels",
-                "models/perception/rawpixels_brown.pt", "--out", "policies/pour_rawpixels.pt",
-                "--workers", "2", "--quiet", "--json")],
+                "models/perception/rawpixels_brown.pt", "--conditions", "12", "--out",
+                "policies/pour_rawpixels.pt", "--workers", "2", "--quiet", "--json")],
     "policies/sweep.pt": [
         objattn("train-policy", "--task", "sweep", "--attention",
                 "attention/sweep_orange_dustpan.pt", "--out", "policies/sweep.pt", "--workers",

@@ -15,7 +15,7 @@ O=.venv/bin/objattn
 mkdir -p models/perception policies results
 rm -f models/perception/rawpixels_brown.pt.checkpoint policies/pour_rawpixels.pt.gps_state.pt
 $O pretrain-rawpixels --out models/perception/rawpixels_brown.pt --epochs 2 --threads 2 --quiet --json
-$O train-policy --task pour --rawpixels models/perception/rawpixels_brown.pt --out policies/pour_rawpixels.pt \
+$O train-policy --task pour --rawpixels models/perception/rawpixels_brown.pt --conditions 12 --out policies/pour_rawpixels.pt \
     --plot results/gps_pour_rawpixels.png --workers 2 --quiet --json
 $O evaluate --policy policies/pour_rawpixels.pt --mugs brown,pink,white,blue,black_and_white,tall_green,short_red \
     --positions 16 --workers 2 --replay_dir results/eval_rawpixels --plot results/success_pour_rawpixels.png --quiet --json
