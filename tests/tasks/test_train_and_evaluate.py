@@ -67,9 +67,9 @@ def test_state_for_other_conditions_is_refused(trained, tmp_path):
 def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position(capsys,
                                                                                tmp_path):
     """The shipped policy with its attention, closed loop, brown mug at
-    held-out position 0 (28 mm from the nearest training position): more
-    almonds in the mug than spilled (measured: all 8 in the mug), and a row
-    that adds up."""
+    held-out position 0 (32 mm from the nearest training position): more
+    almonds in the mug than spilled (measured: 7 in the mug, 1 spilled), and
+    a row that adds up."""
     from drake_objattn.tasks.pour.conditions import heldout_positions
     from drake_objattn.timing import EPISODE_S
 
