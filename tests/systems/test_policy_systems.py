@@ -219,4 +219,4 @@ def test_shipped_raw_pixel_policy_file():
     for key, value in shipped.items():
         torch.testing.assert_close(carried[key], value)
     assert policy.extra["gps"]["iterations"] == 20
-    assert len(policy.extra["gps"]["conditions"]) == 8
+    assert len(policy.extra["gps"]["conditions"]) == 12
