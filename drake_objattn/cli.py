@@ -169,7 +169,7 @@ def cmd_eval_proposals(args) -> int:
                                 num_worlds=args.num_worlds,
                                 frames_per_world=args.frames_per_world,
                                 num_threads=args.threads, progress=not args.quiet,
-                                workers=args.workers)
+                                workers=args.workers, occluders=args.occluders)
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
 
@@ -489,6 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num_worlds", type=int_at_least(1), default=10)
     p.add_argument("--frames_per_world", type=int_at_least(1), default=20)
     p.add_argument("--threads", type=int_at_least(1, 64), default=1, help="torch threads")
+    p.add_argument("--occluders", action="store_true",
+                   help="in half the frames a printed carton stands in front of a task object "
+                        "and hides part of it")
     _add_executor_args(p)
     p.add_argument("--json", action="store_true", help="one-line JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

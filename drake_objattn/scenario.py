@@ -36,7 +36,8 @@ OBJECT_KINDS = {
     "fruit": "orange, lemon, lime, apple or apricot",
     "dustpan": "ignored",
     "sweeper": "ignored",
-    "clutter": "ignored (a random clutter shape drawn from the scenario seed)",
+    "clutter": "empty: a random clutter shape drawn from the scenario seed; or one clutter "
+               "kind (box, cylinder, cone, capsule, torus, hex_prism, wedge, blob, product_box)",
     "mesh": "ignored (a user mesh: set `mesh`)",
 }
 
@@ -549,6 +550,13 @@ def check_ranges(scenario: Scenario, fail) -> None:
                     fail(sub, f"{variant!r} is not a {obj.kind} variant ({', '.join(allowed)})")
         elif obj.variant_choices:
             fail(f"{key}.variant_choices", f"kind {obj.kind!r} has no variants")
+        if obj.kind == "clutter" and obj.variant:
+            from drake_objattn.world import shapes
+
+            kinds = shapes.CLUTTER_KINDS + shapes.NAMED_CLUTTER_KINDS
+            if obj.variant not in kinds:
+                fail(f"{key}.variant", f"{obj.variant!r} is not a clutter kind "
+                                       f"({', '.join(kinds)}; empty = random)")
         if obj.region is None:
             points = [obj.xy_yaw[:2]]
             where_key = f"{key}.xy_yaw"

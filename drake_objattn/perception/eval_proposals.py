@@ -111,9 +111,13 @@ def evaluate_proposals(
     bf16: bool | None = None,
     progress: bool = True,
     workers: int = 1,
+    occluders: bool = False,
 ) -> dict:
     """Recall@10/30 per family of the learned proposer (run as the systems run
     it: PerceptionConfig's min_score unless given) and of the depth baseline.
+    `occluders`: in half the frames a printed carton stands in front of a
+    task object (random_scenes.SceneSetConfig.occluder_pool), a case the
+    proposer's training scenes hold only by chance.
     One job per world (render if not cached, then score) through
     executor.map_jobs (`workers`); the recall does not depend on it."""
     from tqdm import tqdm
@@ -125,7 +129,7 @@ def evaluate_proposals(
 
     load_proposal_net(weights)  # a wrong or broken file fails before any rendering
     scenes = SceneSetConfig(seed=seed, num_worlds=num_worlds, frames_per_world=frames_per_world,
-                            task_objects=True)
+                            task_objects=True, occluder_pool=3 if occluders else 0)
     directory = Path(data_dir) / f"eval_{scene_set_key(scenes)}"
     directory.mkdir(parents=True, exist_ok=True)
     # Run the proposer exactly as the RegionProposer system does.
@@ -153,6 +157,7 @@ def evaluate_proposals(
         "frames": frames,
         "iou_threshold": IOU_THRESHOLD,
         "scene_seed": seed,
+        "occluders": bool(occluders),
         "min_score": config.min_score,
         "bf16": config.bf16,
         "num_threads": config.num_threads,

@@ -55,6 +55,12 @@ class SceneSetConfig:
     # Task objects per frame when task_objects is set.
     task_min: int = 1
     task_max: int = 4
+    # Label-printed cartons (clutter kind product_box) in each world's pool,
+    # and the chance per frame that one stands in front of a placed object
+    # (between it and the camera) and hides part of it: `eval-proposals
+    # --occluders`. 0 (the default) leaves the scenes as they were.
+    occluder_pool: int = 0
+    occluder_prob: float = 0.5
 
 
 def scene_set_key(config: SceneSetConfig) -> str:
@@ -114,6 +120,9 @@ def world_scenario(config: SceneSetConfig, world_index: int, rng: np.random.Gene
                for i in range(config.clutter_pool)]
     if config.task_objects:
         objects += _task_pool()
+    objects += [ObjectPlacement(name=f"occluder{i}", kind="clutter", variant="product_box",
+                                role="clutter", xy_yaw=[0.0, 0.0, 0.0])
+                for i in range(config.occluder_pool)]
     # Build every pool object far apart under the table (they are moved per frame).
     for i, obj in enumerate(objects):
         obj.xy_yaw = [10.0 + 0.5 * i, 10.0, 0.0]
@@ -135,7 +144,9 @@ class RandomSceneRenderer:
         self._context = self.station.diagram.CreateDefaultContext()
         self._plant_context = self.station.plant.GetMyContextFromRoot(self._context)
         objects = self.station.world.objects
-        self._clutter = [o for o in objects.values() if o.kind == "clutter"]
+        self._clutter = [o for o in objects.values()
+                         if o.kind == "clutter" and not o.name.startswith("occluder")]
+        self._occluders = [o for o in objects.values() if o.name.startswith("occluder")]
         self._task = [o for o in objects.values() if o.kind != "clutter"]
         self._by_label = {int(o.body.index()): o for o in objects.values()}
         self._families = {o.name: _family_of(o) for o in objects.values()}
@@ -151,9 +162,8 @@ class RandomSceneRenderer:
         return self.station.camera_info.intrinsic_matrix()
 
     def render(self, *, with_depth: bool = False) -> RenderedFrame:
-        """Places a random subset of the pools and renders it."""
-        from drake_objattn.simulate import render_now
-
+        """Places a random subset of the pools (and, with probability
+        occluder_prob, a carton in front of one of them) and renders it."""
         rng, cfg = self._rng, self._config
         chosen = list(rng.choice(self._clutter, size=min(len(self._clutter), int(rng.integers(
             cfg.objects_min, cfg.objects_max + 1))), replace=False))
@@ -161,6 +171,15 @@ class RandomSceneRenderer:
             n_task = int(rng.integers(cfg.task_min, cfg.task_max + 1))
             chosen += list(rng.choice(self._task, size=min(n_task, len(self._task)), replace=False))
         placed = self._place(chosen, rng)
+        if self._occluders and placed and rng.uniform() < cfg.occluder_prob:
+            placed = self._occlude(placed, chosen, rng)
+        return self.render_layout(placed, with_depth=with_depth)
+
+    def render_layout(self, placed: dict, *, with_depth: bool = False) -> RenderedFrame:
+        """Renders the pool objects named in `placed` ({name: (x, y, yaw)})
+        on the table and the rest below it."""
+        from drake_objattn.simulate import render_now
+
         plant, top = self.station.plant, self.station.world.table_top_z
         for i, obj in enumerate(self.station.world.objects.values()):
             if obj.name in placed:
@@ -192,6 +211,43 @@ class RandomSceneRenderer:
                     circles.append((x, y, r_obj))
                     break
         return placed
+
+    def _occlude(self, placed: dict, chosen, rng) -> dict:
+        """One carton of the pool stood 1.5-5 cm in front of a placed object
+        (a task object when there is one), facing the camera, shifted
+        sideways by up to half its width. Objects the carton would cut
+        into are sent below the table. Returns the new `placed`."""
+        task = [o for o in chosen if o.kind != "clutter" and o.name in placed]
+        victim = task[int(rng.integers(len(task)))] if task else \
+            [o for o in chosen if o.name in placed][int(rng.integers(len(placed)))]
+        carton = self._occluders[int(rng.integers(len(self._occluders)))]
+        width, depth, _ = self._carton_size(carton)
+        x, y, _ = placed[victim.name]
+        camera = self.camera_pose[:2, 3]
+        toward = (camera - (x, y)) / max(float(np.linalg.norm(camera - (x, y))), 1e-6)
+        side = np.array([-toward[1], toward[0]])
+        distance = victim.origin_radius + depth / 2 + float(rng.uniform(0.015, 0.05))
+        centre = np.array([x, y]) + distance * toward + float(rng.uniform(-0.5, 0.5)) * width * side
+        yaw = float(np.arctan2(toward[1], toward[0]) - np.pi / 2 + rng.uniform(-0.15, 0.15))
+        axes = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+        out = {carton.name: (float(centre[0]), float(centre[1]), yaw)}
+        by_name = {o.name: o for o in chosen}
+        for name, (ox, oy, oyaw) in placed.items():
+            u, v = np.abs(axes @ (np.array([ox, oy]) - centre))
+            r = by_name[name].origin_radius
+            if u < width / 2 + r and v < depth / 2 + r:
+                if name == victim.name:
+                    return placed  # the victim itself would be cut: no carton this frame
+                continue  # cut by the carton: left below the table
+            out[name] = (ox, oy, oyaw)
+        return out
+
+    def _carton_size(self, carton) -> tuple:
+        """(width, depth, height) [m] of a carton's one collision box."""
+        plant = self.station.plant
+        inspector = self.station.scene_graph.model_inspector()
+        (geometry,) = plant.GetCollisionGeometriesForBody(carton.body)
+        return tuple(float(v) for v in inspector.GetShape(geometry).size())
 
     def _frame(self, rgb, label) -> RenderedFrame:
         from drake_objattn.perception.boxes import label_box

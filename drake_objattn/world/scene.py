@@ -111,7 +111,7 @@ def _make_object(placement: ObjectPlacement, rng: np.random.Generator):
     if kind == "sweeper":
         return shapes.make_sweeper(name=placement.name)
     if kind == "clutter":
-        return shapes.make_clutter(rng, name=placement.name)
+        return shapes.make_clutter(rng, name=placement.name, kind=variant or None)
     raise ValueError(f"object {placement.name!r}: unknown kind {kind!r}")
 
 

@@ -25,7 +25,7 @@ from drake_objattn.world.families.bottle import (
     make_bottle,
     mouth_position,
 )
-from drake_objattn.world.families.clutter import CLUTTER_KINDS, make_clutter
+from drake_objattn.world.families.clutter import CLUTTER_KINDS, NAMED_CLUTTER_KINDS, make_clutter
 from drake_objattn.world.families.fruit import FRUIT_KINDS, make_fruit
 from drake_objattn.world.families.tools import make_dustpan, make_sweeper
 from drake_objattn.world.families.vessels import (
@@ -63,5 +63,6 @@ __all__ = [
     "make_dustpan",
     "make_sweeper",
     "CLUTTER_KINDS",
+    "NAMED_CLUTTER_KINDS",
     "make_clutter",
 ]

@@ -135,3 +135,33 @@ def make_pattern_texture(
         img[r0:r1] = cols[0] * (1 - t[..., None]) + cols[1] * t[..., None]
     return to_uint8(img)
 
+
+
+def make_label_texture(rng: np.random.Generator, *, base: Sequence[float],
+                       size: tuple[int, int] = (256, 256)) -> np.ndarray:
+    """A printed-carton look, (H, W, 3) uint8: a `base` colour with 3-7
+    rectangles of other colours, some filled with a pattern, and a few rows
+    of short dark or light dashes standing in for text."""
+    h, w = size
+    img = np.tile(np.asarray(base, np.float64), (h, w, 1))
+    for _ in range(int(rng.integers(3, 8))):
+        y0, x0 = int(rng.integers(0, h - 16)), int(rng.integers(0, w - 16))
+        y1 = min(h, y0 + int(rng.integers(16, h // 2)))
+        x1 = min(w, x0 + int(rng.integers(16, w // 2)))
+        colours = rng.uniform(0.05, 0.95, size=(2, 3))
+        if rng.uniform() < 0.5:
+            kind = TEXTURE_KINDS[int(rng.integers(len(TEXTURE_KINDS)))]
+            patch = make_pattern_texture(kind, colours, rng, size=(y1 - y0, x1 - x0),
+                                         aspect=(y1 - y0) / (x1 - x0)) / 255.0
+        else:
+            patch = colours[0]
+        img[y0:y1, x0:x1] = patch
+    for _ in range(int(rng.integers(2, 6))):
+        y = int(rng.integers(0, h - 4))
+        shade = 0.05 if rng.uniform() < 0.7 else 0.95
+        x = int(rng.integers(0, w // 4))
+        while x < w - 8:
+            dash = int(rng.integers(3, 14))
+            img[y:y + int(rng.integers(2, 5)), x:x + dash] = shade
+            x += dash + int(rng.integers(2, 6))
+    return to_uint8(img)

@@ -22,6 +22,11 @@ from drake_objattn.world.families.fruit import wave_field
 from drake_objattn.world.textures import make_pattern_texture
 
 CLUTTER_KINDS = ("box", "cylinder", "cone", "capsule", "torus", "hex_prism", "wedge", "blob")
+#: Kinds only made when asked for by name (a scenario's clutter `variant`);
+#: a random draw never picks them, so the scenes of CLUTTER_KINDS stay as
+#: they were. product_box: a tall, thin, label-printed box (a cereal or tea
+#: carton) that the proposer's training scenes stand in front of objects.
+NAMED_CLUTTER_KINDS = ("product_box",)
 
 # Hue ranges (degrees) typical of fruit peels; blobs avoid them.
 _FRUIT_HUES = (0.0, 140.0)
@@ -49,8 +54,11 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     """
     if kind is None:
         kind = str(CLUTTER_KINDS[int(rng.integers(len(CLUTTER_KINDS)))])
-    if kind not in CLUTTER_KINDS:
-        raise ValueError(f"clutter kind={kind!r} must be one of {CLUTTER_KINDS!r}")
+    if kind not in CLUTTER_KINDS + NAMED_CLUTTER_KINDS:
+        raise ValueError(f"clutter kind={kind!r} must be one of "
+                         f"{CLUTTER_KINDS + NAMED_CLUTTER_KINDS!r}")
+    if kind == "product_box":
+        return _product_box(rng, name)
     U = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
     collision: list[Primitive]
     info: dict = {"kind": kind}
@@ -160,3 +168,19 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     mass = float(np.clip(volume * density, 0.005, 1.0))
     return build(name, "clutter", mesh, (*rgb, 1.0), texture, collision, mass, params=info)
 
+
+
+def _product_box(rng: np.random.Generator, name: str) -> ProceduralObject:
+    """A carton 8-20 cm wide (x), 3-8 cm deep (y) and 6-26 cm tall, every
+    face printed with a random label collage (textures.make_label_texture)."""
+    from drake_objattn.world.textures import make_label_texture
+
+    size = (float(rng.uniform(0.08, 0.20)), float(rng.uniform(0.03, 0.08)),
+            float(rng.uniform(0.06, 0.26)))
+    c = (0.0, 0.0, size[2] / 2)
+    rgb = _random_colour(rng)
+    texture = make_label_texture(rng, base=rgb, size=(256, 256))
+    mass = float(np.clip(size[0] * size[1] * size[2] * rng.uniform(150.0, 400.0), 0.05, 1.0))
+    return build(name, "clutter", P.box(size, center=c), (*rgb, 1.0), texture,
+                 [BoxPrimitive(size, c)], mass,
+                 params={"kind": "product_box", "size": size, "rgb": rgb, "texture": "label"})
