@@ -107,6 +107,11 @@ class ProposalConfig:
     min_score: float = 0.0
     positive_iou: float = 0.6
     negative_iou: float = 0.3
+    # Part negatives: an anchor lying at least this fraction inside a GT box
+    # while its IoU with it stays below positive_iou is a negative, not
+    # ignored: a box on part of an object (the top half of a tall mug) is
+    # trained down. 0 = off (the shipped proposer).
+    part_negative_inside: float = 0.0
     batch_per_image: int = 128
     positive_fraction: float = 0.5
 
@@ -135,6 +140,9 @@ class ProposalConfig:
                 "ProposalConfig needs 0 <= negative_iou <= positive_iou <= 1, got "
                 f"negative_iou={self.negative_iou!r}, positive_iou={self.positive_iou!r}"
             )
+        if not 0.0 <= self.part_negative_inside <= 1.0:
+            raise ValueError("ProposalConfig.part_negative_inside must be in [0, 1], got "
+                             f"{self.part_negative_inside!r}")
         if not 0.0 < self.positive_fraction <= 1.0:
             raise ValueError(
                 f"ProposalConfig.positive_fraction must be in (0, 1], got {self.positive_fraction!r}"
@@ -373,7 +381,9 @@ def label_anchors(anchors: torch.Tensor, gt: torch.Tensor, config: ProposalConfi
     index ``(K,)`` of each anchor's best-matching GT box (0 if there is none).
 
     Positive: best IoU ``>= positive_iou``, or the anchor is (one of) the
-    highest-IoU anchors of some GT box.  Negative: best IoU ``< negative_iou``.
+    highest-IoU anchors of some GT box.  Negative: best IoU ``< negative_iou``,
+    or (with ``part_negative_inside`` > 0) a part of a GT box: at least that
+    fraction of the anchor inside it.
     """
     k = anchors.shape[0]
     if gt.shape[0] == 0:
@@ -382,6 +392,12 @@ def label_anchors(anchors: torch.Tensor, gt: torch.Tensor, config: ProposalConfi
     best_iou, best_gt = iou.max(dim=1)
     labels = torch.full((k,), -1, dtype=torch.int8)
     labels[best_iou < config.negative_iou] = 0
+    if config.part_negative_inside > 0:
+        lt = torch.maximum(anchors[:, None, :2], gt[None, :, :2])
+        rb = torch.minimum(anchors[:, None, 2:], gt[None, :, 2:])
+        inter = (rb - lt).clamp(min=0).prod(dim=2)
+        area = (anchors[:, 2:] - anchors[:, :2]).prod(dim=1).clamp(min=1e-9)
+        labels[(inter / area[:, None] >= config.part_negative_inside).any(dim=1)] = 0
     labels[best_iou >= config.positive_iou] = 1
     gt_best = iou.max(dim=0).values  # (G,)
     is_best = (iou == gt_best[None, :]) & (gt_best[None, :] > 0)
