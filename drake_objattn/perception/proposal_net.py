@@ -167,7 +167,7 @@ class ProposalConfig:
         raise ``ValueError``."""
         fields = dataclasses.fields(cls)
         names = {f.name for f in fields}
-        optional = {f.name for f in fields if f.name in ("min_score",)}
+        optional = {f.name for f in fields if f.name in ("min_score", "part_negative_inside")}
         unknown = sorted(set(data) - names)
         missing = sorted(names - set(data) - optional)
         if unknown or missing:
