@@ -141,7 +141,8 @@ def cmd_pretrain_proposals(args) -> int:
 
     config = PretrainConfig(seed=args.seed, num_worlds=args.num_worlds,
                             frames_per_world=args.frames_per_world, epochs=args.epochs,
-                            num_threads=args.threads)
+                            num_threads=args.threads, negative_iou=args.negative_iou,
+                            part_negatives=args.part_negatives, occluders=args.occluders)
     summary = pretrain_proposals(config, out=args.out, data_dir=args.data_dir,
                                  progress=not args.quiet)
     print(json.dumps(summary, indent=None if args.json else 2))
@@ -456,6 +457,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int_at_least(1), default=defaults.epochs)
     p.add_argument("--threads", type=int_at_least(1, 64), default=defaults.num_threads,
                    help="torch threads")
+    p.add_argument("--negative_iou", type=float, default=defaults.negative_iou,
+                   help="an anchor whose best IoU is below this is a negative")
+    p.add_argument("--part_negatives", type=float, default=defaults.part_negatives,
+                   help="an anchor at least this fraction inside an object's box (and not a "
+                        "positive) is a negative: parts of objects are trained down (0 = off)")
+    p.add_argument("--occluders", action="store_true",
+                   help="stand printed cartons in front of objects in half the training frames")
     p.add_argument("--json", action="store_true", help="one-line JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_pretrain_proposals)

@@ -39,6 +39,29 @@ class PretrainConfig:
     batch_size: int = 16
     lr: float = 1e-3
     num_threads: int = 2
+    # Anchor labels (ProposalConfig): the IoU below which an anchor is a
+    # negative, and part negatives (0 = off); see proposal_net.label_anchors.
+    negative_iou: float = 0.3
+    part_negatives: float = 0.0
+    # Printed cartons stood in front of objects in half the training frames
+    # (random_scenes.SceneSetConfig.occluder_pool).
+    occluders: bool = False
+
+    def proposal_config(self):
+        from drake_objattn.perception.proposal_net import ProposalConfig
+
+        return ProposalConfig(negative_iou=self.negative_iou,
+                              part_negative_inside=self.part_negatives)
+
+    def checkpoint_name(self) -> str:
+        """The resume file of this training run: one per set of training
+        settings, so a run with other labels never resumes another's epochs."""
+        import hashlib
+        import json
+
+        blob = json.dumps({k: v for k, v in dataclasses.asdict(self).items()
+                           if k != "num_threads"}, sort_keys=True)
+        return f"training_checkpoint_{hashlib.sha1(blob.encode()).hexdigest()[:8]}.pt"
 
 
 def load_frames(shard_paths) -> tuple[list[np.ndarray], list[np.ndarray], list[tuple]]:
@@ -91,17 +114,15 @@ def pretrain_proposals(
     import torch
 
     from drake_objattn.perception.backbone import load_efficientnet_lite0
-    from drake_objattn.perception.proposal_net import (
-        ProposalConfig,
-        save_proposal_net,
-        train_proposal_head,
-    )
+    from drake_objattn.perception.proposal_net import save_proposal_net, train_proposal_head
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     torch.manual_seed(config.seed)
     t0 = time.perf_counter()
+    proposal_config = config.proposal_config()  # bad labels fail before any rendering
     scenes = SceneSetConfig(seed=config.seed, num_worlds=config.num_worlds,
-                            frames_per_world=config.frames_per_world, task_objects=False)
+                            frames_per_world=config.frames_per_world, task_objects=False,
+                            occluder_pool=3 if config.occluders else 0)
     shard_dir = Path(data_dir) / f"train_{scene_set_key(scenes)}"
     paths = render_scene_set(shard_dir, scenes, progress=progress)
     rgbs, boxes, families = load_frames(paths)
@@ -113,11 +134,11 @@ def pretrain_proposals(
     t_features = time.perf_counter() - t0 - t_render
     height, width = rgbs[0].shape[:2]
     net, history = train_proposal_head(
-        features, boxes, (width, height), ProposalConfig(), seed=config.seed,
+        features, boxes, (width, height), proposal_config, seed=config.seed,
         epochs=config.epochs, lr=config.lr, batch_size=config.batch_size, progress=progress,
-        checkpoint_path=shard_dir / "training_checkpoint.pt",
-        resume_state=(shard_dir / "training_checkpoint.pt"
-                      if (shard_dir / "training_checkpoint.pt").is_file() else None))
+        checkpoint_path=shard_dir / config.checkpoint_name(),
+        resume_state=(shard_dir / config.checkpoint_name()
+                      if (shard_dir / config.checkpoint_name()).is_file() else None))
     t_train = time.perf_counter() - t0 - t_render - t_features
     summary = {
         "pretrain_config": dataclasses.asdict(config),
