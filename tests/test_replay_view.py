@@ -61,3 +61,27 @@ def test_show_attention_record_opens_on_the_attended_mug(tmp_path, meshcat):
     mug = MakeObjAttnDiagram(scenario).world.objects["mug"].X_WO.translation()
     assert np.hypot(*(target[:2] - mug[:2])) < 0.06  # the attended box is the brown mug
     assert np.linalg.norm(camera - target) < 1.0
+
+
+def test_a_sweep_evaluation_replay_opens_on_the_orange(tmp_path):
+    """`evaluate` on a sweep scenario writes its replay (it used to stop:
+    the replay looked for a pour target) framed on the orange."""
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.evaluate_policy import _models, replay_focus, rollout
+    from drake_objattn.tasks.sweep.conditions import condition_poses, sweep_scenario
+
+    scenario = load_scenario(filename=DIAGRAMS / "sweep.yaml")
+    world_scenario = sweep_scenario(scenario, condition_poses(scenario, 1)[0])
+    assert replay_focus(world_scenario) == "orange"
+    meshcat = Meshcat()
+    root = DIAGRAMS.parent
+    policy, attention, perception = _models(str(root / "policies" / "sweep.pt"),
+                                            str(root / "attention" / "sweep_orange_dustpan.pt"))
+    out = rollout(world_scenario, policy=policy, attention_model=attention,
+                  perception=perception, meshcat=meshcat, duration=0.1)
+    assert "success" in out
+    camera, target = camera_pose_in_html(meshcat.StaticHtml())
+    orange = MakeObjAttnDiagram(world_scenario).world.objects["orange"].X_WO.translation()
+    assert np.hypot(*(target[:2] - orange[:2])) < 0.03
+    assert np.linalg.norm(camera - target) < 1.0

@@ -41,7 +41,7 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     if meshcat is not None:
         from drake_objattn.replay_view import frame_on_object
 
-        frame_on_object(meshcat, station.world, target_container(scenario).name)
+        frame_on_object(meshcat, station.world, replay_focus(scenario))
         station.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
     simulator.Initialize()
     start = time.perf_counter()
@@ -71,6 +71,18 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
         station.meshcat_visualizer.StopRecording()
         station.meshcat_visualizer.PublishRecording()
     return out
+
+
+def replay_focus(scenario) -> str:
+    """The object a rollout's replay opens on: the pour's target container,
+    the sweep's fruit (the object the first attention vector follows)."""
+    from drake_objattn.tasks.pour.conditions import target_container
+
+    if scenario.task == "sweep":
+        from drake_objattn.tasks.sweep.success import sweep_objects
+
+        return sweep_objects(scenario)[0]
+    return target_container(scenario).name
 
 
 @dataclasses.dataclass(frozen=True)
