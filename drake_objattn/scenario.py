@@ -69,13 +69,32 @@ class MeshFile:
     # Collision: "decomposition" (CoACD convex parts, so hollows stay open)
     # or "hull" (the convex hull, one piece).
     collision: str = "decomposition"
-    # At most this many convex parts (more = truer shape, slower contact).
-    max_convex_parts: int = 16
-    # CoACD's concavity threshold (relative to the mesh size; lower = more parts).
-    decomposition_threshold: float = 0.05
+    # At most this many convex parts (more = truer shape, slower contact);
+    # empty: CONTAINER_DECOMPOSITION for a container, else MESH_DECOMPOSITION.
+    max_convex_parts: int | None = None
+    # CoACD's concavity threshold (relative to the mesh size; lower = more
+    # parts); empty: as for max_convex_parts.
+    decomposition_threshold: float | None = None
     # The mesh holds things (open at the top): it may be a pour target and
     # the almonds in its cavity are counted (world/container.py).
     container: bool = False
+
+    def decomposition(self) -> tuple[int, float]:
+        """(max_convex_parts, decomposition_threshold), the empty ones filled
+        in: a container's walls need finer parts than a solid's outline."""
+        parts, threshold = CONTAINER_DECOMPOSITION if self.container else MESH_DECOMPOSITION
+        return (parts if self.max_convex_parts is None else int(self.max_convex_parts),
+                threshold if self.decomposition_threshold is None
+                else float(self.decomposition_threshold))
+
+
+#: CoACD (max parts, concavity threshold) of a solid mesh ...
+MESH_DECOMPOSITION = (16, 0.05)
+#: ... and of a container. With 16 parts at 0.05, our brown mug exported as a
+#: mesh lost 4 of 8 poured almonds at held-out positions 3 and 14 (they
+#: left through its coarse walls and floor, and the mug slid 9 mm); with 32
+#: at 0.02 it kept all 8 at both, as the box-built preset does.
+CONTAINER_DECOMPOSITION = (32, 0.02)
 
 
 @dataclasses.dataclass
@@ -429,12 +448,12 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
                 fail(f"{key}.mesh.path", f"mesh file not found: {path}{hint}")
             if obj.mesh.collision not in ("decomposition", "hull"):
                 fail(f"{key}.mesh.collision", f"{obj.mesh.collision!r} is not decomposition|hull")
-            if not 1 <= obj.mesh.max_convex_parts <= 64:
-                fail(f"{key}.mesh.max_convex_parts",
-                     f"{obj.mesh.max_convex_parts!r} must be in [1, 64]")
-            if not 0.01 <= obj.mesh.decomposition_threshold <= 1.0:
+            parts, threshold = obj.mesh.decomposition()
+            if not 1 <= parts <= 64:
+                fail(f"{key}.mesh.max_convex_parts", f"{parts!r} must be in [1, 64]")
+            if not 0.01 <= threshold <= 1.0:
                 fail(f"{key}.mesh.decomposition_threshold",
-                     f"{obj.mesh.decomposition_threshold!r} must be in [0.01, 1]")
+                     f"{threshold!r} must be in [0.01, 1]")
             pouring = scenario.task == "pour" and scenario.held.kind == "bottle"
             if obj.role == "target" and pouring and not obj.mesh.container:
                 fail(f"{key}.mesh.container", "a mesh pour target must hold things: set "

@@ -236,10 +236,10 @@ def _draw_layout(scenario: Scenario, rng, top: float) -> list:
                 placement, variant=str(rng.choice(placement.variant_choices)))
         if placement.kind == "mesh":
             spec = placement.mesh
+            max_parts, threshold = spec.decomposition()
             item = inspect_user_mesh(
                 resolve_path(scenario, spec.path), spec.scale, collision=spec.collision,
-                options=DecompositionOptions(threshold=spec.decomposition_threshold,
-                                             max_convex_hull=spec.max_convex_parts),
+                options=DecompositionOptions(threshold=threshold, max_convex_hull=max_parts),
                 container=spec.container)
             footprint = (np.zeros(2), item.half_extent_xy)
             origin_radius = item.half_extent_xy

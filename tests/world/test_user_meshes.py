@@ -164,3 +164,27 @@ def test_decompositions_are_cached_by_content_scale_and_options(cache, caplog):
     assert len(folders) == 3
     with pytest.raises(ValueError, match="collision='voxels' is not one of"):
         inspect_user_mesh(path, 1.0, collision="voxels")
+
+
+def test_a_container_gets_finer_convex_parts_unless_told(tmp_path):
+    """Empty decomposition knobs: 32 parts at 0.02 for a container (its
+    walls hold the almonds), 16 at 0.05 for a solid; given ones win and
+    are range-checked."""
+    from drake_objattn.scenario import (
+        CONTAINER_DECOMPOSITION,
+        MESH_DECOMPOSITION,
+        MeshFile,
+        load_scenario,
+    )
+
+    assert MeshFile(container=True).decomposition() == CONTAINER_DECOMPOSITION == (32, 0.02)
+    assert MeshFile().decomposition() == MESH_DECOMPOSITION == (16, 0.05)
+    assert MeshFile(container=True, max_convex_parts=8).decomposition() == (8, 0.02)
+    import trimesh
+
+    trimesh.creation.box((0.05, 0.05, 0.05)).export(tmp_path / "x.obj")
+    text = ("held: {kind: none}\nobjects:\n  - {name: m, kind: mesh, role: clutter, "
+            "xy_yaw: [0.75, -0.1, 0], mesh: {path: %s, container: true, "
+            "max_convex_parts: %%s}}\n" % (tmp_path / "x.obj"))
+    with pytest.raises(ValueError, match=r"mesh\.max_convex_parts.*must be in \[1, 64\]"):
+        load_scenario(text=text % "99")
