@@ -25,7 +25,8 @@ CLUTTER_KINDS = ("box", "cylinder", "cone", "capsule", "torus", "hex_prism", "we
 #: Kinds only made when asked for by name (a scenario's clutter `variant`);
 #: a random draw never picks them, so the scenes of CLUTTER_KINDS stay as
 #: they were. product_box: a tall, thin, label-printed box (a cereal or tea
-#: carton) that the proposer's training scenes stand in front of objects.
+#: carton), the occluder of `eval-proposals --occluders` and
+#: `pretrain-proposals --occluders` (random_scenes.SceneSetConfig.occluder_pool).
 NAMED_CLUTTER_KINDS = ("product_box",)
 
 # Hue ranges (degrees) typical of fruit peels; blobs avoid them.
