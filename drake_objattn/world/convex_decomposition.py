@@ -117,7 +117,10 @@ def convex_parts(mesh, *, scale: float, stem: str,
                               **dataclasses.asdict(options)}, sort_keys=True).encode())
     folder = mesh_cache_dir() / "convex" / f"{stem}_{digest.hexdigest()[:16]}"
     if not (folder / "parts.json").is_file():
-        _compute_into(folder, solid, options)
+        try:
+            _compute_into(folder, solid, options)
+        except ValueError as e:
+            raise ValueError(f"mesh {stem!r}: {e}") from e
     meta = json.loads((folder / "parts.json").read_text())
     return ConvexParts(paths=tuple(folder / name for name in meta["parts"]), folder=folder,
                        seconds=float(meta["seconds"]), method=meta["method"])
@@ -209,18 +212,42 @@ def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
     return clipped if clipped.volume > 1e-12 else None
 
 
-def _run_coacd(solid, options: DecompositionOptions, *, closed: bool) -> list[tuple[np.ndarray, np.ndarray]]:
+def run_in_child(fn, *args):
+    """fn(*args) in a spawned process: a crash there (CoACD segfaults on some
+    meshes and settings) becomes a ValueError here instead of killing us."""
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        try:
+            return pool.submit(fn, *args).result()
+        except concurrent.futures.process.BrokenProcessPool as e:
+            raise ValueError(f"{getattr(fn, '__name__', fn)} crashed its process") from e
+
+
+def _coacd_parts(vertices: np.ndarray, faces: np.ndarray, kwargs: dict) -> list:
     import coacd
 
     coacd.set_log_level("error")
-    parts = coacd.run_coacd(
-        coacd.Mesh(np.asarray(solid.vertices, dtype=float), np.asarray(solid.faces)),
-        threshold=options.threshold, max_convex_hull=options.max_convex_hull,
-        preprocess_mode="off" if closed else "on",
-        preprocess_resolution=options.preprocess_resolution, resolution=options.resolution,
-        mcts_nodes=options.mcts_nodes, mcts_iterations=options.mcts_iterations,
-        seed=options.seed)
-    parts = [(np.asarray(v, dtype=float), np.asarray(f)) for v, f in parts if len(f) >= 4]
+    parts = coacd.run_coacd(coacd.Mesh(vertices, faces), **kwargs)
+    return [(np.asarray(v, dtype=float), np.asarray(f)) for v, f in parts]
+
+
+def _run_coacd(solid, options: DecompositionOptions, *, closed: bool) -> list[tuple[np.ndarray, np.ndarray]]:
+    kwargs = dict(threshold=options.threshold, max_convex_hull=options.max_convex_hull,
+                  preprocess_mode="off" if closed else "on",
+                  preprocess_resolution=options.preprocess_resolution,
+                  resolution=options.resolution, mcts_nodes=options.mcts_nodes,
+                  mcts_iterations=options.mcts_iterations, seed=options.seed)
+    try:
+        parts = run_in_child(_coacd_parts, np.asarray(solid.vertices, dtype=float),
+                             np.asarray(solid.faces), kwargs)
+    except ValueError as e:
+        raise ValueError(f"CoACD crashed on it at decomposition_threshold {options.threshold:g}, "
+                         f"max_convex_parts {options.max_convex_hull}; try other values, or "
+                         "collision: hull") from e
+    parts = [(v, f) for v, f in parts if len(f) >= 4]
     if not parts:
         raise ValueError("CoACD returned no convex part with volume")
     return parts

@@ -188,3 +188,16 @@ def test_a_container_gets_finer_convex_parts_unless_told(tmp_path):
             "max_convex_parts: %%s}}\n" % (tmp_path / "x.obj"))
     with pytest.raises(ValueError, match=r"mesh\.max_convex_parts.*must be in \[1, 64\]"):
         load_scenario(text=text % "99")
+
+
+def test_a_crash_in_the_decomposition_process_is_a_named_error():
+    """CoACD runs in a spawned process (it segfaults on some meshes and
+    settings, e.g. our tall green mug at 48 parts and threshold 0.015): a
+    crash there is a ValueError here, and this process lives on."""
+    import ctypes
+
+    from drake_objattn.world.convex_decomposition import run_in_child
+
+    assert run_in_child(abs, -3) == 3
+    with pytest.raises(ValueError, match="string_at crashed its process"):
+        run_in_child(ctypes.string_at, 0)  # reads address 0: SIGSEGV in the child
