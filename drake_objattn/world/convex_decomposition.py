@@ -213,17 +213,20 @@ def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
 
 
 def run_in_child(fn, *args):
-    """fn(*args) in a spawned process: a crash there (CoACD segfaults on some
-    meshes and settings) becomes a ValueError here instead of killing us."""
-    import concurrent.futures
-    import multiprocessing
+    """fn(*args) in a spawned worker (executor.map_jobs): a crash there
+    (CoACD segfaults on some meshes and settings) becomes a ValueError here
+    instead of killing us."""
+    from drake_objattn import executor
 
-    with concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        try:
-            return pool.submit(fn, *args).result()
-        except concurrent.futures.process.BrokenProcessPool as e:
-            raise ValueError(f"{getattr(fn, '__name__', fn)} crashed its process") from e
+    (result,) = executor.map_jobs(_apply, [(fn, args)], executor="spawn", retries=0)
+    if isinstance(result, executor.JobFailure):
+        raise ValueError(f"{getattr(fn, '__name__', fn)} crashed its process ({result.reason})")
+    return result
+
+
+def _apply(job):
+    fn, args = job
+    return fn(*args)
 
 
 def _coacd_parts(vertices: np.ndarray, faces: np.ndarray, kwargs: dict) -> list:
