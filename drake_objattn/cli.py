@@ -31,6 +31,7 @@ from drake_objattn.errors import (
     check_output_dir,
     check_output_file,
     finite_float,
+    float_in,
     int_at_least,
     scale_list,
 )
@@ -268,7 +269,8 @@ def cmd_train_attention(args) -> int:
     summary = train_attention_from_demos(
         args.demos, out=args.out, vectors=args.vectors, seed=args.seed, steps=args.steps,
         init=args.init, init_features=_init_features(args, args.vectors),
-        vector_names=args.names.split(",") if args.names else None, progress=not args.quiet)
+        vector_names=args.names.split(",") if args.names else None, progress=not args.quiet,
+        objectness_prior=args.objectness_prior)
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -539,6 +541,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int_at_least(0), default=0, help="the one random seed")
     p.add_argument("--steps", type=int_at_least(1, 10**6, "0 steps would write an untrained file"),
                    default=None, help="optimisation steps (default 3000)")
+    p.add_argument("--objectness_prior", type=float_in(0.0, 10.0), default=None,
+                   help="beta: the run-time argmax takes log p(o_i | w) + beta log objectness_i "
+                        "(default 1 for a new file, the --init file's when finetuning; 0 is the "
+                        "paper's plain argmax)")
     p.add_argument("--init", type=Path, default=None, help="finetune from this attention file")
     p.add_argument("--init_crop", type=Path, default=None, help="image whose --box initialises w_0")
     p.add_argument("--box", default=None, help="x0,y0,x1,y1 pixel box in --init_crop")

@@ -42,6 +42,19 @@ def scale_list(text: str) -> tuple:
     return tuple(values)
 
 
+def float_in(low: float, high: float):
+    """argparse type: a finite number in [low, high]."""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value:g} must be in [{low:g}, {high:g}]")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
 def int_at_least(low: int, high: int | None = None, why: str = ""):
     """argparse type: an integer in [low, high]."""
 

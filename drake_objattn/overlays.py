@@ -71,7 +71,8 @@ def show_attention(scenario, *, attention: Path, out: Path, meshcat=None) -> Pat
 
     model = load_attention(attention)
     rgb, _, station, hypotheses = scene_frame(scenario, perception_for(model))
-    _, _, _, probs = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes())
+    _, _, _, probs = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes(),
+                                          hypotheses.scores)
     path = write_png(out, draw_attention(rgb, hypotheses.boxes, probs))
     if meshcat is not None:
         _meshcat_overlay(meshcat, station, hypotheses, probs)

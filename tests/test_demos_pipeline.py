@@ -49,6 +49,9 @@ def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["frames"] == 100 and summary["vector_names"] == ["mug"]
     assert summary["featurizer"]["mode"] == "context"  # the demos' f(o), carried on
+    from drake_objattn.attention.model import load_attention
+
+    assert load_attention(out).config.objectness_prior == 1.0  # a new file's default
     assert main(["eval-attention", "--attention", str(out), "--scenario_file",
                  str(DIAGRAMS / "pour.yaml"), "--episodes", "2", "--quiet", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -74,3 +77,4 @@ def test_bad_demo_file_is_a_clear_cli_error(tmp_path, capsys):
     assert main(["train-attention", "--demos", str(bad), "--out", str(tmp_path / "a.pt"),
                  "--quiet"]) == 2
     assert "bad.hdf5" in capsys.readouterr().err
+

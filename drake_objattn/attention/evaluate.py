@@ -105,7 +105,8 @@ def score_episode(job) -> dict:
     rgb, label, station, hypotheses = scene_frame(episode, perception)
     objects = station.world.objects
     gt = gt_boxes_from_label(label, objects)
-    _, _, index, _ = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes())
+    _, _, index, _ = model.hard_attention(hypotheses.features, hypotheses.normalized_boxes(),
+                                          hypotheses.scores)
     out = {"total": {}, "correct": {}, "confusions": {}}
     for j, name in enumerate(targets):
         if name not in objects:

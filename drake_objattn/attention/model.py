@@ -91,6 +91,15 @@ class AttentionConfig:
         steps: default number of optimisation steps of ``train_attention``.
         min_std: normalisation std floor; a (near-)constant state or target
             entry is divided by 1 instead.
+        objectness_prior: beta of the run-time argmax: proposal i is chosen by
+            log p(o_i | w_j) + beta log s_i, s_i the region proposer's
+            objectness (meta-attention times task attention). 0 (the default,
+            and every file saved before the field) is the paper's plain
+            argmax of p(o_i | w_j). Training does not use it. Measured with
+            beta 1 (tall_green, plain table, held-out position 5): the
+            attention gave a box on the mug's upper half, objectness 0.06,
+            p = 0.80 against the whole mug's 0.20 (objectness 1.0); the prior
+            chooses the whole mug.
     """
 
     num_vectors: int = 1
@@ -107,6 +116,7 @@ class AttentionConfig:
     batch_size: int = 32
     steps: int = 3000
     min_std: float = 1e-6
+    objectness_prior: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(self.hidden))
@@ -123,7 +133,7 @@ class AttentionConfig:
         for name in ("use_box_centre", "abs_logits"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"AttentionConfig.{name} must be a bool, got {getattr(self, name)!r}")
-        for name in ("entropy_weight", "random_init_norm"):
+        for name in ("entropy_weight", "random_init_norm", "objectness_prior"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"AttentionConfig.{name} must be a finite float >= 0, got {value!r}")
@@ -316,12 +326,15 @@ class TaskAttentionModel(nn.Module):
     # ------------------------------------------------------------------
 
     @torch.no_grad()
-    def hard_attention(self, features, boxes_norm):
+    def hard_attention(self, features, boxes_norm, scores=None):
         """The run-time (policy) attention of one frame.
 
         Args:
             features: ``(N, D)`` unit rows (numpy or tensor; N may be 0).
             boxes_norm: ``(N, 4)`` boxes normalised to [0, 1].
+            scores: ``(N,)`` the proposals' objectness in (0, 1], or None.
+                With ``config.objectness_prior`` beta > 0 the probabilities
+                become p(o_i | w_j) s_i^beta, renormalised over i.
 
         Returns numpy ``(nu (M, box_dim) float32, prob (M,) float32, index (M,)
         int64, probs (M, N) float32)``: nu_j is g of the argmax proposal, prob
@@ -339,6 +352,13 @@ class TaskAttentionModel(nn.Module):
                     np.full(m, -1, np.int64), np.zeros((m, 0), np.float32))
         f = f.to(self.W.dtype)
         probs = self.probabilities(f[None], torch.ones(1, n, dtype=torch.bool))[0]  # (M, N)
+        if scores is not None and cfg.objectness_prior > 0:
+            s = _float_tensor(scores).reshape(-1)
+            if s.shape[0] != n:
+                raise ValueError(f"scores has {s.shape[0]} entries for {n} features")
+            log_post = (torch.log(probs.clamp_min(1e-30))
+                        + cfg.objectness_prior * torch.log(s.to(probs.dtype).clamp(1e-6, 1.0)))
+            probs = torch.softmax(log_post, dim=1)
         index = probs.argmax(dim=1)
         g = box_features(b.to(self.W.dtype), cfg.use_box_centre)
         return (g[index].numpy().astype(np.float32),

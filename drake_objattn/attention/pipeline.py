@@ -9,6 +9,8 @@ entropy term makes p(o|w_j) peaky (attention/model.py).
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import time
 from pathlib import Path
@@ -102,6 +104,12 @@ def feature_of_box(rgb: np.ndarray, box, *, perception) -> np.ndarray:
     return perception.featurize(rgb, box, maps)[0]
 
 
+#: beta of a newly trained attention file (AttentionConfig.objectness_prior):
+#: measured on the pour (attention/pour_brown.pt, 7 mugs x 16 held-out
+#: positions on the plain table): 111/112 pours with 0, 112/112 with 1.
+DEFAULT_OBJECTNESS_PRIOR = 1.0
+
+
 def train_attention_from_demos(
     demo_paths,
     *,
@@ -114,10 +122,14 @@ def train_attention_from_demos(
     vector_names: list[str] | None = None,
     num_threads: int = 1,
     progress: bool = True,
+    objectness_prior: float | None = None,
 ) -> dict:
     """Trains (or finetunes, with `init`) and saves the attention file. One
     torch thread by default: the model is tiny, and a second thread only
-    waits on the other core (measured 4.5x slower with 2 under load)."""
+    waits on the other core (measured 4.5x slower with 2 under load).
+    `objectness_prior`: AttentionConfig.objectness_prior of the file (None:
+    DEFAULT_OBJECTNESS_PRIOR for a new file, the init file's when
+    finetuning); training does not use it."""
     import torch
 
     torch.set_num_threads(num_threads)
@@ -144,6 +156,10 @@ def train_attention_from_demos(
     model, history = train_attention(
         dataset, config, seed=seed, steps=steps, init_model=init_model,
         init_vectors=init_features, progress=progress, checkpoint_path=checkpoint, resume=True)
+    if objectness_prior is None:
+        objectness_prior = (init_model.config.objectness_prior if init_model is not None
+                            else DEFAULT_OBJECTNESS_PRIOR)
+    model.config = dataclasses.replace(model.config, objectness_prior=float(objectness_prior))
     names = vector_names or (init_model.extra.get("vector_names") if init_model else None) \
         or [f"vector{j}" for j in range(vectors)]
     summary = {

@@ -98,7 +98,8 @@ class TaskAttention(LeafSystem):
             raise ValueError(f"hypotheses are for a {hypotheses.image_size} image, "
                              f"expected {self._size}")
         boxes = hypotheses.normalized_boxes()
-        nu_hard, prob, _, probs = self._model.hard_attention(hypotheses.features, boxes)
+        nu_hard, prob, _, probs = self._model.hard_attention(hypotheses.features, boxes,
+                                                                hypotheses.scores)
         nu = nu_hard[:, :4]
         if self._soft and len(hypotheses):
             with torch.no_grad():

@@ -438,3 +438,37 @@ def test_bad_datasets_raise_clear_errors():
         AttentionDataset.from_frames([frames[0], (short, frames[1][1], frames[1][2])])
     with pytest.raises(ValueError, match="state_dim=4 does not match the dataset's 3"):
         train_attention(good, _config(state_dim=4), seed=0, steps=1, progress=False)
+
+
+def test_objectness_prior_breaks_an_unsure_attention_towards_the_object():
+    import dataclasses
+
+    model = TaskAttentionModel(_config(num_vectors=1), generator=torch.Generator().manual_seed(0))
+    types = _types()
+    model.init_vector_from_feature(0, types[0])
+    # two boxes of one object: the attention leans 0.57 / 0.43 to the part,
+    # whose objectness is 0.06 against the whole's 1.0
+    w = model.W.detach().numpy()[0] / np.linalg.norm(model.W.detach().numpy()[0])
+    other = types[1] - (types[1] @ w) * w
+    other /= np.linalg.norm(other)
+    a, b = 0.30, 0.28  # cosines with w: logits 3.0 and 2.8
+    feats = np.stack([a * w + np.sqrt(1 - a * a) * other,
+                      b * w + np.sqrt(1 - b * b) * other]).astype(np.float32)
+    boxes = np.array([[0.5, 0.2, 0.6, 0.3], [0.45, 0.2, 0.6, 0.45]], np.float32)
+    scores = np.array([0.06, 1.0], np.float32)
+    _, prob, index, _ = model.hard_attention(feats, boxes, scores)
+    assert index[0] == 0 and 0.5 < prob[0] < 0.6  # beta 0: the paper's argmax
+    model.config = dataclasses.replace(model.config, objectness_prior=1.0)
+    _, prob, index, probs = model.hard_attention(feats, boxes, scores)
+    assert index[0] == 1
+    np.testing.assert_allclose(probs.sum(axis=1), [1.0], rtol=1e-6)
+    # p_i s_i renormalised
+    p0 = 1 / (1 + np.exp(-0.2))  # logits 10 cos: 3.0 and 2.8
+    np.testing.assert_allclose(prob[0], (1 - p0) / ((1 - p0) + p0 * 0.06), rtol=1e-3)
+    _, _, index, _ = model.hard_attention(feats, boxes)  # no scores: plain argmax
+    assert index[0] == 0
+    with pytest.raises(ValueError, match="scores has 3 entries for 2 features"):
+        model.hard_attention(feats, boxes, np.ones(3))
+    with pytest.raises(ValueError, match="objectness_prior"):
+        AttentionConfig(objectness_prior=-1.0)
+    assert AttentionConfig.from_dict({"num_vectors": 1}).objectness_prior == 0.0
