@@ -83,8 +83,8 @@ MAKE = {
                 "--quiet", "--json"),
         objattn("train-attention", "--scenario_file", "diagrams/sweep.yaml", "--init_object",
                 "orange", "--init_object", "dustpan", "--demos", "demos/sweep_ctx.hdf5",
-                "--vectors", "2", "--names", "orange,dustpan", "--out",
-                "attention/sweep_orange_dustpan_ctx.pt", "--quiet", "--json"),
+                "--vectors", "2", "--names", "orange,dustpan", "--objectness_prior", "0",
+                "--out", "attention/sweep_orange_dustpan_ctx.pt", "--quiet", "--json"),
         objattn("train-attention", "--init", "attention/sweep_orange_dustpan_ctx.pt", "--demos",
                 "demos/sweep_ctx.hdf5", "demos/sweep_citrus_distractors_ctx.hdf5", "--vectors",
                 "2", "--names",
@@ -92,17 +92,17 @@ MAKE = {
                 "--json")],
     "policies/pour.pt": [
         objattn("train-policy", "--task", "pour", "--attention", "attention/pour_brown.pt",
-                "--conditions", "12", "--out", "policies/pour.pt", "--workers", "2", "--quiet",
+                "--conditions", "16", "--out", "policies/pour.pt", "--workers", "2", "--quiet",
                 "--json")],
     "policies/pour_novision.pt": [
-        objattn("train-policy", "--task", "pour", "--no_vision", "--conditions", "12", "--out",
+        objattn("train-policy", "--task", "pour", "--no_vision", "--conditions", "16", "--out",
                 "policies/pour_novision.pt", "--workers", "2", "--quiet", "--json")],
     "models/perception/rawpixels_brown.pt": [
         objattn("pretrain-rawpixels", "--out", "models/perception/rawpixels_brown.pt",
                 "--epochs", "2", "--threads", "2", "--quiet", "--json")],
     "policies/pour_rawpixels.pt": [
         objattn("train-policy", "--task", "pour", "--rawpixels",
-                "models/perception/rawpixels_brown.pt", "--conditions", "12", "--out",
+                "models/perception/rawpixels_brown.pt", "--conditions", "16", "--out",
                 "policies/pour_rawpixels.pt", "--workers", "2", "--quiet", "--json")],
     "policies/sweep.pt": [
         objattn("train-policy", "--task", "sweep", "--attention",

@@ -13,8 +13,8 @@ bash scripts/fetch_foreign_objects.sh
 O=.venv/bin/objattn
 mkdir -p policies results
 rm -f policies/pour.pt.gps_state.pt policies/pour_novision.pt.gps_state.pt
-$O train-policy --task pour --attention attention/pour_brown.pt --conditions 12 --out policies/pour.pt --plot results/gps_pour.png --quiet --json
-$O train-policy --task pour --no_vision --conditions 12 --out policies/pour_novision.pt --plot results/gps_pour_novision.png --quiet --json
+$O train-policy --task pour --attention attention/pour_brown.pt --conditions 16 --out policies/pour.pt --plot results/gps_pour.png --quiet --json
+$O train-policy --task pour --no_vision --conditions 16 --out policies/pour_novision.pt --plot results/gps_pour_novision.png --quiet --json
 .venv/bin/python benchmarks/local_controllers.py --json
 $O evaluate --policy policies/pour.pt --mugs brown,pink,white,blue,black_and_white,tall_green,short_red --positions 16 --replay_dir results/eval --workers 2 --plot results/success_pour.png --quiet --json
 $O evaluate --policy policies/pour.pt --scenario_file diagrams/pour_clutter.yaml --mugs brown,pink,white --positions 16 --workers 2 --quiet --json
