@@ -104,9 +104,13 @@ def feature_of_box(rgb: np.ndarray, box, *, perception) -> np.ndarray:
     return perception.featurize(rgb, box, maps)[0]
 
 
-#: beta of a newly trained attention file (AttentionConfig.objectness_prior):
-#: measured on the pour (attention/pour_brown.pt, 7 mugs x 16 held-out
-#: positions on the plain table): 111/112 pours with 0, 112/112 with 1.
+#: beta of a newly trained attention file (AttentionConfig.objectness_prior).
+#: Measured with attention/pour_brown.pt and the 12-position pour policy of
+#: commit 2d2053e, 16 held-out positions per mug: plain table (7 mugs)
+#: 111/112 pours with 0, 112/112 with 1 (tall_green 15 -> 16); our clutter
+#: 48/48 both; the foreign meshes 42/48 both. Attention argmax accuracy, 50
+#: scenes each, 0 -> 1: brown among the foreign meshes 45 -> 48, the other
+#: four cells unchanged (49, 48, 48, 50).
 DEFAULT_OBJECTNESS_PRIOR = 1.0
 
 
