@@ -69,7 +69,7 @@ def test_pour_closed_loop_notebook(monkeypatch):
     assert ns["spot"] == heldout_positions(scenario, 8)[0]
     mug = next(p for p in episode.objects if p.name == "mug")
     assert mug.variant == "pink" and mug.xy_yaw == list(ns["spot"])
-    assert len(ns["policy"].extra["gps"]["conditions"]) == 12
+    assert len(ns["policy"].extra["gps"]["conditions"]) == 16
     # The attention's argmax is confident.
     assert len(ns["hypotheses"]) >= 1 and ns["probs"].shape == (1, len(ns["hypotheses"]))
     assert ns["probs"].max() > 0.9
