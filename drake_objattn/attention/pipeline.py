@@ -10,7 +10,6 @@ entropy term makes p(o|w_j) peaky (attention/model.py).
 from __future__ import annotations
 
 import dataclasses
-
 import json
 import time
 from pathlib import Path

@@ -28,6 +28,9 @@ class TaskAttention(LeafSystem):
     default (the policy's input), the soft box sum_i g(o_i) p(o_i|w_j) with
     ``soft=True`` (its "probability" is then that of the argmax). With no
     hypotheses nu is all zeros. ``probabilities`` is the full (M, N) array.
+    With the model's objectness prior beta > 0 (AttentionConfig) the argmax,
+    its probability and ``probabilities`` are those of p(o_i | w_j) s_i^beta
+    renormalised, s_i the proposals' objectness.
     Sample-and-hold at ``period``, offset to run after the ObjectFeaturizer.
 
     ``latch=True`` (the closed loop's setting) holds the first nu computed
