@@ -171,7 +171,8 @@ def cmd_eval_proposals(args) -> int:
                                 num_worlds=args.num_worlds,
                                 frames_per_world=args.frames_per_world,
                                 num_threads=args.threads, progress=not args.quiet,
-                                workers=args.workers, occluders=args.occluders)
+                                workers=args.workers, occluders=args.occluders,
+                                depth_occlusion=args.depth_occlusion)
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
 
@@ -270,7 +271,8 @@ def cmd_train_attention(args) -> int:
         args.demos, out=args.out, vectors=args.vectors, seed=args.seed, steps=args.steps,
         init=args.init, init_features=_init_features(args, args.vectors),
         vector_names=args.names.split(",") if args.names else None, progress=not args.quiet,
-        objectness_prior=args.objectness_prior)
+        objectness_prior=args.objectness_prior,
+        depth_occlusion=None if args.depth_occlusion is None else bool(args.depth_occlusion))
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -502,6 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--occluders", action="store_true",
                    help="in half the frames a printed carton stands in front of a task object "
                         "and hides part of it")
+    p.add_argument("--depth_occlusion", action="store_true",
+                   help="the proposals of an attention file with depth occlusion on (NMS and "
+                        "the part rule with the depth gap)")
     _add_executor_args(p)
     p.add_argument("--json", action="store_true", help="one-line JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -545,6 +550,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="beta: the run-time argmax takes log p(o_i | w) + beta log objectness_i "
                         "(default 1 for a new file, the --init file's when finetuning; 0 is the "
                         "paper's plain argmax)")
+    p.add_argument("--depth_occlusion", type=int, choices=(0, 1), default=None,
+                   help="1: the run-time proposals and f(o) read the head camera's depth, so a "
+                        "mug behind a box is neither merged with it nor featurised with it "
+                        "(default 1 for a new file, the --init file's when finetuning)")
     p.add_argument("--init", type=Path, default=None, help="finetune from this attention file")
     p.add_argument("--init_crop", type=Path, default=None, help="image whose --box initialises w_0")
     p.add_argument("--box", default=None, help="x0,y0,x1,y1 pixel box in --init_crop")

@@ -210,28 +210,31 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
                       meshcat_visualizer=visualizer, scenario_camera_fps=scenario.camera.fps)
 
 
-def AddSampledCamera(builder: DiagramBuilder, parts: WorldParts):
+def AddSampledCamera(builder: DiagramBuilder, parts: WorldParts, *, depth: bool = False):
     """(camera, sampler): the head camera as a system with a colour image
     port and a period. An on-demand camera (RgbdSensor) gets a CameraSampler
-    that holds its colour image at the camera's rate (`sampler`, whose hold
-    input stops the rendering); a discrete camera is used as it is (sampler
-    None)."""
+    that holds its colour image (and with `depth` its depth image) at the
+    camera's rate (`sampler`, whose hold input stops the rendering); a
+    discrete camera is used as it is (sampler None)."""
     from drake_objattn.systems.camera_sampler import CameraSampler
 
     if not isinstance(parts.camera, RgbdSensor):
         return parts.camera, None
     sampler = builder.AddNamedSystem("camera_sampler", CameraSampler(
         width=parts.camera_info.width(), height=parts.camera_info.height(),
-        period=1.0 / parts.scenario_camera_fps))
+        period=1.0 / parts.scenario_camera_fps, depth=depth))
     builder.Connect(parts.camera.color_image_output_port(), sampler.get_rgb_image_input_port())
+    if depth:
+        builder.Connect(parts.camera.depth_image_32F_output_port(),
+                        sampler.get_depth_image_input_port())
     return sampler, sampler
 
 
 def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
                   period: float | None = None, latch: bool = False,
                   latch_proposals: bool | None = None):
-    """RegionProposer + ObjectFeaturizer on the head camera, at the camera's
-    rate by default (`latch`: proposals and f(o) held from the first frame
+    """RegionProposer + ObjectFeaturizer on the head camera (and its depth
+    image, when the perception reads depth), at the camera's rate by default (`latch`: proposals and f(o) held from the first frame
     with hypotheses). With an on-demand camera a CameraSampler holds its
     colour image at the camera's rate, and with `latch` it stops rendering
     once the proposals are latched (`latch_proposals`, default `latch`: the
@@ -241,13 +244,19 @@ def AddPerception(builder: DiagramBuilder, parts: WorldParts, perception, *,
     from drake_objattn.systems.region_proposer import RegionProposer
 
     width, height = parts.camera_info.width(), parts.camera_info.height()
-    camera, sampler = AddSampledCamera(builder, parts)
+    uses_depth = bool(getattr(perception, "uses_depth", False))
+    camera, sampler = AddSampledCamera(builder, parts, depth=uses_depth)
     period = period or camera.period()
     rgb = camera.color_image_output_port()
+    depth = None
+    if uses_depth:
+        depth = (sampler.depth_image_output_port() if sampler is not None
+                 else camera.depth_image_32F_output_port())
     latch_proposals = latch if latch_proposals is None else latch_proposals
     proposer = RegionProposer.AddToBuilder(builder=builder, perception=perception,
                                            camera_port=rgb, width=width, height=height,
-                                           period=period, latch=latch_proposals)
+                                           period=period, latch=latch_proposals,
+                                           depth_port=depth)
     featurizer = ObjectFeaturizer.AddToBuilder(builder=builder, perception=perception,
                                                camera_port=rgb, proposer=proposer, width=width,
                                                height=height, period=period, latch=latch)

@@ -84,6 +84,7 @@ MAKE = {
         objattn("train-attention", "--scenario_file", "diagrams/sweep.yaml", "--init_object",
                 "orange", "--init_object", "dustpan", "--demos", "demos/sweep_ctx.hdf5",
                 "--vectors", "2", "--names", "orange,dustpan", "--objectness_prior", "0",
+                "--depth_occlusion", "0",
                 "--out", "attention/sweep_orange_dustpan_ctx.pt", "--quiet", "--json"),
         objattn("train-attention", "--init", "attention/sweep_orange_dustpan_ctx.pt", "--demos",
                 "demos/sweep_ctx.hdf5", "demos/sweep_citrus_distractors_ctx.hdf5", "--vectors",

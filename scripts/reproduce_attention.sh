@@ -42,9 +42,10 @@ $O eval-attention --attention attention/pour_brown.pt --scenario_file diagrams/p
 $O train-attention --init attention/pour_brown.pt --demos demos/pour_distractor.hdf5 --out attention/pour_brown_distractor.pt --quiet --json
 $O eval-attention --attention attention/pour_brown_distractor.pt --scenario_file diagrams/pour_distractor.yaml --episodes 50 --quiet --json
 # 4. two vectors (orange, dustpan), initialised from one crop each; the
-#    sweep's files keep the paper's plain argmax (--objectness_prior 0: its
+#    sweep's files keep the paper's plain argmax and colour-only proposals
+#    (--objectness_prior 0 --depth_occlusion 0: its
 #    policy and hold rule were measured with it)
-$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --out attention/sweep_orange_dustpan.pt --quiet --json
+$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --depth_occlusion 0 --out attention/sweep_orange_dustpan.pt --quiet --json
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/sweep.yaml --episodes 50 --quiet --json
 # 3. orange attention on lemons/limes (with an apple and a cup about), before and after citrus demos
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
@@ -53,7 +54,7 @@ $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file 
 #    attention already takes lemons and limes; finetuning on the citrus demos
 #    among decoys gives attention/sweep_citrus_dustpan.pt (the sweep policy
 #    keeps attention/sweep_orange_dustpan.pt).
-$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep_ctx.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --out attention/sweep_orange_dustpan_ctx.pt --quiet --json
+$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep_ctx.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --depth_occlusion 0 --out attention/sweep_orange_dustpan_ctx.pt --quiet --json
 $O eval-attention --attention attention/sweep_orange_dustpan_ctx.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --workers 2 --quiet --json
 $O train-attention --init attention/sweep_orange_dustpan_ctx.pt --demos demos/sweep_ctx.hdf5 demos/sweep_citrus_distractors_ctx.hdf5 --vectors 2 --names citrus,dustpan --out attention/sweep_citrus_dustpan.pt --quiet --json
 $O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --targets fruit,dustpan --episodes 60 --workers 2 --quiet --json

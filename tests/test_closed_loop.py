@@ -106,7 +106,7 @@ def test_perception_stops_once_nu_is_latched_and_nu_is_the_first_frames():
     empty), and no later frame is sampled; nu is the attention of that frame
     as a discrete camera would have given it."""
     from drake_objattn.diagram import MakeObjAttnDiagram
-    from drake_objattn.simulate import render_now
+    from drake_objattn.simulate import render_depth, render_now
 
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
     attention = load_attention(ROOT / "attention" / "pour_brown.pt")
@@ -128,9 +128,16 @@ def test_perception_stops_once_nu_is_latched_and_nu_is_the_first_frames():
     assert maps.time == pytest.approx(0.001)
     # The frame of the initial state, as the discrete camera of the world renders it.
     station = MakeObjAttnDiagram(scenario)
-    rgb0, _ = render_now(station, station.diagram.CreateDefaultContext())
+    context0 = station.diagram.CreateDefaultContext()
+    rgb0, _ = render_now(station, context0)
     np.testing.assert_array_equal(held, rgb0)
-    expected, _ = loop.attention.attend(perception.hypotheses(rgb0))
+    # The shipped attention reads depth: the sampler holds the first depth image too.
+    assert perception.uses_depth
+    depth0 = render_depth(station, context0)
+    held_depth = np.array(sampler.depth_image_output_port().Eval(
+        sampler.GetMyContextFromRoot(context)).data[..., 0])
+    np.testing.assert_array_equal(held_depth, depth0)
+    expected, _ = loop.attention.attend(perception.hypotheses(rgb0, depth0))
     nu = nu_from_vector(loop.diagram.GetOutputPort("attention.nu").Eval(context), 1)
     np.testing.assert_allclose(nu, expected, atol=1e-6)
 

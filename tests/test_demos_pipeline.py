@@ -52,6 +52,7 @@ def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
     from drake_objattn.attention.model import load_attention
 
     assert load_attention(out).config.objectness_prior == 1.0  # a new file's default
+    assert load_attention(out).config.depth_occlusion is True  # likewise
     assert main(["eval-attention", "--attention", str(out), "--scenario_file",
                  str(DIAGRAMS / "pour.yaml"), "--episodes", "2", "--quiet", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

@@ -27,13 +27,16 @@ def _iou(a, b) -> float:
 
 
 def scene_frame(scenario, perception):
-    """(rgb, label, station, hypotheses) of the scenario's first frame."""
+    """(rgb, label, station, hypotheses) of the scenario's first frame (its
+    depth image too, when the perception reads depth)."""
     from drake_objattn.diagram import MakeObjAttnDiagram
-    from drake_objattn.simulate import render_now
+    from drake_objattn.simulate import render_depth, render_now
 
     station = MakeObjAttnDiagram(scenario)
-    rgb, label = render_now(station, station.diagram.CreateDefaultContext())
-    return rgb, label, station, perception.hypotheses(rgb)
+    context = station.diagram.CreateDefaultContext()
+    rgb, label = render_now(station, context)
+    depth = render_depth(station, context) if getattr(perception, "uses_depth", False) else None
+    return rgb, label, station, perception.hypotheses(rgb, depth)
 
 
 def pair_targets(attention_path, names, scenario, targets, m: int, *, warn=None) -> list[str]:

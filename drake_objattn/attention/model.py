@@ -100,6 +100,14 @@ class AttentionConfig:
             attention gave a box on the mug's upper half, objectness 0.06,
             p = 0.80 against the whole mug's 0.20 (objectness 1.0); the prior
             chooses the whole mug.
+        depth_occlusion: the run-time perception of this file reads the
+            head camera's depth (systems.perception.DEPTH_OCCLUSION): NMS
+            and the part rule leave a box alone that lies behind a better
+            one, and f(o) is computed with each box's occluders greyed out.
+            False (the default, and every file saved before the field) is
+            colour alone. Training does not use it: f(o) of the
+            demonstrations is unchanged wherever nothing stands in front of
+            an object.
     """
 
     num_vectors: int = 1
@@ -117,6 +125,7 @@ class AttentionConfig:
     steps: int = 3000
     min_std: float = 1e-6
     objectness_prior: float = 0.0
+    depth_occlusion: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(self.hidden))
@@ -130,7 +139,7 @@ class AttentionConfig:
                 raise ValueError(f"AttentionConfig.{name} must be a non-negative int, got {value!r}")
         if any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):
             raise ValueError(f"AttentionConfig.hidden must be positive ints, got {self.hidden!r}")
-        for name in ("use_box_centre", "abs_logits"):
+        for name in ("use_box_centre", "abs_logits", "depth_occlusion"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"AttentionConfig.{name} must be a bool, got {getattr(self, name)!r}")
         for name in ("entropy_weight", "random_init_norm", "objectness_prior"):

@@ -79,11 +79,23 @@ def attention_featurizer_spec(model) -> dict:
     return dict(model.extra.get("featurizer") or LEGACY_FEATURIZER_SPEC)
 
 
-def perception_for(model, *, base=None):
-    """Perception whose f(o) is the one the attention `model` was trained on."""
-    from drake_objattn.systems.perception import Perception, config_for_spec
+def perception_config_for(model, *, base=None):
+    """The PerceptionConfig of the attention `model`'s run time: the f(o) it
+    was trained on, reading depth when the file says so
+    (AttentionConfig.depth_occlusion)."""
+    from drake_objattn.systems.perception import DEPTH_OCCLUSION, config_for_spec
 
-    return Perception(config_for_spec(attention_featurizer_spec(model), base))
+    config = config_for_spec(attention_featurizer_spec(model), base)
+    if getattr(model.config, "depth_occlusion", False):
+        config = dataclasses.replace(config, **DEPTH_OCCLUSION)
+    return config
+
+
+def perception_for(model, *, base=None):
+    """The Perception of `model`'s run time (perception_config_for)."""
+    from drake_objattn.systems.perception import Perception
+
+    return Perception(perception_config_for(model, base=base))
 
 
 def perception_for_demos(demo_paths):
@@ -112,6 +124,11 @@ def feature_of_box(rgb: np.ndarray, box, *, perception) -> np.ndarray:
 #: four cells unchanged (49, 48, 48, 50).
 DEFAULT_OBJECTNESS_PRIOR = 1.0
 
+#: AttentionConfig.depth_occlusion of a newly trained file: the run-time
+#: perception reads depth (systems.perception.DEPTH_OCCLUSION); the
+#: measurements are in the README's "where it breaks".
+DEFAULT_DEPTH_OCCLUSION = True
+
 
 def train_attention_from_demos(
     demo_paths,
@@ -126,13 +143,16 @@ def train_attention_from_demos(
     num_threads: int = 1,
     progress: bool = True,
     objectness_prior: float | None = None,
+    depth_occlusion: bool | None = None,
 ) -> dict:
     """Trains (or finetunes, with `init`) and saves the attention file. One
     torch thread by default: the model is tiny, and a second thread only
     waits on the other core (measured 4.5x slower with 2 under load).
     `objectness_prior`: AttentionConfig.objectness_prior of the file (None:
     DEFAULT_OBJECTNESS_PRIOR for a new file, the init file's when
-    finetuning); training does not use it."""
+    finetuning); training does not use it. `depth_occlusion`:
+    AttentionConfig.depth_occlusion, likewise (None: DEFAULT_DEPTH_OCCLUSION
+    or the init file's)."""
     import torch
 
     torch.set_num_threads(num_threads)
@@ -162,7 +182,11 @@ def train_attention_from_demos(
     if objectness_prior is None:
         objectness_prior = (init_model.config.objectness_prior if init_model is not None
                             else DEFAULT_OBJECTNESS_PRIOR)
-    model.config = dataclasses.replace(model.config, objectness_prior=float(objectness_prior))
+    if depth_occlusion is None:
+        depth_occlusion = (init_model.config.depth_occlusion if init_model is not None
+                           else DEFAULT_DEPTH_OCCLUSION)
+    model.config = dataclasses.replace(model.config, objectness_prior=float(objectness_prior),
+                                       depth_occlusion=bool(depth_occlusion))
     names = vector_names or (init_model.extra.get("vector_names") if init_model else None) \
         or [f"vector{j}" for j in range(vectors)]
     summary = {

@@ -89,8 +89,9 @@ def evaluate_world(job) -> tuple:
                 for j in keep]
         rgb = shard.rgb[i]
         start = time.perf_counter()
+        depth = shard.depth[i] if perception.uses_depth else None
         boxes, _ = perception.propose(perception.backbone_maps(rgb),
-                                      (rgb.shape[1], rgb.shape[0]))
+                                      (rgb.shape[1], rgb.shape[0]), depth)
         learned.add(boxes, gt, keys, 1000 * (time.perf_counter() - start))
         start = time.perf_counter()
         base_boxes, _ = propose_from_depth(shard.depth[i], shard.intrinsics,
@@ -112,19 +113,22 @@ def evaluate_proposals(
     progress: bool = True,
     workers: int = 1,
     occluders: bool = False,
+    depth_occlusion: bool = False,
 ) -> dict:
     """Recall@10/30 per family of the learned proposer (run as the systems run
     it: PerceptionConfig's min_score unless given) and of the depth baseline.
     `occluders`: in half the frames a printed carton stands in front of a
     task object (random_scenes.SceneSetConfig.occluder_pool), a case the
-    proposer's training scenes hold only by chance.
+    proposer's training scenes hold only by chance. `depth_occlusion`: the
+    proposals of an attention file with depth occlusion on (NMS and the
+    part rule with the depth gap, systems.perception.DEPTH_OCCLUSION).
     One job per world (render if not cached, then score) through
     executor.map_jobs (`workers`); the recall does not depend on it."""
     from tqdm import tqdm
 
     from drake_objattn import executor
     from drake_objattn.perception.proposal_net import load_proposal_net
-    from drake_objattn.systems.perception import PerceptionConfig
+    from drake_objattn.systems.perception import DEPTH_OCCLUSION, PerceptionConfig
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     load_proposal_net(weights)  # a wrong or broken file fails before any rendering
@@ -138,6 +142,9 @@ def evaluate_proposals(
         config.min_score = min_score
     if bf16 is not None:
         config.bf16 = bf16
+    if depth_occlusion:
+        for name, value in DEPTH_OCCLUSION.items():
+            setattr(config, name, value)
     learned, baseline = RecallCounter(), RecallCounter()
     bar = tqdm(total=num_worlds, desc="evaluate", unit="world", disable=not progress)
     jobs = [(directory, scenes, world, config) for world in range(num_worlds)]
@@ -158,6 +165,9 @@ def evaluate_proposals(
         "iou_threshold": IOU_THRESHOLD,
         "scene_seed": seed,
         "occluders": bool(occluders),
+        "depth_occlusion": bool(depth_occlusion),
+        "nms_iou": config.nms_iou,
+        "depth_gap": config.depth_gap,
         "min_score": config.min_score,
         "bf16": config.bf16,
         "num_threads": config.num_threads,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageRgba8U
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 
 class CameraSampler(LeafSystem):
@@ -15,9 +15,11 @@ class CameraSampler(LeafSystem):
         name: CameraSampler
         input_ports:
         - rgb_image
+        - depth_image (with depth=True)
         - hold (optional)
         output_ports:
         - rgb_image
+        - depth_image (with depth=True)
 
     The sample-and-hold of RgbdSensorDiscrete for the colour image alone: a
     periodic update at ``period`` (offset 0, so the same instants and the
@@ -27,20 +29,32 @@ class CameraSampler(LeafSystem):
     at all once ``hold`` is 1 (the closed loop connects the RegionProposer's
     ``latched`` port: nu and f(o) are latched on the first frame with
     hypotheses, so later frames would be rendered for nobody). With ``hold``
-    unconnected it samples at every tick.
+    unconnected it samples at every tick. ``depth=True`` samples the depth
+    image (ImageDepth32F) at the same instants, for a perception that reads
+    depth.
     """
 
-    def __init__(self, *, width: int, height: int, period: float, offset: float = 0.0):
+    def __init__(self, *, width: int, height: int, period: float, offset: float = 0.0,
+                 depth: bool = False):
         super().__init__()
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")
         self._period = float(period)
         self._rgb_in = self.DeclareAbstractInputPort(
             "rgb_image", AbstractValue.Make(ImageRgba8U(width, height)))
+        self._depth_in = self._depth_state = self._depth_out = None
+        if depth:
+            self._depth_in = self.DeclareAbstractInputPort(
+                "depth_image", AbstractValue.Make(ImageDepth32F(width, height)))
         self._hold = self.DeclareVectorInputPort("hold", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(ImageRgba8U(width, height)))
+        if depth:
+            self._depth_state = self.DeclareAbstractState(
+                AbstractValue.Make(ImageDepth32F(width, height)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self._rgb_out = self.DeclareStateOutputPort("rgb_image", self._state)
+        if depth:
+            self._depth_out = self.DeclareStateOutputPort("depth_image", self._depth_state)
 
     def period(self) -> float:
         return self._period
@@ -51,6 +65,14 @@ class CameraSampler(LeafSystem):
     def get_hold_input_port(self):
         return self._hold
 
+    def get_depth_image_input_port(self):
+        """None unless built with depth=True."""
+        return self._depth_in
+
+    def depth_image_output_port(self):
+        """None unless built with depth=True."""
+        return self._depth_out
+
     def color_image_output_port(self):
         return self._rgb_out
 
@@ -58,3 +80,6 @@ class CameraSampler(LeafSystem):
         if self._hold.HasValue(context) and self._hold.Eval(context)[0] > 0.5:
             return
         state.get_mutable_abstract_state(self._state).set_value(self._rgb_in.Eval(context))
+        if self._depth_in is not None:
+            state.get_mutable_abstract_state(self._depth_state).set_value(
+                self._depth_in.Eval(context))

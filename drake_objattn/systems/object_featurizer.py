@@ -27,7 +27,9 @@ class ObjectFeaturizer(LeafSystem):
     (unit rows of dimension ``feature_dim``). In ``shared`` mode the maps of
     the RegionProposer's pass are pooled (``backbone_maps``, same frame); in
     ``crop`` mode every box is cropped from ``rgb_image`` and run through the
-    backbone. Sample-and-hold at ``period``, offset to run after the proposer
+    backbone; with a perception that reads depth, occluders are greyed out
+    of each crop using the depth image the RegionProposer passes along in
+    ``backbone_maps``. Sample-and-hold at ``period``, offset to run after the proposer
     at the same tick; the output is a state port (no direct feedthrough).
 
     ``latch=True`` (the closed loop's setting, where TaskAttention latches nu
@@ -85,9 +87,10 @@ class ObjectFeaturizer(LeafSystem):
         if self._latch and context.get_discrete_state(self._latched_state).GetAtIndex(0) > 0.5:
             return
         hypotheses = self._hypotheses_in.Eval(context)
-        maps = self._maps_port.Eval(context).maps
+        frame = self._maps_port.Eval(context)
         rgb = rgb_from_image(self._rgb_port.Eval(context), self._size)
-        features = self._perception.featurize(rgb, hypotheses.boxes, maps)
+        features = self._perception.featurize(rgb, hypotheses.boxes, frame.maps,
+                                              getattr(frame, "depth", None))
         state.get_mutable_abstract_state(self._state).set_value(
             hypotheses.with_features(features))
         if self._latch and len(hypotheses):

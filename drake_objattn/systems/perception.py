@@ -45,10 +45,30 @@ class PerceptionConfig:
     feature_context: float = 1.3
     # torch threads for the backbone (2 gave no gain over 1 with bf16 here).
     num_threads: int = 1
+    # Depth (perception/occlusion.py), 0 = unused. A box whose near surface
+    # lies at least depth_gap [m] behind another's is another object seen
+    # behind it: NMS and the part rule leave it alone ...
+    depth_gap: float = 0.0
+    # ... and the pixels of a box's f(o) crop nearer than its near surface by
+    # occluder_margin [m] are greyed out (crop and context f(o) only).
+    occluder_margin: float = 0.0
     # Run the backbone in bfloat16 with channels-last tensors: about 2x faster
     # here (a CPU with AMX; bf16 alone, without channels-last, is slower);
     # features agree with fp32 to cos >= 0.998 (benchmarks/perception.py).
     bf16: bool = True
+
+
+#: The run-time perception of an attention file with depth occlusion on
+#: (AttentionConfig.depth_occlusion): the depth gap of NMS and the part
+#: rule, and the occluder margin of f(o); NMS stays at IoU 0.3. Chosen on
+#: first frames of diagrams/pour_foreign_clutter.yaml (the cell they were
+#: made for, 16 held-out positions x brown, pink, white): the attention's
+#: argmax missed the target mug (IoU < 0.5) in 8 of 48 colour-only, 7 with
+#: the gap one-sided in NMS and the margin, 4 with the gap symmetric (this);
+#: 3 with NMS at 0.5, which on the plain table (7 mugs x 16) let a box on
+#: the tall mug's upper half win (2 pours lost). Plain table 3 -> 1, our
+#: clutter 0 -> 0. Validated on the attention cells and the pours (README).
+DEPTH_OCCLUSION = {"nms_iou": 0.3, "depth_gap": 0.05, "occluder_margin": 0.05}
 
 
 def featurizer_spec(config: PerceptionConfig) -> dict:
@@ -128,35 +148,81 @@ class Perception:
         with self._torch.inference_mode(), self._precision():
             return {16: stride16_features(self.backbone, x).float()}
 
-    def propose(self, maps: dict, image_size: tuple[int, int]):
-        """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame."""
-        from drake_objattn.perception.boxes import nms_with_voting
+    @property
+    def uses_depth(self) -> bool:
+        """The proposals or f(o) need the frame's depth image."""
+        return self.config.depth_gap > 0 or self.config.occluder_margin > 0
 
+    def _depth(self, depth, image_size):
+        from drake_objattn.perception.occlusion import check_depth
+
+        if depth is None:
+            if self.uses_depth:
+                raise ValueError("this perception uses depth (depth_gap "
+                                 f"{self.config.depth_gap:g} m, occluder_margin "
+                                 f"{self.config.occluder_margin:g} m) but no depth image was given")
+            return None
+        return check_depth(depth, image_size)
+
+    def propose(self, maps: dict, image_size: tuple[int, int], depth=None):
+        """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame;
+        `depth` (H, W) metres, needed when the perception uses depth."""
+        from drake_objattn.perception.boxes import nms_with_voting, suppress_parts
+        from drake_objattn.perception.occlusion import behind, near_surface_depth
+
+        depth = self._depth(depth, image_size)
+        gap = self.config.depth_gap if depth is not None else 0.0
         boxes, scores = self.proposal_net.propose(maps[16], image_size)
+        near = near_surface_depth(boxes, depth) if gap > 0 else None
         boxes, scores = nms_with_voting(boxes, scores, iou=self.config.nms_iou,
-                                        top_n=self.config.top_n)
+                                        top_n=self.config.top_n, near=near, depth_gap=gap)
         if self.config.suppress_parts:
-            from drake_objattn.perception.boxes import suppress_parts
-
-            keep = suppress_parts(boxes, scores)
+            layered = behind(near_surface_depth(boxes, depth), gap) if gap > 0 else None
+            keep = suppress_parts(boxes, scores, behind=layered)
             boxes, scores = boxes[keep], scores[keep]
         return boxes, scores
 
-    def featurize(self, rgb: np.ndarray, boxes: np.ndarray, maps: dict) -> np.ndarray:
-        """(N, D) unit rows f(o_i); shared mode reuses `maps` (same frame)."""
+    def featurize(self, rgb: np.ndarray, boxes: np.ndarray, maps: dict, depth=None) -> np.ndarray:
+        """(N, D) unit rows f(o_i); shared mode reuses `maps` (same frame).
+        With an occluder margin each box whose crop holds nearer pixels (its
+        occluders) is featurised from a copy of the frame with them greyed
+        out (perception/occlusion.py)."""
         if self.config.feature_mode == "shared":
             return self.featurizer.features(rgb, boxes, feature_maps=maps)
-        return self.featurizer.features(rgb, boxes)
+        size = (rgb.shape[1], rgb.shape[0])
+        depth = self._depth(depth, size)
+        if depth is None or self.config.occluder_margin <= 0 or len(boxes) == 0:
+            return self.featurizer.features(rgb, boxes)
+        from drake_objattn.perception.occlusion import (
+            crop_region,
+            mask_occluders,
+            near_surface_depth,
+        )
 
-    def hypotheses(self, rgb: np.ndarray):
-        """ObjectHypotheses (boxes, scores, f(o_i)) of one (H, W, 3) uint8 frame:
-        the RegionProposer and ObjectFeaturizer of one camera tick."""
+        boxes = np.asarray(boxes, dtype=np.float32).reshape(-1, 4)
+        context = self.config.feature_context if self.config.feature_mode == "context" else 1.0
+        masked = [mask_occluders(rgb, depth, near, self.config.occluder_margin,
+                                 crop_region(box, context, size))
+                  for box, near in zip(boxes, near_surface_depth(boxes, depth))]
+        plain = [i for i, m in enumerate(masked) if m is None]
+        out = np.zeros((len(boxes), self.feature_dim), np.float32)
+        if plain:
+            out[plain] = self.featurizer.features(rgb, boxes[plain])
+        for i, image in enumerate(masked):
+            if image is not None:
+                out[i] = self.featurizer.features(image, boxes[i:i + 1])[0]
+        return out
+
+    def hypotheses(self, rgb: np.ndarray, depth=None):
+        """ObjectHypotheses (boxes, scores, f(o_i)) of one (H, W, 3) uint8 frame
+        (and its (H, W) depth [m] when the perception uses depth): the
+        RegionProposer and ObjectFeaturizer of one camera tick."""
         from drake_objattn.perception.hypotheses import ObjectHypotheses
 
         maps = self.backbone_maps(rgb)
         size = (rgb.shape[1], rgb.shape[0])
-        boxes, scores = self.propose(maps, size)
-        return ObjectHypotheses(boxes, scores, self.featurize(rgb, boxes, maps), size)
+        boxes, scores = self.propose(maps, size, depth)
+        return ObjectHypotheses(boxes, scores, self.featurize(rgb, boxes, maps, depth), size)
 
 
 class RawPixelPerception:

@@ -472,3 +472,19 @@ def test_objectness_prior_breaks_an_unsure_attention_towards_the_object():
     with pytest.raises(ValueError, match="objectness_prior"):
         AttentionConfig(objectness_prior=-1.0)
     assert AttentionConfig.from_dict({"num_vectors": 1}).objectness_prior == 0.0
+
+
+def test_depth_occlusion_is_off_for_legacy_files_and_sets_the_run_time_perception():
+    from drake_objattn.attention.pipeline import perception_config_for
+    from drake_objattn.systems.perception import DEPTH_OCCLUSION, PerceptionConfig
+
+    assert AttentionConfig.from_dict({"num_vectors": 1}).depth_occlusion is False
+    with pytest.raises(ValueError, match="depth_occlusion must be a bool"):
+        AttentionConfig(depth_occlusion=1)
+    for flag in (False, True):
+        model = TaskAttentionModel(AttentionConfig(depth_occlusion=flag))
+        config = perception_config_for(model)
+        got = {k: getattr(config, k) for k in DEPTH_OCCLUSION}
+        assert got == (DEPTH_OCCLUSION if flag
+                       else {k: getattr(PerceptionConfig(), k) for k in DEPTH_OCCLUSION})
+        assert (config.depth_gap > 0) is flag

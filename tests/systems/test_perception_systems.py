@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.sensors import ImageRgba8U
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_objattn.diagram import MakeObjAttnDiagram
 from drake_objattn.perception.eval_proposals import box_iou_np
 from drake_objattn.scenario import load_scenario
-from drake_objattn.simulate import render_now
+from drake_objattn.simulate import render_depth, render_now
 from drake_objattn.systems.object_featurizer import ObjectFeaturizer
-from drake_objattn.systems.perception import Perception
+from drake_objattn.systems.perception import Perception, PerceptionConfig
 from drake_objattn.systems.region_proposer import RegionProposer
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
@@ -41,8 +41,15 @@ def _image(rgb):
     return image
 
 
-def _pipeline(perception, rgb, *, latch=False):
-    """proposer -> featurizer with the rgb frame fixed on both inputs."""
+def _depth_image(depth):
+    image = ImageDepth32F(W, H)
+    image.mutable_data[..., 0] = depth
+    return image
+
+
+def _pipeline(perception, rgb, *, latch=False, depth=None):
+    """proposer -> featurizer with the rgb frame fixed on both inputs (and
+    `depth` on the proposer's depth input, when given)."""
     builder = DiagramBuilder()
     proposer = builder.AddNamedSystem("proposer", RegionProposer(
         perception=perception, width=W, height=H, period=PERIOD))
@@ -60,12 +67,16 @@ def _pipeline(perception, rgb, *, latch=False):
     context = simulator.get_mutable_context()
     for name in ("rgb_for_proposer", "rgb_for_featurizer"):
         diagram.GetInputPort(name).FixValue(context, _image(rgb))
+    if depth is not None:
+        proposer.get_depth_image_input_port().FixValue(
+            proposer.GetMyMutableContextFromRoot(context), _depth_image(depth))
     return diagram, simulator
 
 
 def test_region_proposer_contract(perception):
     system = RegionProposer(perception=perception, width=W, height=H, period=PERIOD)
     assert system.get_rgb_image_input_port().get_name() == "rgb_image"
+    assert system.get_depth_image_input_port().get_name() == "depth_image"
     assert system.get_object_hypotheses_output_port().get_name() == "object_hypotheses"
     assert system.get_backbone_maps_output_port().get_name() == "backbone_maps"
     assert not system.HasAnyDirectFeedthrough()
@@ -150,3 +161,75 @@ def test_missing_or_corrupt_proposer_weights_are_named(tmp_path):
     corrupt.write_bytes(b"\x80\x02not a torch file")
     with pytest.raises(ValueError, match="corrupt.pt"):
         Perception(PerceptionConfig(proposer_weights=str(corrupt)))
+
+
+@pytest.fixture(scope="module")
+def depth_perception():
+    """Colour proposals with the depth gate (shared f(o): no occluder masking)."""
+    return Perception(PerceptionConfig(depth_gap=0.05, nms_iou=0.5))
+
+
+@pytest.fixture(scope="module")
+def pour_rgbd():
+    station = MakeObjAttnDiagram(load_scenario(filename=DIAGRAMS / "pour.yaml"))
+    context = station.diagram.CreateDefaultContext()
+    rgb, label = render_now(station, context)
+    ys, xs = np.nonzero(label == int(station.world.objects["mug"].body.index()))
+    box = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], np.float32)
+    return rgb, render_depth(station, context), box
+
+
+def test_a_perception_that_reads_depth_says_when_it_has_none(perception, depth_perception,
+                                                             pour_rgbd):
+    rgb, _, _ = pour_rgbd
+    assert depth_perception.uses_depth and not perception.uses_depth
+    with pytest.raises(ValueError, match="uses depth .* but no depth image was given"):
+        depth_perception.propose(depth_perception.backbone_maps(rgb), (W, H))
+    diagram, simulator = _pipeline(depth_perception, rgb)
+    with pytest.raises(Exception, match="depth_image input is not connected"):
+        simulator.AdvanceTo(3e-3)
+    system = RegionProposer(perception=depth_perception, width=W, height=H, period=PERIOD)
+    simulator = Simulator(system)
+    context = simulator.get_mutable_context()
+    system.get_rgb_image_input_port().FixValue(context, _image(rgb))
+    system.get_depth_image_input_port().FixValue(context, ImageDepth32F(64, 48))
+    with pytest.raises(Exception, match="depth_image is 64x48, expected 320x240"):
+        simulator.AdvanceTo(3e-3)
+
+
+def test_the_depth_port_gives_the_proposals_of_the_frame_and_its_depth(depth_perception,
+                                                                       pour_rgbd):
+    rgb, depth, mug_box = pour_rgbd
+    diagram, simulator = _pipeline(depth_perception, rgb, depth=depth)
+    simulator.AdvanceTo(3e-3)
+    got = diagram.GetOutputPort("object_hypotheses").Eval(simulator.get_context())
+    want = depth_perception.hypotheses(rgb, depth)
+    np.testing.assert_array_equal(got.boxes, want.boxes)
+    np.testing.assert_allclose(got.features, want.features, atol=1e-6)
+    assert box_iou_np(mug_box[None], got.boxes).max() >= 0.5
+
+
+def test_occluders_are_greyed_out_of_the_crop_of_the_box_behind_them(pour_rgbd):
+    """Context f(o) with an occluder margin: a box with nearer pixels in its
+    crop gets another feature, a box with none the colour-only one."""
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
+    from conftest import ROOT
+
+    rgb, depth, mug_box = pour_rgbd
+    perception = perception_for(load_attention(ROOT / "attention" / "pour_brown.pt"))
+    assert perception.config.occluder_margin > 0 and perception.config.feature_mode == "context"
+    x0, y0, x1, y1 = (int(v) for v in mug_box)
+    occluded = depth.copy()
+    # Something close in front of the mug's lowest fifth (below the box's
+    # central half, which gives the mug's near surface).
+    occluded[y1 - (y1 - y0) // 5:y1, x0:x1] = 0.3
+    far = np.array([5.0, 5.0, 45.0, 35.0], np.float32)  # the top-left corner, nothing in front
+    boxes = np.stack([mug_box, far])
+    maps = perception.backbone_maps(rgb)
+    plain = perception.featurize(rgb, boxes, maps, depth)
+    masked = perception.featurize(rgb, boxes, maps, occluded)
+    colour_only = perception.featurizer.features(rgb, boxes)
+    np.testing.assert_allclose(plain, colour_only, atol=1e-6)
+    np.testing.assert_allclose(masked[1], colour_only[1], atol=1e-6)
+    assert float(masked[0] @ colour_only[0]) < 0.999

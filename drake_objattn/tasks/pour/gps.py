@@ -466,9 +466,10 @@ def render_nu(station, X: np.ndarray, perception, attention_model, *,
     X[t, :7], one camera frame every `steps_per_frame` control steps, held
     in between (the sample-and-hold of the closed loop). `station` is the
     condition's MakeObjAttnDiagram."""
-    from drake_objattn.simulate import render_now
+    from drake_objattn.simulate import render_depth, render_now
     from drake_objattn.systems.task_attention import TaskAttention
 
+    uses_depth = getattr(perception, "uses_depth", False)
     context = station.diagram.CreateDefaultContext()
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     arm = station.world.pr2.arm_instance
@@ -482,7 +483,8 @@ def render_nu(station, X: np.ndarray, perception, attention_model, *,
     for t in range(0, T, steps_per_frame):
         station.plant.SetPositions(plant_context, arm, X[t, :7])
         rgb, _ = render_now(station, context)
-        boxes, _ = attention.attend(perception.hypotheses(rgb))
+        depth = render_depth(station, context) if uses_depth else None
+        boxes, _ = attention.attend(perception.hypotheses(rgb, depth))
         nu[t:t + steps_per_frame] = boxes[:, :4]
         if return_frames:
             frames.append(rgb)
