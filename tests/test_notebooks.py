@@ -70,9 +70,11 @@ def test_pour_closed_loop_notebook(monkeypatch):
     mug = next(p for p in episode.objects if p.name == "mug")
     assert mug.variant == "pink" and mug.xy_yaw == list(ns["spot"])
     assert len(ns["policy"].extra["gps"]["conditions"]) == 16
-    # The attention's argmax is confident.
-    assert len(ns["hypotheses"]) >= 1 and ns["probs"].shape == (1, len(ns["hypotheses"]))
-    assert ns["probs"].max() > 0.9
+    # The attention puts most of its mass on one box (with depth occlusion a
+    # second box on the mug, 5 cm or more deeper, survives NMS and takes the rest).
+    hypotheses, probs = ns["hypotheses"], ns["probs"]
+    assert len(hypotheses) >= 1 and probs.shape == (1, len(hypotheses))
+    assert probs.max() > 0.6
     # In the closed loop, nu's box lies on the mug's visible pixels.
     loop, context = ns["loop"], ns["context"]
     assert context.get_time() == pytest.approx(0.5)
@@ -81,6 +83,8 @@ def test_pour_closed_loop_notebook(monkeypatch):
     gt = gt_boxes_from_label(label, {"mug": loop.station.world.objects["mug"]})["mug"]
     w, h = episode.camera.width, episode.camera.height
     assert _iou(nu[:4] * [w, h, w, h], gt) >= 0.5, (nu, gt)
+    # ... and that box is the one on the mug (the mug has not moved at 0.5 s).
+    assert _iou(hypotheses.boxes[int(np.argmax(probs[0]))], gt) >= 0.5
     # Half a second in, the almonds are all still counted somewhere, in the bottle.
     counts = ns["counts"]
     assert counts.in_mug + counts.spilled + counts.in_bottle == episode.held.num_almonds == 8
