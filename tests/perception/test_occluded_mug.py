@@ -5,7 +5,6 @@ shipped attention file's depth occlusion the attention's argmax is on it."""
 
 import dataclasses
 
-
 from drake_objattn.attention.evaluate import scene_frame
 from drake_objattn.attention.model import load_attention
 from drake_objattn.attention.pipeline import perception_config_for
