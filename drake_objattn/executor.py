@@ -104,10 +104,14 @@ def failures(results) -> list[dict]:
 
 
 def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callable | None = None,
-             executor: str | None = None, address: str | None = None, retries: int = 1
-             ) -> list:
+             executor: str | None = None, address: str | None = None, retries: int = 1,
+             isolated: bool = False) -> list:
     """`[fn(job) for job in jobs]`, with `on_done(result)` after each finishes
-    (in the order they finish). `executor`/`address` override `configure`."""
+    (in the order they finish). `executor`/`address` override `configure`.
+    `isolated` (spawn only): the jobs run in processes started for this call
+    and ended after it, not in the kept workers, for jobs that load a library
+    no later job should share a process with (CoACD: a kept worker that had
+    run it failed in Drake's RegisterVisualGeometry with std::bad_cast)."""
     jobs = list(jobs)
     if int(workers) != workers or workers < 1:
         raise ValueError(f"workers={workers!r} must be a positive integer")
@@ -125,7 +129,7 @@ def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callabl
                 on_done(results[-1])
         return results
     if engine == "spawn":
-        return _spawn_map(fn, jobs, int(workers), on_done, retries)
+        return _spawn_map(fn, jobs, int(workers), on_done, retries, isolated=isolated)
     return _ray_map(fn, jobs, int(workers), on_done, retries, address)
 
 
@@ -169,32 +173,34 @@ _POOL: dict = {}
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def shutdown_workers() -> None:
-    """Ends the spawned workers kept by map_jobs (also done at exit)."""
-    for conn in list(_POOL):
+def shutdown_workers(pool: dict | None = None) -> None:
+    """Ends the spawned workers kept by map_jobs (also done at exit), or
+    those of `pool`."""
+    pool = _POOL if pool is None else pool
+    for conn in list(pool):
         try:
             conn.send(None)
         except OSError:
             pass
         conn.close()
-    for process, _ in list(_POOL.values()):
+    for process, _ in list(pool.values()):
         process.join(timeout=2)
         if process.is_alive():
             process.terminate()
-    _POOL.clear()
+    pool.clear()
 
 
-def _kill_workers() -> None:
-    for conn, (process, _) in list(_POOL.items()):
+def _kill_workers(pool: dict) -> None:
+    for conn, (process, _) in list(pool.items()):
         if process.is_alive():
             process.terminate()
         conn.close()
-    for process, _ in list(_POOL.values()):
+    for process, _ in list(pool.values()):
         process.join(timeout=5)
-    _POOL.clear()
+    pool.clear()
 
 
-def _spawn_map(fn, jobs, workers, on_done, retries):
+def _spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False):
     import atexit
     import multiprocessing
     from multiprocessing.connection import wait
@@ -205,15 +211,18 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
     attempts = [0] * n
     results: list = [None] * n
     finished = 0
-    if not _POOL:
-        atexit.register(shutdown_workers)
-    for conn, (process, _) in list(_POOL.items()):  # drop dead or surplus kept workers
-        if not process.is_alive() or len(_POOL) > workers:
-            del _POOL[conn]
-            conn.close()
-            if process.is_alive():
-                process.terminate()
-    pool = _POOL
+    if isolated:
+        pool: dict = {}
+    else:
+        if not _POOL:
+            atexit.register(shutdown_workers)
+        for conn, (process, _) in list(_POOL.items()):  # drop dead or surplus kept workers
+            if not process.is_alive() or len(_POOL) > workers:
+                del _POOL[conn]
+                conn.close()
+                if process.is_alive():
+                    process.terminate()
+        pool = _POOL
 
     def start_worker():
         parent, child = ctx.Pipe()
@@ -294,8 +303,10 @@ def _spawn_map(fn, jobs, workers, on_done, retries):
                     feed(start_worker())
     except BaseException:
         # Ctrl-C or a job's exception: the workers ignore SIGINT; end them now.
-        _kill_workers()
+        _kill_workers(pool)
         raise
+    if isolated:
+        shutdown_workers(pool)
     return results
 
 

@@ -145,3 +145,21 @@ def test_without_ray_the_message_says_how_to_install_it(monkeypatch):
     with pytest.raises(UserError, match=r"pip install \.\[distributed\]"):
         executor.configure("ray")
     assert executor.current()["executor"] == "auto"
+
+
+def test_isolated_jobs_run_in_processes_of_their_own_that_end_with_the_call():
+    """CoACD runs this way (convex_decomposition.run_in_child): a kept worker
+    that had loaded it failed later Drake jobs with std::bad_cast."""
+    kept = map_jobs(square_and_pid, [1, 2], workers=2, executor="spawn")
+    kept_pids = {pid for _, pid in kept}
+    pool = {process.pid for process, _ in executor._POOL.values()}
+    assert kept_pids <= pool
+    first = map_jobs(square_and_pid, [3], executor="spawn", isolated=True)
+    second = map_jobs(square_and_pid, [4], executor="spawn", isolated=True)
+    assert [r for r, _ in first + second] == [9, 16]
+    isolated_pids = {pid for _, pid in first + second}
+    assert len(isolated_pids) == 2 and not isolated_pids & pool
+    # The kept workers are untouched and still serve the next call.
+    assert {process.pid for process, _ in executor._POOL.values()} == pool
+    again = map_jobs(square_and_pid, [5, 6], workers=2, executor="spawn")
+    assert {pid for _, pid in again} <= pool

@@ -213,12 +213,14 @@ def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
 
 
 def run_in_child(fn, *args):
-    """fn(*args) in a spawned worker (executor.map_jobs): a crash there
-    (CoACD segfaults on some meshes and settings) becomes a ValueError here
-    instead of killing us."""
+    """fn(*args) in a process of its own (executor.map_jobs, isolated): a
+    crash there (CoACD segfaults on some meshes and settings) becomes a
+    ValueError here instead of killing us, and the process ends with the
+    call, so no later job runs beside the library it loaded."""
     from drake_objattn import executor
 
-    (result,) = executor.map_jobs(_apply, [(fn, args)], executor="spawn", retries=0)
+    (result,) = executor.map_jobs(_apply, [(fn, args)], executor="spawn", retries=0,
+                                  isolated=True)
     if isinstance(result, executor.JobFailure):
         raise ValueError(f"{getattr(fn, '__name__', fn)} crashed its process ({result.reason})")
     return result
