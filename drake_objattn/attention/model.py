@@ -102,8 +102,9 @@ class AttentionConfig:
             chooses the whole mug.
         depth_occlusion: the run-time perception of this file reads the
             head camera's depth (systems.perception.DEPTH_OCCLUSION): NMS
-            and the part rule leave a box alone that lies behind a better
-            one, and f(o) is computed with each box's occluders greyed out.
+            leaves boxes at depths 5 cm or more apart alone, the part rule a
+            box lying behind its would-be whole, and f(o) is computed with
+            each box's occluders greyed out.
             False (the default, and every file saved before the field) is
             colour alone. Training does not use it: f(o) of the
             demonstrations is unchanged wherever nothing stands in front of

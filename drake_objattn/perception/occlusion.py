@@ -13,9 +13,9 @@ diagrams/pour_foreign_clutter.yaml, held-out positions 5 and 15):
   purple cup.
 
 A box's near surface, `near_surface_depth`, is a low percentile of the depth
-in its central part. A box whose near surface lies at least `depth_gap`
-behind another's is another object seen behind it, not a duplicate or a
-part of it (`behind`); and the pixels of a crop nearer than its box's near
+in its central part. Boxes whose near surfaces lie at least `depth_gap`
+apart are not duplicates of each other, and one lying that far behind
+another is not its part (`behind`); and the pixels of a crop nearer than its box's near
 surface by `margin` are its occluders, greyed out before f(o) is computed
 (`mask_occluders`). Numpy only.
 """

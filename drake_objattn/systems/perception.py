@@ -45,9 +45,9 @@ class PerceptionConfig:
     feature_context: float = 1.3
     # torch threads for the backbone (2 gave no gain over 1 with bf16 here).
     num_threads: int = 1
-    # Depth (perception/occlusion.py), 0 = unused. A box whose near surface
-    # lies at least depth_gap [m] behind another's is another object seen
-    # behind it: NMS and the part rule leave it alone ...
+    # Depth (perception/occlusion.py), 0 = unused. Boxes whose near surfaces
+    # lie at least depth_gap [m] apart are not merged by NMS, and a box that
+    # far behind a bigger, better one is not its part ...
     depth_gap: float = 0.0
     # ... and the pixels of a box's f(o) crop nearer than its near surface by
     # occluder_margin [m] are greyed out (crop and context f(o) only).
