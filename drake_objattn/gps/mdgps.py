@@ -160,18 +160,20 @@ class Mdgps:
     def on_policy(self) -> bool:
         return self.config.sample_on_policy and self.iteration > 0
 
-    def sample_requests(self, conditions, policy_var=None) -> list[tuple]:
+    def sample_requests(self, conditions, policy_var=None, *, on_policy=None) -> list[tuple]:
         """The rollouts of one sampling step, noise drawn here in order
         (condition by condition, sample by sample): ('policy', i, noise) for
         the global policy (noise std sqrt(policy_var)) when on policy, else
-        ('controller', i, controller, noise)."""
+        ('controller', i, controller, noise). `on_policy`: None = as the
+        iteration says (on_policy())."""
         cfg = self.config
+        on_policy = self.on_policy() if on_policy is None else on_policy
         requests = []
         for i in conditions:
             p = self.conditions[i].controller
             for _ in range(cfg.samples):
                 z = smoothed_noise(self.rng, p.T, p.dU, smoothing_sigma=cfg.noise_smoothing)
-                if self.on_policy():
+                if on_policy:
                     requests.append(("policy", i, z * np.sqrt(policy_var) * cfg.policy_noise))
                 else:
                     requests.append(("controller", i, p, np.einsum("tij,tj->ti", p.chol_cov, z)))
@@ -257,8 +259,20 @@ class Mdgps:
         # parallel); the noise is drawn before, in the order of a serial loop.
         results = self.run_requests(self.sample_requests(range(self.problem.num_conditions),
                                                          pol_var))
-        for i in range(self.problem.num_conditions):
-            batch = results[i * cfg.samples:(i + 1) * cfg.samples]
+        batches = [results[i * cfg.samples:(i + 1) * cfg.samples]
+                   for i in range(self.problem.num_conditions)]
+        # A global policy whose rollout diverged (policy_rollout ends it with
+        # NaN) says nothing about its dynamics there: that condition is
+        # sampled from its local controller instead, this iteration, and its
+        # step multiplier falls (the last step made the policy worse).
+        diverged = {i: sum(not np.all(np.isfinite(X)) for X, _ in batch)
+                    for i, batch in enumerate(batches)}
+        diverged = {i: k for i, k in diverged.items() if k and self.on_policy()}
+        if diverged:
+            fallback = self.run_requests(self.sample_requests(sorted(diverged), on_policy=False))
+            for n, i in enumerate(sorted(diverged)):
+                batches[i] = fallback[n * cfg.samples:(n + 1) * cfg.samples]
+        for i, batch in enumerate(batches):
             X, U = np.array([X for X, _ in batch]), np.array([U for _, U in batch])
             _finite("samples", X, it, i)
             samples.append((X, U))
@@ -281,6 +295,8 @@ class Mdgps:
             cs = self.conditions[i]
             costs = np.array([self.problem.cost(i, X[s], U[s]).sum() for s in range(len(X))])
             info = {"condition": i, "cost": float(costs.mean())}
+            if i in diverged:
+                info["policy_diverged"] = int(diverged[i])
             if it > 0:
                 t0 = time.perf_counter()
                 F, f, dyn_cov = self.local_dynamics(i, X, U, linearizations[i])
@@ -298,7 +314,8 @@ class Mdgps:
                     # against the policy's measured sample costs.
                     if self.on_policy():
                         predicted = cs.prev_sample_cost - cs.predicted_cost
-                        actual_gain = cs.prev_sample_cost - info["cost"]
+                        actual_gain = (-np.inf if i in diverged
+                                       else cs.prev_sample_cost - info["cost"])
                         prev = None
                     else:
                         prev = self._expected_cost(cs.prev_F, cs.prev_f, cs.prev_dyn_cov,

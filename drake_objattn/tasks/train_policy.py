@@ -113,6 +113,10 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         save_payload({**gps.state_dict(), "meta": meta}, saved)
         bar.update(1)
         for cond in row["conditions"]:
+            if cond.get("policy_diverged"):
+                log(f"iteration {row['iteration']}, condition {cond['condition']}: the global "
+                    f"policy's rollout diverged in {cond['policy_diverged']} of {config.samples} "
+                    "samples; this iteration sampled its local controller instead")
             if cond.get("eta_raised"):
                 log(f"iteration {row['iteration']}, condition {cond['condition']}: "
                     + "; ".join(m for m in cond["lqr_messages"] if "raised eta" in m)[-300:])
@@ -157,8 +161,13 @@ def policy_mouth_errors(problem, net) -> dict:
     rows = []
     for i, cond in enumerate(problem.conditions):
         X, _ = problem.sample_policy(i, net.act_on_observation)
+        if not np.all(np.isfinite(X)):  # diverged (policy_rollout)
+            rows.append({"condition": i, "at_3.4s": None, "at_5s": None, "diverged": True})
+            continue
         err = cond.cost.mouth_error(X) * 1000
         rows.append({"condition": i, "at_3.4s": round(float(err[68]), 1),
                      "at_5s": round(float(err[-1]), 1)})
-    final = np.array([r["at_5s"] for r in rows])
-    return {"per_condition": rows, "median_at_5s": round(float(np.median(final)), 1)}
+    final = np.array([np.inf if r["at_5s"] is None else r["at_5s"] for r in rows])
+    median = float(np.median(final))
+    return {"per_condition": rows, "median_at_5s": round(median, 1) if np.isfinite(median)
+            else None}

@@ -207,6 +207,60 @@ def test_nan_samples_stop_with_iteration_and_condition():
         gps.run_iteration()
 
 
+def test_a_diverged_policy_rollout_falls_back_to_the_local_controller():
+    """On policy (iteration 2), condition 0's global-policy rollouts come back
+    diverged (NaN tails, as policy_rollout ends them): the iteration still
+    completes, condition 0 is sampled from its local controller instead (its
+    samples finite, its row says how many diverged) and its step multiplier
+    falls to the floor; condition 1 is untouched."""
+    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    net = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(0))
+    gps = Mdgps(problem, net, dataclasses.replace(CONFIG, iterations=3), seed=0)
+    gps.run_iteration()
+    gps.run_iteration()
+    real = problem.sample_policy
+
+    def diverging(i, act, noise=None):
+        X, U = real(i, act, noise)
+        if i == 0:
+            X[10:], U[10:] = np.nan, np.nan
+        return X, U
+
+    problem.sample_policy = diverging
+    used = []
+    real_sample = problem.sample
+    problem.sample = lambda i, policy, noise=None: (used.append(i), real_sample(i, policy, noise))[1]
+    row = gps.run_iteration()
+    assert used == [0] * CONFIG.samples
+    first, second = row["conditions"]
+    assert first["policy_diverged"] == CONFIG.samples and "policy_diverged" not in second
+    assert first["step_multiplier"] == CONFIG.min_step_multiplier
+    assert np.isfinite(first["cost"]) and np.isfinite(first["kl"])
+
+
+def test_policy_rollout_ends_a_runaway_arm_with_nan():
+    """The real arm-only PR2 plant under the full 30 N m on the forearm roll
+    (an early global policy did this): the joint passes DIVERGED_SPEED and the
+    rollout ends there, its remaining rows NaN, where Drake's solver would
+    later fail on the runaway state."""
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.pour.gps import DIVERGED_SPEED, ArmKinematics, policy_rollout
+    from drake_objattn.world.arm_dynamics import ArmStepModel
+
+    scenario = load_scenario(text="held: {kind: none}\nobjects: []\n")
+    kinematics, dynamics = ArmKinematics(scenario), ArmStepModel(scenario, control_dt=DT)
+    x0 = np.zeros(14)
+    x0[:7] = [-0.5, 0.3, -1.0, -1.2, 0.0, -0.8, 0.0]
+    torque = np.zeros(7)
+    torque[4] = 30.0
+    X, U = policy_rollout(kinematics, dynamics, x0, np.zeros((20, 4)), lambda o: torque,
+                          horizon=20)
+    ended = np.flatnonzero(~np.isfinite(X).all(axis=1))
+    assert 0 < len(ended) < 20 and (ended == np.arange(ended[0], 20)).all()
+    assert np.isnan(U[ended]).all()
+    assert np.abs(X[: ended[0], 7:]).max() <= DIVERGED_SPEED
+
+
 def test_config_rejects_bad_values():
     with pytest.raises(ValueError, match="samples"):
         MdgpsConfig(samples=0)

@@ -431,11 +431,22 @@ def linearize_job(job):
     return linearize_along(_arm_models(spec)[2], X, U)
 
 
+#: A rollout whose joint speed passes this [rad/s] (15 times the PR2 arm's
+#: fastest joint limit, 3.6) has diverged. Measured: an early global policy
+#: of a 20-condition pour spun the forearm roll to 78 rad/s at step 85 and
+#: 2353 at 96, and the next plant step failed in Drake ("The Hessian of the
+#: momentum cost along the search direction is NaN").
+DIVERGED_SPEED = 50.0
+
+
 def policy_rollout(kinematics, dynamics, x0, nu, act, noise=None, *, horizon: int,
                    condition: int | None = None):
     """(X (T, 14), U (T, 7)) of the global policy in the loop: u_t =
     act(o_t) + noise_t, held over each control period of the discrete arm
-    plant (ArmStepModel.step), torques clipped as the plant does."""
+    plant (ArmStepModel.step), torques clipped as the plant does. A rollout
+    that diverges (a joint faster than DIVERGED_SPEED, or a plant step that
+    fails) ends there: its remaining rows are NaN (Mdgps then samples the
+    condition's local controller instead)."""
     x = np.array(x0, float, copy=True)
     nu = np.asarray(nu).reshape(horizon, -1)
     X, U = np.zeros((horizon, len(x))), np.zeros((horizon, 7))
@@ -452,7 +463,13 @@ def policy_rollout(kinematics, dynamics, x0, nu, act, noise=None, *, horizon: in
         u = np.clip(u, -limits, limits)
         X[t], U[t] = x, u
         if t < horizon - 1:
-            x = dynamics.step(x, u)
+            try:
+                x = dynamics.step(x, u)
+            except RuntimeError:  # the plant's solver failed on a runaway state
+                x = np.full_like(x, np.nan)
+            if not (np.all(np.isfinite(x)) and np.abs(x[7:]).max() <= DIVERGED_SPEED):
+                X[t + 1:], U[t + 1:] = np.nan, np.nan
+                break
     return X, U
 
 
