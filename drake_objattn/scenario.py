@@ -71,6 +71,8 @@ class MeshFile:
     collision: str = "decomposition"
     # At most this many convex parts (more = truer shape, slower contact);
     # empty: CONTAINER_DECOMPOSITION for a container, else MESH_DECOMPOSITION.
+    # A container given neither this nor decomposition_threshold is cut into
+    # CONTAINER_COLUMNS columns instead of CoACD (world/convex_decomposition.py).
     max_convex_parts: int | None = None
     # CoACD's concavity threshold (relative to the mesh size; lower = more
     # parts); empty: as for max_convex_parts.
@@ -87,6 +89,17 @@ class MeshFile:
                 threshold if self.decomposition_threshold is None
                 else float(self.decomposition_threshold))
 
+    def decomposition_options(self):
+        """The DecompositionOptions of this mesh's collision pieces: a
+        container given no CoACD knob is cut into CONTAINER_COLUMNS columns."""
+        from drake_objattn.world.convex_decomposition import DecompositionOptions
+
+        parts, threshold = self.decomposition()
+        columns = (CONTAINER_COLUMNS if self.container and self.max_convex_parts is None
+                   and self.decomposition_threshold is None else 0.0)
+        return DecompositionOptions(threshold=threshold, max_convex_hull=parts,
+                                    container_columns=columns)
+
 
 #: CoACD (max parts, concavity threshold) of a solid mesh ...
 MESH_DECOMPOSITION = (16, 0.05)
@@ -95,6 +108,11 @@ MESH_DECOMPOSITION = (16, 0.05)
 #: left through its coarse walls and floor, and the mug slid 9 mm); with 32
 #: at 0.02 it kept all 8 at both, as the box-built preset does.
 CONTAINER_DECOMPOSITION = (32, 0.02)
+#: The column width [m] a container is cut into when no CoACD knob is given
+#: (convex_decomposition.container_columns). CoACD's 32 parts at 0.02 left
+#: our tall mug exported as a mesh 1.3 almonds a pour short of its preset
+#: (6.44 vs 7.73 of 8, 48 held-out positions).
+CONTAINER_COLUMNS = 0.01
 
 
 @dataclasses.dataclass

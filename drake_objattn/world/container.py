@@ -92,6 +92,17 @@ class ContainerCavity:
         return inside
 
 
+def inside_solid(solid, points: np.ndarray) -> np.ndarray:
+    """(N,) bools: which points lie inside one of the closed pieces of
+    `solid` (a trimesh; an odd number of a piece's faces below them)."""
+    piece = np.zeros(len(solid.faces), dtype=int)
+    for k, faces in enumerate(_face_groups(solid)):
+        piece[faces] = k
+    hits = _ray_hits(np.asarray(solid.triangles, dtype=float),
+                     np.atleast_2d(np.asarray(points, dtype=float)), _DOWN, piece)
+    return (hits % 2 == 1).any(axis=1)
+
+
 def _face_groups(solid) -> list[np.ndarray]:
     """Face indices of each connected piece of `solid`."""
     import trimesh

@@ -18,6 +18,19 @@ in 16 parts in 4-7 s with its cavity fully open; the robosuite can in 8
 parts in 15 s. A solid that fills at least NEARLY_CONVEX of its hull's
 volume is given the hull as its one part without running CoACD: the
 robosuite bread (96 % of its hull) took CoACD 211 s for 7 parts.
+
+A container's walls are cut, not searched (DecompositionOptions
+.container_columns > 0, `container_columns`): the mesh is cut once just
+above its cavity's floor and the part above into vertical columns on a
+square grid, and each piece is collided as its hull. A thin wall's piece in
+a column is nearly convex (a curved wall's hull bridges its arc by
+width^2 / 8r: 0.5 mm for 1 cm at r = 2.5 cm), and its hull keeps the
+wall's height and its rim's rounded lip. CoACD's pieces did neither: our
+tall mug exported as a mesh caught 4.0 of 8 almonds dropped over it (32
+parts at 0.02; 4.6 at 64), its preset with a rounded rim 4.9, and poured
+into by the shipped policy (48 held-out positions) 6.44 per pour against
+the preset's 7.73. With 1 cm columns: 4.6 dropped (every drop within one
+almond of the preset's).
 """
 
 from __future__ import annotations
@@ -62,12 +75,29 @@ class DecompositionOptions:
     preprocess_resolution: int = 30
     # CoACD's random seed.
     seed: int = 0
+    # > 0: a container cut into columns this wide [m] above its cavity's
+    # floor, each piece its hull (`container_columns`), instead of CoACD.
+    container_columns: float = 0.0
 
     def validate(self) -> None:
         if not 0.01 <= self.threshold <= 1.0:
             raise ValueError(f"decomposition threshold={self.threshold!r} must be in [0.01, 1]")
         if not 1 <= self.max_convex_hull <= 64:
             raise ValueError(f"max_convex_hull={self.max_convex_hull!r} must be in [1, 64]")
+        if not (self.container_columns == 0 or 0.002 <= self.container_columns <= 0.1):
+            raise ValueError(f"container_columns={self.container_columns!r} must be 0 or in "
+                             "[0.002, 0.1] m")
+
+    def cache_key(self) -> dict:
+        """The options that make a decomposition what it is (a zero
+        container_columns is left out, so parts cached before it existed
+        stay valid)."""
+        key = dataclasses.asdict(self)
+        if not self.container_columns:
+            key.pop("container_columns")
+        else:
+            key["columns_revision"] = COLUMNS_REVISION
+        return key
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,7 +144,7 @@ def convex_parts(mesh, *, scale: float, stem: str,
     digest.update(np.ascontiguousarray(solid.faces, dtype=np.int64).tobytes())
     digest.update(json.dumps({"scale": float(scale), "nearly_convex": NEARLY_CONVEX,
                               "support": [SUPPORT_BAND, SUPPORT_MIN_SIZE],
-                              **dataclasses.asdict(options)}, sort_keys=True).encode())
+                              **options.cache_key()}, sort_keys=True).encode())
     folder = mesh_cache_dir() / "convex" / f"{stem}_{digest.hexdigest()[:16]}"
     if not (folder / "parts.json").is_file():
         try:
@@ -133,7 +163,9 @@ def _compute_into(folder: Path, solid, options: DecompositionOptions) -> None:
     closed = is_closed(solid)
     filled = (solid.volume / solid.convex_hull.volume
               if closed and solid.convex_hull.volume > 0 else 0.0)
-    if filled >= NEARLY_CONVEX:
+    if options.container_columns > 0:
+        pieces, method = container_columns(solid, options.container_columns), "columns"
+    elif filled >= NEARLY_CONVEX:
         pieces, method = [(solid.convex_hull.vertices, solid.convex_hull.faces)], "hull"
     else:
         pieces, method = _run_coacd(solid, options, closed=closed), "coacd"
@@ -210,6 +242,112 @@ def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
     except Exception:  # qhull refuses flat or degenerate point sets
         return None
     return clipped if clipped.volume > 1e-12 else None
+
+
+#: Bumped when container_columns computes other pieces from the same input,
+#: so that parts cached by an earlier revision are not reused.
+COLUMNS_REVISION = 3
+#: The floor search's height step [m] and how far above the lowest point
+#: found in the cavity the floor cut goes (the floor piece's hull then
+#: reaches at most this much into the cavity).
+FLOOR_STEP, FLOOR_CUT_ABOVE = 0.001, 0.0005
+
+
+def container_columns(solid, width: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Convex pieces of a container (a closed trimesh, its frame's z up): in
+    each column of a `width` grid over its bounding box, the hull of what
+    lies below its cavity's floor and the hull of what lies above it. (The
+    floor in columns too: each piece on the table is a support point of
+    Drake's point contact, and a base of four quarters let the mug walk a
+    few mm under falling almonds.)"""
+    from drake_objattn.world.container import inside_solid
+
+    floor = cavity_floor(solid) + FLOOR_CUT_ABOVE
+    triangles = np.asarray(solid.triangles, dtype=float)
+    lo, hi = solid.bounds
+    below = _clip(triangles, 2, floor, keep_above=False)
+    above = _clip(triangles, 2, floor, keep_above=True)
+    xs, ys = (np.linspace(lo[k], hi[k], max(1, int(np.ceil((hi[k] - lo[k]) / width))) + 1)
+              for k in (0, 1))
+    # The one kind of corner of a piece that is not on the clipped surface:
+    # where a vertical grid line meets the floor cut inside the solid.
+    corners = np.stack(np.meshgrid(xs, ys, [floor], indexing="ij"), -1).reshape(-1, 3)
+    inside = inside_solid(solid, corners).reshape(len(xs), len(ys))
+    pieces = []
+    for part in (below, above):
+        for i in range(len(xs) - 1):
+            strip = _clip(_clip(part, 0, xs[i], keep_above=True), 0, xs[i + 1], keep_above=False)
+            for j in range(len(ys) - 1):
+                cell = _clip(_clip(strip, 1, ys[j], keep_above=True), 1, ys[j + 1],
+                             keep_above=False)
+                extra = [np.array([xs[a], ys[b], floor]) for a in (i, i + 1)
+                         for b in (j, j + 1) if inside[a, b]]
+                pieces.append(_hull_of(cell + ([np.array(extra)] if extra and cell else [])))
+    pieces = [p for p in pieces if p is not None]
+    if not pieces:
+        raise ValueError("cutting it into columns left no piece with volume")
+    return pieces
+
+
+def cavity_floor(solid) -> float:
+    """The height [m] of the lowest point of `solid`'s cavity (on a grid over
+    its bounding box, to FLOOR_STEP / 10 in z), ValueError when it has none."""
+    from drake_objattn.world.container import ContainerCavity
+
+    cavity = ContainerCavity.from_mesh(solid)
+    lo, hi = solid.bounds
+    xs, ys = (np.linspace(lo[k], hi[k], 13)[1:-1] for k in (0, 1))
+    xy = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    def any_in(z):
+        return cavity.contains(np.column_stack([xy, np.full(len(xy), z)])).any()
+
+    for z in np.arange(lo[2], hi[2], FLOOR_STEP):
+        if any_in(z):  # then to a tenth of the step below it
+            fine = np.linspace(z - FLOOR_STEP, z, 11)[1:]
+            return float(next(f for f in fine if any_in(f)))
+    raise ValueError("no point of a grid over it lies in its cavity")
+
+
+def _clip(polygons, axis: int, value: float, *, keep_above: bool):
+    """The parts of `polygons` (a list of (k, 3) arrays, or an (N, 3, 3)
+    array of triangles) on one side of the plane x[axis] = value
+    (Sutherland-Hodgman)."""
+    out = []
+    for poly in polygons:
+        side = (poly[:, axis] - value) if keep_above else (value - poly[:, axis])
+        if (side >= 0).all():
+            out.append(poly)
+            continue
+        if (side < 0).all():
+            continue
+        kept = []
+        for i in range(len(poly)):
+            j = (i + 1) % len(poly)
+            if side[i] >= 0:
+                kept.append(poly[i])
+            if (side[i] >= 0) != (side[j] >= 0):
+                kept.append(poly[i] + side[i] / (side[i] - side[j]) * (poly[j] - poly[i]))
+        if len(kept) >= 3:
+            out.append(np.asarray(kept))
+    return out
+
+
+def _hull_of(polygons):
+    """(vertices, faces) of the hull of the polygons' corners, or None when
+    they span no volume (the clipped surface of a solid: its hull is the
+    hull of the solid's piece, whose cut faces have their corners on it)."""
+    import trimesh
+
+    if not polygons:
+        return None
+    points = np.concatenate(polygons)
+    if len(points) < 4:
+        return None
+    try:
+        hull = trimesh.convex.convex_hull(points)
+    except Exception:  # qhull refuses flat or degenerate point sets
+        return None
+    return (hull.vertices, hull.faces) if hull.volume > 1e-9 else None
 
 
 def run_in_child(fn, *args):

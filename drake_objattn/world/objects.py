@@ -186,6 +186,9 @@ class UserMesh:
     has_material: bool = False
     # For a container (mesh.container: true): where poured things count as in.
     cavity: ContainerCavity | None = None
+    # Every piece of the mesh's surface is closed: its inertia comes from the
+    # volume it bounds, not from the collision pieces'.
+    closed: bool = False
 
 
 def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decomposition",
@@ -202,7 +205,7 @@ def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decompositi
     one is a ValueError."""
     import trimesh
 
-    from drake_objattn.world.convex_decomposition import convex_parts
+    from drake_objattn.world.convex_decomposition import closed_solid, convex_parts, is_closed
 
     if collision not in USER_MESH_COLLISIONS:
         raise ValueError(f"mesh {path}: collision={collision!r} is not one of "
@@ -223,10 +226,10 @@ def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decompositi
     if vertices.size == 0:
         raise ValueError(f"mesh {path} has no vertices")
     hull = _hull_vertices(ready, scale)
+    surface = trimesh.load(str(ready), force="mesh", process=False)
     cavity = None
     if container:
-        mesh = trimesh.load(str(ready), force="mesh", process=False)
-        cavity = ContainerCavity.from_mesh(mesh, scale=scale, name=str(path))
+        cavity = ContainerCavity.from_mesh(surface, scale=scale, name=str(path))
     return UserMesh(
         path=ready,
         scale=scale,
@@ -236,6 +239,7 @@ def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decompositi
         collision_method=method,
         has_material="\nmtllib " in "\n" + ready.read_text(),
         cavity=cavity,
+        closed=is_closed(closed_solid(surface, scale)),
     )
 
 
@@ -303,13 +307,21 @@ def add_user_mesh_body(
 ) -> RigidBody:
     """A body with the user's mesh as visual (its own MTL colours and
     textures, else `rgba`) and one `Convex` collision geometry per piece.
-    Inertia: `mass` spread uniformly over the volume of the pieces (Drake's
-    CalcSpatialInertia of each, summed; CoACD's pieces barely overlap)."""
+    Inertia: `mass` spread uniformly over the volume the mesh bounds when it
+    is closed (Drake's CalcSpatialInertia of the Mesh), else over the volume
+    of the pieces (CalcSpatialInertia of each, summed; CoACD's pieces barely
+    overlap). A container's column pieces fill its handle's hole: the exported
+    brown mug's centre of mass was 6.1 mm off its axis toward the handle
+    from its pieces, 3.1 mm from its mesh (3.6 mm from the preset's
+    primitives)."""
     if not mesh.collision:
         raise ValueError(f"mesh {mesh.path}: no collision pieces")
     total = SpatialInertia.Zero()
-    for path, scale in mesh.collision:
-        total += CalcSpatialInertia(Convex(str(path), scale), 1.0)
+    if mesh.closed:
+        total = CalcSpatialInertia(Mesh(str(mesh.path), mesh.scale), 1.0)
+    else:
+        for path, scale in mesh.collision:
+            total += CalcSpatialInertia(Convex(str(path), scale), 1.0)
     instance = plant.AddModelInstance(instance_name)
     body = plant.AddRigidBody(instance_name, instance, _scaled_to_mass(total, mass))
     register_mesh_visual(plant, body, mesh.path, name=f"{instance_name}_visual",

@@ -20,7 +20,6 @@ from pydrake.multibody.tree import FixedOffsetFrame, Frame, RigidBody, SpatialIn
 from drake_objattn.scenario import ObjectPlacement, Scenario, resolve_path, sample_xy_yaw
 from drake_objattn.world import shapes
 from drake_objattn.world.container import ContainerCavity
-from drake_objattn.world.convex_decomposition import DecompositionOptions
 from drake_objattn.world.objects import (
     DEFAULT_FRICTION,
     add_procedural_body,
@@ -236,11 +235,9 @@ def _draw_layout(scenario: Scenario, rng, top: float) -> list:
                 placement, variant=str(rng.choice(placement.variant_choices)))
         if placement.kind == "mesh":
             spec = placement.mesh
-            max_parts, threshold = spec.decomposition()
             item = inspect_user_mesh(
                 resolve_path(scenario, spec.path), spec.scale, collision=spec.collision,
-                options=DecompositionOptions(threshold=threshold, max_convex_hull=max_parts),
-                container=spec.container)
+                options=spec.decomposition_options(), container=spec.container)
             footprint = (np.zeros(2), item.half_extent_xy)
             origin_radius = item.half_extent_xy
             z = top - item.lowest_z

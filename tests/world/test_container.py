@@ -114,7 +114,7 @@ def _drop_points(mug):
     return np.array(pts)
 
 
-@pytest.mark.parametrize("variant", ["brown", "pink"])
+@pytest.mark.parametrize("variant", ["brown", "pink", "tall_green"])
 def test_an_exported_mug_catches_the_almonds_the_preset_catches(variant):
     """The issue's test: the procedural mug written as OBJ and loaded as
     `kind: mesh, container: true` counts within one almond of the preset.

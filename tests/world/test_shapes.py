@@ -149,6 +149,31 @@ def test_vessel_cavity_is_open_and_walls_are_closed(key):
         assert_rays_blocked(obj, np.linspace(r_wall - p.wall, r_wall, 12), zz, 181)
 
 
+@pytest.mark.parametrize("key", ALL_MUGS + ALL_CUPS)
+def test_the_rim_collides_as_the_visuals_rounded_lip(key):
+    """The wall's collision ends in the half-round lip the visual has (centre
+    wall / 2 below the top, radius wall / 2), not in flat box tops: around
+    the rim, points just inside the lip's half-circle are solid and points
+    just outside it, above the wall, are free (a flat top holds the ones at
+    45 degrees), and nothing rises above the visual's top."""
+    obj = S.make_mug(key) if key in S.MUG_PRESETS else S.make_cup(key)
+    p = S.MUG_PRESETS.get(key) or S.CUP_PRESETS[key]
+    half = 0.5 * p.wall
+    z_lip = p.height - half
+    r_c = p.body_radius * (1 + (p.taper - 1) * z_lip / p.height) - half  # lip centre
+    th = np.linspace(0.0, 2 * np.pi, 73)[:-1]
+    th = th[np.abs(np.angle(np.exp(1j * th))) > 0.6]  # away from the handle (+x)
+    for a in np.deg2rad([20.0, 45.0, 90.0, 135.0, 160.0]):
+        for scale, solid in ((0.8, True), (1.25, False)):
+            r = r_c + scale * half * np.cos(a)
+            pts = np.stack([r * np.cos(th), r * np.sin(th),
+                            np.full_like(th, z_lip + scale * half * np.sin(a))], 1)
+            d = min_sdf(obj, pts)
+            assert ((d < 0) if solid else (d > 0)).all(), (key, np.degrees(a), scale, d.max())
+    top = np.stack([r_c * np.cos(th), r_c * np.sin(th), np.full_like(th, p.height + 1e-4)], 1)
+    assert (min_sdf(obj, top) > 0).all()
+
+
 def test_mug_handle_has_collision_outside_body(mugs):
     for key, obj in mugs.items():
         p = S.MUG_PRESETS[key]

@@ -167,10 +167,12 @@ def test_decompositions_are_cached_by_content_scale_and_options(cache, caplog):
 
 
 def test_a_container_gets_finer_convex_parts_unless_told(tmp_path):
-    """Empty decomposition knobs: 32 parts at 0.02 for a container (its
-    walls hold the almonds), 16 at 0.05 for a solid; given ones win and
-    are range-checked."""
+    """Empty decomposition knobs: a container is cut into columns (its walls
+    hold the almonds), a solid gets CoACD's 16 parts at 0.05; a container
+    given a CoACD knob gets CoACD with it (the other from 32 parts at 0.02),
+    and given ones are range-checked."""
     from drake_objattn.scenario import (
+        CONTAINER_COLUMNS,
         CONTAINER_DECOMPOSITION,
         MESH_DECOMPOSITION,
         MeshFile,
@@ -180,6 +182,10 @@ def test_a_container_gets_finer_convex_parts_unless_told(tmp_path):
     assert MeshFile(container=True).decomposition() == CONTAINER_DECOMPOSITION == (32, 0.02)
     assert MeshFile().decomposition() == MESH_DECOMPOSITION == (16, 0.05)
     assert MeshFile(container=True, max_convex_parts=8).decomposition() == (8, 0.02)
+    assert MeshFile(container=True).decomposition_options().container_columns == CONTAINER_COLUMNS
+    assert MeshFile().decomposition_options().container_columns == 0
+    told = MeshFile(container=True, decomposition_threshold=0.03).decomposition_options()
+    assert (told.container_columns, told.threshold, told.max_convex_hull) == (0, 0.03, 32)
     import trimesh
 
     trimesh.creation.box((0.05, 0.05, 0.05)).export(tmp_path / "x.obj")
@@ -188,6 +194,49 @@ def test_a_container_gets_finer_convex_parts_unless_told(tmp_path):
             "max_convex_parts: %%s}}\n" % (tmp_path / "x.obj"))
     with pytest.raises(ValueError, match=r"mesh\.max_convex_parts.*must be in \[1, 64\]"):
         load_scenario(text=text % "99")
+
+
+def test_a_container_is_cut_into_columns_that_keep_its_wall_and_rim(cache):
+    """Our tall mug exported as OBJ and decomposed as a container by default:
+    every piece is its own hull; the pieces fill the wall's middle all round
+    at five heights and up into the rim's lip, stay out of the cavity 1 mm
+    inside the inner wall (CoACD's reached 0.5-1.7 mm in) and above the
+    floor, and rise to the rim's top and no higher."""
+    from scipy.spatial import ConvexHull
+
+    from drake_objattn.scenario import MeshFile
+    from drake_objattn.world import shapes
+    from drake_objattn.world.objects import write_object_mesh
+
+    mug = shapes.make_mug("tall_green")
+    p = shapes.MUG_PRESETS["tall_green"]
+    mesh = inspect_user_mesh(write_object_mesh(mug), 1.0, container=True,
+                             options=MeshFile(container=True).decomposition_options())
+    assert mesh.collision_method == "columns" and 40 <= len(mesh.collision) <= 160
+    hulls = [ConvexHull(trimesh.load(str(path), force="mesh").vertices)
+             for path, _ in mesh.collision]
+
+    def solid(points):
+        return np.any([(points @ h.equations[:, :3].T + h.equations[:, 3] <= 1e-9).all(axis=1)
+                       for h in hulls], axis=0)
+
+    def ring(r, z):
+        th = np.linspace(0.0, 2 * np.pi, 90, endpoint=False)
+        th = th[np.abs(np.angle(np.exp(1j * th))) > 0.7]  # away from the handle (+x)
+        return np.stack([r * np.cos(th), r * np.sin(th), np.full_like(th, z)], 1)
+
+    def outer(z):
+        return p.body_radius * (1 + (p.taper - 1) * z / p.height)
+
+    for z in np.linspace(p.base + 0.005, p.height - 0.005, 5):
+        assert solid(ring(outer(z) - 0.5 * p.wall, z)).all(), z
+        assert not solid(ring(outer(z) - p.wall - 0.001, z)).any(), z
+    assert not solid(np.array([[0.0, 0.0, p.base + 0.0015], [0.01, 0.01, p.base + 0.0015]])).any()
+    assert solid(np.array([[0.0, 0.0, p.base - 0.002]])).all()
+    z_lip = p.height - 0.5 * p.wall
+    assert solid(ring(outer(z_lip) - 0.5 * p.wall, p.height - 0.001)).all()
+    top = max(h.points[:, 2].max() for h in hulls)
+    assert top == pytest.approx(p.height, abs=2e-4)
 
 
 def test_a_crash_in_the_decomposition_process_is_a_named_error():

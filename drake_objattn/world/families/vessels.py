@@ -1,6 +1,7 @@
 """Mugs and handle-less cups: a revolved wall profile with a rounded rim,
 a handle (torus arc or three bars), and thin boxes tiling the wall for
-collision so the cavity stays open.  Handles point along +x."""
+collision so the cavity stays open, ending in a ring of cylinders that is
+the rim's rounded lip.  Handles point along +x."""
 
 from __future__ import annotations
 
@@ -59,6 +60,29 @@ def ring_of_boxes(
                 rpy=(0.0, pitch, th),
             )
         )
+    return out
+
+
+def rounded_rim(*, r_outer: float, z_centre: float, thickness: float, count: int
+                 ) -> list[CylinderPrimitive]:
+    """The rounded lip of a wall ``thickness`` thick whose outer surface is at
+    radius ``r_outer`` where the lip's half-round starts (height
+    ``z_centre``): ``count`` cylinders of radius thickness / 2 along the
+    rim's circle, as long as the wall boxes of ring_of_boxes are wide.
+
+    Flat box tops there instead, tilted inwards with a tapered wall, sent
+    almonds that hit the rim into the cup: dropped over a tall mug, its preset
+    caught 5.6 of 8 and the same mug as a mesh (whose lip is round) 4.0-4.6;
+    with this lip the preset catches 4.9
+    (benchmarks/mesh_vs_preset_mug.py --drops 10)."""
+    r_c = r_outer - 0.5 * thickness
+    length = 2.0 * r_outer * np.tan(np.pi / count) * 1.04
+    out = []
+    for k in range(count):
+        th = 2 * np.pi * k / count
+        out.append(CylinderPrimitive(radius=0.5 * thickness, length=length,
+                                     xyz=(r_c * np.cos(th), r_c * np.sin(th), z_centre),
+                                     rpy=(np.pi / 2, 0.0, th)))
     return out
 
 
@@ -284,9 +308,13 @@ def _make_vessel(p: MugParams, name: str, family: str, rng: np.random.Generator)
     collision: list[Primitive] = [
         CylinderPrimitive(radius=r0 - 0.5 * p.wall, length=p.base, xyz=(0, 0, p.base / 2))
     ]
+    # The wall up to where the visual's half-round lip starts, then the lip.
+    z_lip = p.height - 0.5 * p.wall
+    r_lip = r0 + (r1 - r0) * z_lip / p.height
     collision += ring_of_boxes(
-        r_outer_a=r0, z_a=0.0, r_outer_b=r1, z_b=p.height, thickness=p.wall, count=count
+        r_outer_a=r0, z_a=0.0, r_outer_b=r_lip, z_b=z_lip, thickness=p.wall, count=count
     )
+    collision += rounded_rim(r_outer=r_lip, z_centre=z_lip, thickness=p.wall, count=count)
     handle_mesh, handle_prims = _mug_handle(p)
     visual = body if handle_mesh is None else M.merge([body, handle_mesh])
     collision += handle_prims
