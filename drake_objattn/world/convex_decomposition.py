@@ -75,8 +75,10 @@ class DecompositionOptions:
     preprocess_resolution: int = 30
     # CoACD's random seed.
     seed: int = 0
-    # > 0: a container cut into columns this wide [m] above its cavity's
-    # floor, each piece its hull (`container_columns`), instead of CoACD.
+    # > 0: a container cut into columns this wide [m] above and below its
+    # cavity's floor, each piece its hull (`container_columns`), instead of
+    # CoACD. Only for a closed mesh: the hull of a column of a surface with
+    # no thickness has no volume (an open one goes to CoACD, which remeshes it).
     container_columns: float = 0.0
 
     def validate(self) -> None:
@@ -163,7 +165,7 @@ def _compute_into(folder: Path, solid, options: DecompositionOptions) -> None:
     closed = is_closed(solid)
     filled = (solid.volume / solid.convex_hull.volume
               if closed and solid.convex_hull.volume > 0 else 0.0)
-    if options.container_columns > 0:
+    if options.container_columns > 0 and closed:
         pieces, method = container_columns(solid, options.container_columns), "columns"
     elif filled >= NEARLY_CONVEX:
         pieces, method = [(solid.convex_hull.vertices, solid.convex_hull.faces)], "hull"

@@ -239,6 +239,24 @@ def test_a_container_is_cut_into_columns_that_keep_its_wall_and_rim(cache):
     assert top == pytest.approx(p.height, abs=2e-4)
 
 
+def test_an_open_container_surface_goes_to_coacd_not_to_columns(cache):
+    """A cup that is a bare surface (a cylinder without its top, no wall
+    thickness): its columns would have no volume, so a container's default
+    gives it CoACD's parts (CoACD remeshes an open surface into a solid)."""
+    from drake_objattn.scenario import MeshFile
+
+    cup = trimesh.creation.cylinder(radius=0.04, height=0.08, sections=32)
+    cup.apply_translation([0.0, 0.0, 0.04])
+    top = cup.triangles_center[:, 2] > 0.08 - 1e-6
+    cup.update_faces(~top)
+    cup.remove_unreferenced_vertices()
+    path = cache / "open_cup.obj"
+    cup.export(path)
+    mesh = inspect_user_mesh(path, 1.0, container=True,
+                             options=MeshFile(container=True).decomposition_options())
+    assert not mesh.closed and mesh.collision_method == "coacd" and len(mesh.collision) >= 2
+
+
 def test_a_crash_in_the_decomposition_process_is_a_named_error():
     """CoACD runs in a spawned process (it segfaults on some meshes and
     settings, e.g. our tall green mug at 48 parts and threshold 0.015): a
