@@ -227,7 +227,6 @@ def quarter_support_parts(pieces: list[tuple[np.ndarray, np.ndarray]]
 def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
     """The part of a convex trimesh on the side of the plane (point, normal)
     that `normal` points to, as a convex hull; None when it has no volume."""
-    import trimesh
 
     side = (hull.vertices - point) @ normal
     kept = [hull.vertices[side >= 0]]
@@ -236,14 +235,21 @@ def _clip_convex(hull, point: np.ndarray, normal: np.ndarray):
     a, b = a[crossing], b[crossing]
     t = (side[a] / (side[a] - side[b]))[:, None]
     kept.append(hull.vertices[a] + t * (hull.vertices[b] - hull.vertices[a]))
-    points = np.concatenate(kept)
+    return _hull_or_none(np.concatenate(kept), min_volume=1e-12)
+
+
+def _hull_or_none(points: np.ndarray, *, min_volume: float):
+    """The convex hull (a trimesh) of `points`, or None when it has at most
+    `min_volume` [m^3] or qhull cannot make one."""
+    import trimesh
+
     if len(points) < 4:
         return None
     try:
-        clipped = trimesh.convex.convex_hull(points)
+        hull = trimesh.convex.convex_hull(points)
     except Exception:  # qhull refuses flat or degenerate point sets
         return None
-    return clipped if clipped.volume > 1e-12 else None
+    return hull if hull.volume > min_volume else None
 
 
 #: Bumped when container_columns computes other pieces from the same input,
@@ -338,18 +344,8 @@ def _hull_of(polygons):
     """(vertices, faces) of the hull of the polygons' corners, or None when
     they span no volume (the clipped surface of a solid: its hull is the
     hull of the solid's piece, whose cut faces have their corners on it)."""
-    import trimesh
-
-    if not polygons:
-        return None
-    points = np.concatenate(polygons)
-    if len(points) < 4:
-        return None
-    try:
-        hull = trimesh.convex.convex_hull(points)
-    except Exception:  # qhull refuses flat or degenerate point sets
-        return None
-    return (hull.vertices, hull.faces) if hull.volume > 1e-9 else None
+    hull = _hull_or_none(np.concatenate(polygons), min_volume=1e-9) if polygons else None
+    return None if hull is None else (hull.vertices, hull.faces)
 
 
 def run_in_child(fn, *args):
