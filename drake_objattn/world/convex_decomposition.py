@@ -19,18 +19,18 @@ parts in 15 s. A solid that fills at least NEARLY_CONVEX of its hull's
 volume is given the hull as its one part without running CoACD: the
 robosuite bread (96 % of its hull) took CoACD 211 s for 7 parts.
 
-A container's walls are cut, not searched (DecompositionOptions
+A closed container's walls are cut, not searched (DecompositionOptions
 .container_columns > 0, `container_columns`): the mesh is cut once just
-above its cavity's floor and the part above into vertical columns on a
-square grid, and each piece is collided as its hull. A thin wall's piece in
-a column is nearly convex (a curved wall's hull bridges its arc by
+above its cavity's floor, both parts into vertical columns on a square
+grid, and each piece is collided as its hull. A thin wall's piece in a
+column is nearly convex (a curved wall's hull bridges its arc by
 width^2 / 8r: 0.5 mm for 1 cm at r = 2.5 cm), and its hull keeps the
 wall's height and its rim's rounded lip. CoACD's pieces did neither: our
 tall mug exported as a mesh caught 4.0 of 8 almonds dropped over it (32
-parts at 0.02; 4.6 at 64), its preset with a rounded rim 4.9, and poured
-into by the shipped policy (48 held-out positions) 6.44 per pour against
-the preset's 7.73. With 1 cm columns: 4.6 dropped (every drop within one
-almond of the preset's).
+parts at 0.02; 4.6 at 64; its preset with the visual's rounded rim: 4.9),
+and poured into by the shipped policy at 48 held-out positions 6.44 per
+pour. As 1 cm columns: 4.3 dropped (9 of 10 drops within one almond of the
+preset's), 7.33 per pour, as its preset (benchmarks/mesh_vs_preset_mug.py).
 """
 
 from __future__ import annotations
