@@ -109,9 +109,9 @@ MESH_DECOMPOSITION = (16, 0.05)
 #: at 0.02 it kept all 8 at both, as the box-built preset does.
 CONTAINER_DECOMPOSITION = (32, 0.02)
 #: The column width [m] a container is cut into when no CoACD knob is given
-#: (convex_decomposition.container_columns). CoACD's 32 parts at 0.02 left
-#: our tall mug exported as a mesh 1.3 almonds a pour short of its preset
-#: (6.44 vs 7.73 of 8, 48 held-out positions).
+#: (convex_decomposition.container_columns). With CoACD's 32 parts at 0.02
+#: our tall mug exported as a mesh kept 6.44 of 8 almonds a pour (48
+#: held-out positions); as columns 7.33, as its preset with the rounded rim.
 CONTAINER_COLUMNS = 0.01
 
 
