@@ -51,11 +51,8 @@ class ContainerCavity:
         from drake_objattn.world.convex_decomposition import closed_solid, is_closed
 
         solid = closed_solid(mesh, scale)
-        piece = np.zeros(len(solid.faces), dtype=int)
-        for k, faces in enumerate(_face_groups(solid)):
-            piece[faces] = k
         cavity = ContainerCavity(
-            triangles=np.asarray(solid.triangles, dtype=float), piece=piece,
+            triangles=np.asarray(solid.triangles, dtype=float), piece=_piece_of_faces(solid),
             rim_z=float(solid.bounds[1][2]), floor_z=float(solid.bounds[0][2]),
             closed=is_closed(solid))
         error = cavity.has_cavity_error(solid.bounds)
@@ -95,12 +92,18 @@ class ContainerCavity:
 def inside_solid(solid, points: np.ndarray) -> np.ndarray:
     """(N,) bools: which points lie inside one of the closed pieces of
     `solid` (a trimesh; an odd number of a piece's faces below them)."""
+    hits = _ray_hits(np.asarray(solid.triangles, dtype=float),
+                     np.atleast_2d(np.asarray(points, dtype=float)), _DOWN,
+                     _piece_of_faces(solid))
+    return (hits % 2 == 1).any(axis=1)
+
+
+def _piece_of_faces(solid) -> np.ndarray:
+    """(F,) the index of the connected piece each face of `solid` belongs to."""
     piece = np.zeros(len(solid.faces), dtype=int)
     for k, faces in enumerate(_face_groups(solid)):
         piece[faces] = k
-    hits = _ray_hits(np.asarray(solid.triangles, dtype=float),
-                     np.atleast_2d(np.asarray(points, dtype=float)), _DOWN, piece)
-    return (hits % 2 == 1).any(axis=1)
+    return piece
 
 
 def _face_groups(solid) -> list[np.ndarray]:

@@ -215,18 +215,17 @@ def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decompositi
     ready = mesh_cache_dir() / f"user_{path.stem}_{digest}" / "mesh.obj"
     if not ready.exists():
         _write_render_ready_obj(path, ready)
+    surface = trimesh.load(str(ready), force="mesh", process=False)
     if collision == "hull":
         pieces, method = ((ready, float(scale)),), "hull"
     else:
-        mesh = trimesh.load(str(ready), force="mesh", process=False)
-        parts = convex_parts(mesh, scale=scale, stem=path.stem,
+        parts = convex_parts(surface, scale=scale, stem=path.stem,
                              options=options or DecompositionOptions())
         pieces, method = tuple((p, 1.0) for p in parts.paths), parts.method
     vertices = np.concatenate([_hull_vertices(p, s) for p, s in pieces])
     if vertices.size == 0:
         raise ValueError(f"mesh {path} has no vertices")
     hull = _hull_vertices(ready, scale)
-    surface = trimesh.load(str(ready), force="mesh", process=False)
     cavity = None
     if container:
         cavity = ContainerCavity.from_mesh(surface, scale=scale, name=str(path))
