@@ -45,7 +45,7 @@ DEMO_POUR = PourStyle(tilt=2.0, clearance=0.07, lead=0.0, approach_height=0.07 +
 #: upright bottle's bottom clears the rim (it is 0.2 m tall); it tilts
 #: through 1.3 and 2.1 rad with the mouth 15 cm over the rim, so neither the
 #: lying bottle nor the fingers touch the mug, to pi (mouth straight down),
-#: full at 3.6 s, with the mouth 4 cm over the rim. The end tilt was 3.0 rad
+#: full at 3.6 s, with the mouth 6 cm over the rim. The end tilt was 3.0 rad
 #: (8 degrees short of vertical) first, chosen with the inverse-dynamics
 #: expert (`benchmarks/expert_pour.py --style all`, 12 held-out positions:
 #: 7.83 in the mug, 0.17 spilled, 0 left). But the GPS local controllers,
@@ -58,7 +58,12 @@ DEMO_POUR = PourStyle(tilt=2.0, clearance=0.07, lead=0.0, approach_height=0.07 +
 #: gave 7.5 and 7.58; reaching full tilt 0.6 s earlier spilled 0.8-0.9; 2 cm
 #: more lead spilled 2.1. With the mouth 6 cm over the rim at a single mid
 #: tilt, 0 of 8 succeeded: the bottle and the left finger pushed the mug 5 cm.
-GPS_POUR = PourStyle(tilt=float(np.pi), clearance=0.04, lead=0.01, approach_height=0.23,
+#: The clearance was 4 cm until the preset rims became the visual's rounded
+#: lip: a stream 4 cm over the rim then hit the rim of the taller and the
+#: farther mugs (the policy saw one rim height). With 6 cm (and the two mid
+#: tilts) the policy pours tall_green 47/48 and short_red 47/48 at 48
+#: held-out positions, against 45/48 and 46/48 at 4 cm.
+GPS_POUR = PourStyle(tilt=float(np.pi), clearance=0.06, lead=0.01, approach_height=0.23,
                      approach_lead=0.06, mid_tilts=(1.3, 2.1), mid_raise=0.11,
                      times=(0.0, 1.8, 2.4, 3.0, 3.6, EPISODE_S))
 #: The nominal the policies of the attention-issue era were trained on
