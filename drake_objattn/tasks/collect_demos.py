@@ -49,9 +49,9 @@ def _task_objects(world, task: str) -> dict:
     return targets
 
 
-def plan_for(scenario, world, *, pour_style=None):
+def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False):
     """The expert's plan (pour: `pour_style`, default the demonstrations'
-    DEMO_POUR)."""
+    DEMO_POUR; sweep: `clear_table`, see tasks/sweep/expert.plan_sweep)."""
     from drake_objattn.tasks.pour.expert import DEMO_POUR, plan_pour
     from drake_objattn.tasks.sweep.expert import plan_sweep
     from drake_objattn.world import shapes
@@ -70,7 +70,7 @@ def plan_for(scenario, world, *, pour_style=None):
         fruit = next(o for o in targets.values() if o.kind == "fruit")
         pan = next(o for o in targets.values() if o.kind == "dustpan")
         return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
-                          world.table_top_z, q0)
+                          world.table_top_z, q0, clear_table=clear_table)
     raise ValueError(f"no expert for task {scenario.task!r} (pour or sweep)")
 
 

@@ -30,11 +30,16 @@ class ExpertPlan:
     q_knots: np.ndarray  # (K, 7)
     trajectory: PiecewisePolynomial  # q(t); .derivative() gives v(t)
     targets: dict  # the keyframe targets, for inspection
+    #: Constraints on q (7,) that a trajectory optimisation through the
+    #: keyframes keeps along its whole path (tasks/table_clearance.py).
+    path_constraints: tuple = ()
 
 
 def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02,
-                 q_nominal=None, what: str = "") -> np.ndarray:
-    """q (7,) placing `frame` at p_W with orientation R_W (None: any)."""
+                 q_nominal=None, constraints=(), what: str = "") -> np.ndarray:
+    """q (7,) placing `frame` at p_W with orientation R_W (None: any), and
+    satisfying `constraints` (Drake Constraints on q, e.g. the arm-table
+    clearance of tasks/table_clearance.py)."""
     ik = InverseKinematics(plant)
     p_W = np.asarray(p_W, dtype=float)
     ik.AddPositionConstraint(frame, np.zeros(3), plant.world_frame(), p_W - pos_tol,
@@ -43,6 +48,8 @@ def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02
         ik.AddOrientationConstraint(plant.world_frame(), R_W, frame, RotationMatrix(), rot_tol)
     prog = ik.get_mutable_prog()
     q = ik.q()
+    for constraint in constraints:
+        prog.AddConstraint(constraint, q)
     nominal = q_guess if q_nominal is None else q_nominal
     prog.AddQuadraticErrorCost(0.05 * np.eye(7), nominal, q)
     prog.SetInitialGuess(q, q_guess)

@@ -70,6 +70,11 @@ class Nominal:
     solve_seconds: float
 
 
+#: Points along the path (uniform in time) where a plan's path constraints
+#: are imposed.
+PATH_CONSTRAINT_SAMPLES = 41
+
+
 def nominal_trajectory(plan, arm_model, *, horizon: int = HORIZON, dt: float = CONTROL_DT
                        ) -> Nominal:
     """KinematicTrajectoryOptimization through the plan's keyframes, then
@@ -105,6 +110,9 @@ def nominal_trajectory(plan, arm_model, *, horizon: int = HORIZON, dt: float = C
     vmax = np.minimum(np.abs(arm_model.GetVelocityUpperLimits()), 10.0)
     trajopt.AddVelocityBounds(-vmax, vmax)
     trajopt.AddPathEnergyCost(1.0)
+    for constraint in plan.path_constraints:  # e.g. the sweep's arm-table clearance
+        for s_path in np.linspace(0.0, 1.0, PATH_CONSTRAINT_SAMPLES):
+            trajopt.AddPathPositionConstraint(constraint, s_path)
     trajopt.SetInitialGuess(_spline_guess(plan.trajectory, duration, num_control_points=16))
     result = Solve(prog)
     if not result.is_success():

@@ -41,11 +41,22 @@ PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES = 2.7, 4.4, 4
 
 
 def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0, *,
-               push_end_before_lip: float | None = None) -> ExpertPlan:
+               push_end_before_lip: float | None = None, clear_table: bool = False
+               ) -> ExpertPlan:
     """Keyframes: start, brush raised behind the orange, brush down, push to
-    the dustpan's opening, lift."""
+    the dustpan's opening, lift. With `clear_table` every keyframe, and the
+    path a trajectory optimisation draws through them (the plan's
+    path_constraints), keeps the arm ARM_TABLE_CLEARANCE off the table
+    (tasks/table_clearance.py; GPS's nominal). Without it the plan is the
+    one the demonstrations were recorded with."""
     plant, pr2 = make_counterbalance_plant(scenario, payload=False)
     tool = pr2.frame(TOOL_FRAME)
+    constraints = ()
+    if clear_table:
+        from drake_objattn.tasks.table_clearance import TableClearance
+
+        constraints = (TableClearance(scenario).constraint,)
+
     # The dustpan's opening edge faces its +x.
     entry = dustpan_X_WO @ np.array([0.12, 0.0, 0.0])
     lip = dustpan_X_WO @ np.array([0.09, 0.0, 0.0])
@@ -69,32 +80,33 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     end = lip[:2] - d * u
     R = level_tool(yaw_push)
     q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R, q0,
-                        what="sweep approach")
+                        constraints=constraints, what="sweep approach")
     # High over the start first: a joint-space spline from q0 straight to
     # the low approach can swing the forearm through the table.
     # (Lower when the arm cannot reach that high there.)
     for via in (VIA_HEIGHT, 0.5 * (VIA_HEIGHT + 0.06), 0.06):
         try:
             q_via = solve_arm_ik(plant, tool, tool_at(start, height + via, yaw_push), R, q_up,
-                                 what="sweep via")
+                                 constraints=constraints, what="sweep via")
             break
         except PlanningError:
             continue
     q_down = solve_arm_ik(plant, tool, tool_at(start, height, yaw_push), R, q_up,
-                          what="sweep start")
+                          constraints=constraints, what="sweep start")
     # The push is a straight line: IK keyframes along it (a joint-space
     # spline between its two ends alone bows the brush off the line).
     push = [q_down]
     for s in np.linspace(0.0, 1.0, PUSH_KEYFRAMES + 1)[1:]:
         yaw = yaw_push + TURN * s * (yaw_pan - yaw_push)
         push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),
-                                 level_tool(yaw), push[-1], what="sweep push"))
+                                 level_tool(yaw), push[-1], constraints=constraints, what="sweep push"))
     q_end = push[-1]
     yaw = yaw_push + TURN * (yaw_pan - yaw_push)
     q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06, yaw), level_tool(yaw), q_end,
-                          what="sweep lift")
+                          constraints=constraints, what="sweep lift")
     push_times = np.linspace(PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES + 1)
     times = np.array([0.0, 1.2, 2.0, *push_times, EPISODE_S])
     knots = np.array([q0, q_via, q_up, *push, q_lift])
     return ExpertPlan(times, knots, spline_through(times, knots),
-                      {"push_start": start, "push_end": end, "direction": u})
+                      {"push_start": start, "push_end": end, "direction": u},
+                      path_constraints=constraints)

@@ -10,7 +10,17 @@ sampling, linearisation and observation machinery this reuses), with:
   keyframes (tasks/sweep/expert.py: via, approach, brush down behind the
   orange, a straight push past the dustpan's lip, lift) planned from the
   privileged orange and dustpan poses, torques by inverse dynamics on the
-  arm model.
+  arm model. With `clear_table` the keyframes and the path keep the arm
+  1 cm off the table (tasks/table_clearance.py). Without it, the shipped
+  policy's setting, the nominals of some layouts run the upper arm or the
+  forearm 3-10 mm into the table's near edge, which the arm-only plant does
+  not see and the world does (the TVLQR rollouts of 5 of 16 layouts pressed
+  on it, up to 195 N). The clearance lifts the initial TVLQR controllers
+  from 5/8 to 7/8 training layouts swept in full contact
+  (`benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml
+  --clear_table`), but the policy MDGPS then trains follows them worse
+  (brush edge a median 47 mm off at 5 s on the arm-only plant, against
+  9.7 mm) and sweeps 0/16 held-out layouts against the shipped 3/16.
 * **Cost** (`SweepCost` = PourCost on `BrushKinematics`): the brush's front
   edge p_b(q) against the nominal's front-edge path (which is planned
   relative to the orange and the dustpan), the brush's heading (tool x)
@@ -188,7 +198,7 @@ class SweepGpsProblem(PourGpsProblem):
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
-                 workers: int = 1, hold_below: float = HOLD_BELOW):
+                 workers: int = 1, hold_below: float = HOLD_BELOW, clear_table: bool = False):
         from tqdm import tqdm
 
         from drake_objattn.diagram import MakeObjAttnDiagram
@@ -222,7 +232,7 @@ class SweepGpsProblem(PourGpsProblem):
                 cond = sweep_scenario(scenario, poses)
                 station = MakeObjAttnDiagram(cond)
                 try:
-                    plan = plan_for(cond, station.world)
+                    plan = plan_for(cond, station.world, clear_table=clear_table)
                     nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon,
                                                  dt=dt)
                     break

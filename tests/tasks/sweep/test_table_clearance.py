@@ -1,0 +1,64 @@
+"""The sweep's GPS nominal keeps the arm off the table (tasks/table_clearance.py)."""
+
+import numpy as np
+import pytest
+
+from conftest import DIAGRAMS
+from drake_objattn.scenario import load_scenario
+
+#: A training layout (orange x, y, yaw; dustpan x, y, yaw) of the 16-layout
+#: set whose plan without the clearance runs the arm 8-10 mm into the
+#: table's near edge (GPS's TVLQR then pressed the forearm on it at 184 N).
+INTO_THE_TABLE = (0.649, -0.197, 41.258, 0.812, -0.089, 161.381)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(filename=DIAGRAMS / "sweep.yaml")
+
+
+@pytest.fixture(scope="module")
+def clearance(scenario):
+    from drake_objattn.tasks.table_clearance import TableClearance
+
+    return TableClearance(scenario)
+
+
+def test_the_start_pose_is_clear_and_an_arm_in_the_table_is_not(scenario, clearance):
+    q0 = np.asarray(scenario.pr2.right_arm_q0, float)
+    assert clearance.distance(q0) > clearance.bound
+    assert clearance.constraint.CheckSatisfied(q0)
+    # The shoulder lifted down (its +) until the arm meets the table.
+    q = q0.copy()
+    distances = []
+    for lift in np.linspace(q0[1], 1.25, 12):
+        q[1] = lift
+        distances.append(clearance.distance(q))
+    assert min(distances) < 0.0
+    q[1] = float(np.linspace(q0[1], 1.25, 12)[int(np.argmin(distances))])
+    assert not clearance.constraint.CheckSatisfied(q)
+
+
+def test_a_cleared_plan_keeps_the_arm_off_the_table_all_along(scenario, clearance):
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.tasks.collect_demos import plan_for
+    from drake_objattn.tasks.pour.gps import nominal_trajectory
+    from drake_objattn.tasks.sweep.conditions import sweep_scenario
+    from drake_objattn.tasks.sweep.gps import BrushKinematics
+
+    cond = sweep_scenario(scenario, {"orange": INTO_THE_TABLE[:3], "dustpan": INTO_THE_TABLE[3:]})
+    world = MakeObjAttnDiagram(cond).world
+    arm = BrushKinematics(scenario).plant
+    plain = nominal_trajectory(plan_for(cond, world), arm)
+    cleared_plan = plan_for(cond, world, clear_table=True)
+    cleared = nominal_trajectory(cleared_plan, arm)
+    assert len(cleared_plan.path_constraints) == 1
+    path = [clearance.distance(x[:7]) for x in plain.x]
+    assert min(path) < 0.0  # the defect the clearance removes
+    path = [clearance.distance(x[:7]) for x in cleared.x]
+    assert min(path) > clearance.bound - 0.0015  # 100 steps; imposed at 41 points
+    # Still the same sweep: the brush's front edge at the push's start and end.
+    kin = BrushKinematics(scenario)
+    for t in (55, 88):
+        a, b = (kin.mouth_and_axis(n.x[t, :7])[0] for n in (plain, cleared))
+        assert np.linalg.norm(a - b) < 0.01
