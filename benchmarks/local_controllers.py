@@ -2,7 +2,7 @@
 
     python benchmarks/local_controllers.py --json [--conditions 8]
     python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json
-    python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --clear_table --json
+    python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --no_clear_table --json
 
 For each training condition (tasks/pour/gps.py): the TVLQR controller from
 the KinematicTrajectoryOptimization nominal runs as a LinearGaussianController
@@ -28,9 +28,9 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "pour.yaml")
     parser.add_argument("--conditions", type=int, default=8)
-    parser.add_argument("--clear_table", action="store_true",
-                        help="sweep: nominals that keep the arm 1 cm off the table "
-                             "(tasks/table_clearance.py)")
+    parser.add_argument("--no_clear_table", action="store_true",
+                        help="sweep: nominals without the arm-table clearance "
+                             "(tasks/table_clearance.py), as before it")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -52,7 +52,7 @@ def main() -> None:
         from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
 
         problem = SweepGpsProblem(scenario, num_conditions=args.conditions, progress=False,
-                                  clear_table=args.clear_table)
+                                  clear_table=not args.no_clear_table)
     else:
         problem = pour_gps.PourGpsProblem(scenario, num_conditions=args.conditions,
                                           progress=False)
@@ -88,7 +88,7 @@ def main() -> None:
         rows.append({"condition": i, **counts.as_dict(),
                      "wall_s": round(time.perf_counter() - start, 2)})
     result = {"benchmark": "local_controllers", "scenario": str(args.scenario_file),
-              "clear_table": bool(args.clear_table),
+              "clear_table": not args.no_clear_table,
               "conditions": rows,
               "success_rate": sum(r["success"] for r in rows) / len(rows)}
     print(json.dumps(result, indent=None if args.json else 2))

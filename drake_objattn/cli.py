@@ -335,8 +335,14 @@ def cmd_train_policy(args) -> int:
         raise UserError(f"--task {args.task}: the scenario is a {scenario.task} scenario "
                         f"(task: {scenario.task!r}); give a {args.task} --scenario_file")
     check_task_scenario(scenario)
-    steps = {k: v for k, v in (("train_steps", args.train_steps),
-                                ("first_train_steps", args.first_train_steps)) if v is not None}
+    steps = {}
+    if args.task == "sweep":
+        from drake_objattn.tasks.sweep.gps import SWEEP_TRAIN_STEPS
+
+        steps.update(SWEEP_TRAIN_STEPS)
+    steps.update({k: v for k, v in (("train_steps", args.train_steps),
+                                    ("first_train_steps", args.first_train_steps))
+                  if v is not None})
     config = MdgpsConfig(iterations=args.iterations, samples=args.samples, **steps)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            rawpixels=args.rawpixels,
@@ -605,9 +611,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int_at_least(1, 100), default=5,
                    help="rollouts per condition and iteration")
     p.add_argument("--train_steps", type=int_at_least(1, 1000000), default=None,
-                   help="S-step minibatch steps per iteration after the first (default 1000)")
+                   help="S-step minibatch steps per iteration after the first (default 1000; "
+                        "the sweep 5000)")
     p.add_argument("--first_train_steps", type=int_at_least(1, 1000000), default=None,
-                   help="S-step minibatch steps of iteration 0 (default 3000)")
+                   help="S-step minibatch steps of iteration 0 (default 3000; the sweep 20000)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--seed", type=int_at_least(0), default=None,

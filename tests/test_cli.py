@@ -60,3 +60,24 @@ def test_bad_scenario_is_a_clear_cli_error(tmp_path, capsys):
     assert main(["simulate", "--scenario_file", str(bad), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "bad.yaml" in err and "camera.widht" in err
+
+
+def test_train_policy_gives_the_sweep_its_longer_s_step(tmp_path, monkeypatch, capsys):
+    """--task sweep trains with SWEEP_TRAIN_STEPS unless told otherwise; the pour
+    with MdgpsConfig's defaults (train_policy itself replaced: only the config
+    it receives is checked)."""
+    import drake_objattn.tasks.train_policy as tp
+    from drake_objattn.gps.mdgps import MdgpsConfig
+
+    seen = []
+    monkeypatch.setattr(tp, "train_policy", lambda scenario, **kw: seen.append(kw["config"]) or {})
+    out = str(tmp_path / "p.pt")
+    assert main(["train-policy", "--task", "sweep", "--no_vision", "--out", out, "--json"]) == 0
+    assert main(["train-policy", "--task", "sweep", "--no_vision", "--train_steps", "7", "--out",
+                 out, "--json"]) == 0
+    assert main(["train-policy", "--task", "pour", "--no_vision", "--out", out, "--json"]) == 0
+    capsys.readouterr()
+    steps = [(c.first_train_steps, c.train_steps) for c in seen]
+    defaults = MdgpsConfig()
+    assert steps == [(20000, 5000), (20000, 7),
+                     (defaults.first_train_steps, defaults.train_steps)]

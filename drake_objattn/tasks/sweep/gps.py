@@ -10,17 +10,14 @@ sampling, linearisation and observation machinery this reuses), with:
   keyframes (tasks/sweep/expert.py: via, approach, brush down behind the
   orange, a straight push past the dustpan's lip, lift) planned from the
   privileged orange and dustpan poses, torques by inverse dynamics on the
-  arm model. With `clear_table` the keyframes and the path keep the arm
-  1 cm off the table (tasks/table_clearance.py). Without it, the shipped
-  policy's setting, the nominals of some layouts run the upper arm or the
-  forearm 3-10 mm into the table's near edge, which the arm-only plant does
-  not see and the world does (the TVLQR rollouts of 5 of 16 layouts pressed
-  on it, up to 195 N). The clearance lifts the initial TVLQR controllers
-  from 5/8 to 7/8 training layouts swept in full contact
-  (`benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml
-  --clear_table`), but the policy MDGPS then trains follows them worse
-  (brush edge a median 47 mm off at 5 s on the arm-only plant, against
-  9.7 mm) and sweeps 0/16 held-out layouts against the shipped 3/16.
+  arm model. The keyframes and the path keep the arm 1 cm off the table
+  (`clear_table`, tasks/table_clearance.py). Without it the nominals of
+  some layouts run the upper arm or the forearm 3-10 mm into the table's
+  near edge, which the arm-only plant does not see and the world does (the
+  TVLQR rollouts of 5 of 16 layouts pressed on it, up to 195 N). The
+  clearance lifts the initial TVLQR controllers from 5/8 to 7/8 training
+  layouts swept in full contact (`benchmarks/local_controllers.py
+  --scenario_file diagrams/sweep.yaml [--no_clear_table]`).
 * **Cost** (`SweepCost` = PourCost on `BrushKinematics`): the brush's front
   edge p_b(q) against the nominal's front-edge path (which is planned
   relative to the orange and the dustpan), the brush's heading (tool x)
@@ -73,6 +70,15 @@ from drake_objattn.timing import CONTROL_DT, HORIZON
 #: raw. The attention's argmax on the visible orange is at p ~ 1.0, its
 #: wrong argmaxes on the arm or brush at 0.25-0.9.
 HOLD_BELOW = 0.9
+
+#: The sweep's S-step budget (MdgpsConfig fields; train-policy --task sweep
+#: uses them unless told otherwise). The network must follow local
+#: controllers that push through contact: with the pour's 3000 / 1000 steps
+#: on the arm-clearing nominal, the brush edge ended a median 47 mm off at
+#: 5 s (arm-only plant, the training layouts) and 0/16 held-out layouts were
+#: swept; with 20000 / 5000, 7.2 mm and 5/16 [0.14, 0.56] (the shipped
+#: policy; 1506 s of GPS on 2 cores shared with one other job).
+SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 
 
 def sweep_cost_weights() -> PourCostWeights:
@@ -198,7 +204,7 @@ class SweepGpsProblem(PourGpsProblem):
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
-                 workers: int = 1, hold_below: float = HOLD_BELOW, clear_table: bool = False):
+                 workers: int = 1, hold_below: float = HOLD_BELOW, clear_table: bool = True):
         from tqdm import tqdm
 
         from drake_objattn.diagram import MakeObjAttnDiagram
