@@ -99,7 +99,8 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     for s in np.linspace(0.0, 1.0, PUSH_KEYFRAMES + 1)[1:]:
         yaw = yaw_push + TURN * s * (yaw_pan - yaw_push)
         push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),
-                                 level_tool(yaw), push[-1], constraints=constraints, what="sweep push"))
+                                 level_tool(yaw), push[-1], constraints=constraints,
+                                 what="sweep push"))
     q_end = push[-1]
     yaw = yaw_push + TURN * (yaw_pan - yaw_push)
     q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06, yaw), level_tool(yaw), q_end,
