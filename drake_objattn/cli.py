@@ -33,6 +33,7 @@ from drake_objattn.errors import (
     finite_float,
     float_in,
     int_at_least,
+    layer_widths,
     scale_list,
 )
 
@@ -348,7 +349,8 @@ def cmd_train_policy(args) -> int:
                            rawpixels=args.rawpixels,
                            conditions=args.conditions, seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
-                           workers=args.workers, mug_scales=args.mug_scales)
+                           workers=args.workers, mug_scales=args.mug_scales,
+                           hidden=args.hidden)
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -615,6 +617,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the sweep 5000)")
     p.add_argument("--first_train_steps", type=int_at_least(1, 1000000), default=None,
                    help="S-step minibatch steps of iteration 0 (default 3000; the sweep 20000)")
+    p.add_argument("--hidden", type=layer_widths, default=None,
+                   help="the policy's hidden-layer widths, comma-separated (default 80,80,80,80, "
+                        "the paper's; the raw-pixel baseline 40,40)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--seed", type=int_at_least(0), default=None,

@@ -42,6 +42,21 @@ def scale_list(text: str) -> tuple:
     return tuple(values)
 
 
+def layer_widths(text: str) -> tuple:
+    """argparse type: comma-separated hidden-layer widths, each in [1, 4096]."""
+    values = []
+    for item in text.split(","):
+        try:
+            value = int(item.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"layer width {item.strip()!r} is not an "
+                                             "integer") from None
+        if not 1 <= value <= 4096:
+            raise argparse.ArgumentTypeError(f"layer width {value} must be in [1, 4096]")
+        values.append(value)
+    return tuple(values)
+
+
 def float_in(low: float, high: float):
     """argparse type: a finite number in [low, high]."""
 

@@ -45,7 +45,7 @@ def state_path(out) -> Path:
 
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
                  config=None, perception=None, progress: bool = True, log=print,
-                 workers: int = 1, rawpixels=None, mug_scales=(1.0,)) -> dict:
+                 workers: int = 1, rawpixels=None, mug_scales=(1.0,), hidden=None) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
     `attention=None` trains the no-vision baseline (nu left out);
@@ -56,7 +56,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     `workers`:
     each iteration's rollouts run through executor.map_jobs (the policy does
     not depend on it: the noise is drawn in this process, in order).
-    `mug_scales`: the conditions' mug heights (PourGpsProblem)."""
+    `mug_scales`: the conditions' mug heights (PourGpsProblem). `hidden`:
+    the network's hidden widths (default: 4x80, the raw-pixel baseline's
+    2x40)."""
     import torch
     from tqdm import tqdm
 
@@ -89,13 +91,15 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
                             attention_model=attention_model, progress=progress,
                             workers=workers, **pour_only)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
-    policy_config = (PolicyConfig(num_vectors=0, hidden=(40, 40), feature_dim=raw.feature_dim)
-                     if raw is not None else PolicyConfig(num_vectors=num_vectors))
+    policy_config = (PolicyConfig(num_vectors=0, hidden=hidden or (40, 40),
+                                  feature_dim=raw.feature_dim)
+                     if raw is not None else
+                     PolicyConfig(num_vectors=num_vectors, hidden=hidden or PolicyConfig.hidden))
     net = PolicyNet(policy_config, generator=torch.Generator().manual_seed(seed))
     gps = Mdgps(problem, net, config, seed=seed)
     saved = state_path(out)
     meta = {"conditions": problem.describe(), "attention": None if attention is None else str(attention),
-            "num_vectors": num_vectors}
+            "num_vectors": num_vectors, "hidden": list(policy_config.hidden)}
     if raw is not None:
         meta["rawpixels"] = str(rawpixels)
     if saved.exists():
@@ -103,6 +107,11 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         if state.get("meta", {}).get("conditions") != meta["conditions"]:
             raise ValueError(f"{saved}: the saved GPS state is for other conditions; delete it "
                              "or use the same scenario and --conditions")
+        if state.get("meta", {}).get("hidden", [80, 80, 80, 80] if raw is None else [40, 40]
+                                     ) != meta["hidden"]:
+            raise ValueError(f"{saved}: the saved GPS state is for a network of hidden widths "
+                             f"{state['meta'].get('hidden')}, not {meta['hidden']}; delete it or "
+                             "give the same --hidden")
         gps.load_state_dict(state)
         log(f"resuming {saved} at iteration {gps.iteration}")
     setup_s = time.perf_counter() - start

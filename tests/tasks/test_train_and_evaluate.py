@@ -64,6 +64,23 @@ def test_state_for_other_conditions_is_refused(trained, tmp_path):
         train_policy(scenario, out=other, conditions=2, config=TINY, progress=False)
 
 
+def test_hidden_widths_shape_the_policy_and_a_state_of_other_widths_is_refused(trained,
+                                                                               tmp_path):
+    out, scenario, _, _ = trained
+    one = dataclasses.replace(TINY, iterations=1)
+    wide = tmp_path / "wide.pt"
+    train_policy(scenario, out=wide, conditions=1, config=one, progress=False,
+                 hidden=(16, 16, 16), log=lambda m: None)
+    policy = load_policy(wide)
+    assert policy.config.hidden == (16, 16, 16)
+    assert [m.out_features for m in policy.mlp if isinstance(m, torch.nn.Linear)] == [16, 16, 16, 7]
+    other = tmp_path / "other.pt"
+    state_path(other).write_bytes(state_path(out).read_bytes())  # a 4x80 state
+    with pytest.raises(ValueError, match=r"hidden widths \[80, 80, 80, 80\], not \[16, 16, 16\]"):
+        train_policy(scenario, out=other, conditions=1, config=TINY, progress=False,
+                     hidden=(16, 16, 16))
+
+
 def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position(capsys,
                                                                                tmp_path):
     """The shipped policy with its attention, closed loop, brown mug at
