@@ -318,6 +318,13 @@ def _task_scenario_default(args):
     return args
 
 
+#: train-policy's defaults where a flag is not given (None: MdgpsConfig's,
+#: or the network's own); the sweep's recipe (tasks/sweep/gps.SWEEP_RECIPE)
+#: overrides them for --task sweep.
+TRAIN_DEFAULTS = {"conditions": 8, "samples": 5, "iterations": 20, "hidden": None,
+                  "train_steps": None, "first_train_steps": None}
+
+
 def cmd_train_policy(args) -> int:
     from drake_objattn.gps.mdgps import MdgpsConfig
     from drake_objattn.tasks.train_policy import train_policy
@@ -336,21 +343,20 @@ def cmd_train_policy(args) -> int:
         raise UserError(f"--task {args.task}: the scenario is a {scenario.task} scenario "
                         f"(task: {scenario.task!r}); give a {args.task} --scenario_file")
     check_task_scenario(scenario)
-    steps = {}
+    recipe = dict(TRAIN_DEFAULTS)
     if args.task == "sweep":
-        from drake_objattn.tasks.sweep.gps import SWEEP_TRAIN_STEPS
+        from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
 
-        steps.update(SWEEP_TRAIN_STEPS)
-    steps.update({k: v for k, v in (("train_steps", args.train_steps),
-                                    ("first_train_steps", args.first_train_steps))
-                  if v is not None})
-    config = MdgpsConfig(iterations=args.iterations, samples=args.samples, **steps)
+        recipe.update(SWEEP_RECIPE)
+    recipe.update({k: getattr(args, k) for k in recipe if getattr(args, k) is not None})
+    steps = {k: recipe[k] for k in ("train_steps", "first_train_steps") if recipe[k] is not None}
+    config = MdgpsConfig(iterations=recipe["iterations"], samples=recipe["samples"], **steps)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            rawpixels=args.rawpixels,
-                           conditions=args.conditions, seed=args.seed, config=config,
+                           conditions=recipe["conditions"], seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers, mug_scales=args.mug_scales,
-                           hidden=args.hidden)
+                           hidden=recipe["hidden"])
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -604,14 +610,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the raw-pixel baseline (Levine et al. 2016): this pretrain-rawpixels "
                         "file's frozen conv feature points in place of nu, a 2x40 network")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--conditions", type=int_at_least(1, 64), default=8,
-                   help="mug positions to train on")
+    p.add_argument("--conditions", type=int_at_least(1, 64), default=None,
+                   help="mug positions (sweep: layouts) to train on (default 8; the sweep 40)")
     p.add_argument("--mug_scales", type=scale_list, default=(1.0,),
                    help="comma-separated uniform scales of the training mug, given to the "
                         "conditions in turn (e.g. 0.75,1,1.3: three rim heights)")
-    p.add_argument("--iterations", type=int_at_least(1, 1000), default=20)
-    p.add_argument("--samples", type=int_at_least(1, 100), default=5,
-                   help="rollouts per condition and iteration")
+    p.add_argument("--iterations", type=int_at_least(1, 1000), default=None,
+                   help="MDGPS iterations (default 20; the sweep 10)")
+    p.add_argument("--samples", type=int_at_least(1, 100), default=None,
+                   help="rollouts per condition and iteration (default 5; the sweep 2)")
     p.add_argument("--train_steps", type=int_at_least(1, 1000000), default=None,
                    help="S-step minibatch steps per iteration after the first (default 1000; "
                         "the sweep 5000)")
@@ -619,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="S-step minibatch steps of iteration 0 (default 3000; the sweep 20000)")
     p.add_argument("--hidden", type=layer_widths, default=None,
                    help="the policy's hidden-layer widths, comma-separated (default 80,80,80,80, "
-                        "the paper's; the raw-pixel baseline 40,40)")
+                        "the paper's; the sweep 160,160,160,160; the raw-pixel baseline 40,40)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--seed", type=int_at_least(0), default=None,

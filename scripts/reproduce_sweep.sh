@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Reproduces the shipped sweep policies with guided policy search (orange +
-# dustpan, 8 training layouts, 20 MDGPS iterations; the vision policy sees
-# the two-vector attention attention/sweep_orange_dustpan.pt) and prints the
-# README's sweep figures: the scripted expert's own success in full contact,
-# the local controllers', the policies' success at 16 held-out layouts drawn
-# uniformly over both regions (the orange rolling under real contact), and
-# what occlusion costs nu and the policy. About 60-70 minutes on 2 cores (GPS
-# samples the sweep in full contact: ~25 min per policy).
+# dustpan; the sweep's recipe tasks/sweep/gps.SWEEP_RECIPE: 40 training
+# layouts, 2 samples each, 4 MDGPS iterations, a 4x160 network; the vision
+# policy sees the two-vector attention attention/sweep_orange_dustpan.pt)
+# and prints the README's sweep figures: the scripted expert's own success
+# in full contact, the local controllers', the policies' success at 16
+# held-out layouts drawn uniformly over both regions (the orange rolling
+# under real contact), and what occlusion costs nu and the policy. About
+# 90 minutes on 2 cores (GPS samples the sweep in full contact: ~35-45 min
+# per policy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

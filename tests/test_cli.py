@@ -62,22 +62,34 @@ def test_bad_scenario_is_a_clear_cli_error(tmp_path, capsys):
     assert "bad.yaml" in err and "camera.widht" in err
 
 
-def test_train_policy_gives_the_sweep_its_longer_s_step(tmp_path, monkeypatch, capsys):
-    """--task sweep trains with SWEEP_TRAIN_STEPS unless told otherwise; the pour
-    with MdgpsConfig's defaults (train_policy itself replaced: only the config
-    it receives is checked)."""
+def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, capsys):
+    """--task sweep trains with SWEEP_RECIPE (layouts, samples, iterations,
+    network, S-step) unless a flag says otherwise; the pour with 8 conditions,
+    MdgpsConfig's defaults and the paper's 4x80 (train_policy itself
+    replaced: only what it receives is checked)."""
     import drake_objattn.tasks.train_policy as tp
     from drake_objattn.gps.mdgps import MdgpsConfig
+    from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
 
     seen = []
-    monkeypatch.setattr(tp, "train_policy", lambda scenario, **kw: seen.append(kw["config"]) or {})
+    monkeypatch.setattr(tp, "train_policy", lambda scenario, **kw: seen.append(kw) or {})
     out = str(tmp_path / "p.pt")
     assert main(["train-policy", "--task", "sweep", "--no_vision", "--out", out, "--json"]) == 0
-    assert main(["train-policy", "--task", "sweep", "--no_vision", "--train_steps", "7", "--out",
-                 out, "--json"]) == 0
+    assert main(["train-policy", "--task", "sweep", "--no_vision", "--train_steps", "7",
+                 "--conditions", "3", "--hidden", "20,20", "--out", out, "--json"]) == 0
     assert main(["train-policy", "--task", "pour", "--no_vision", "--out", out, "--json"]) == 0
     capsys.readouterr()
-    steps = [(c.first_train_steps, c.train_steps) for c in seen]
+
+    def recipe(kw):
+        c = kw["config"]
+        return (kw["conditions"], c.samples, c.iterations, kw["hidden"], c.first_train_steps,
+                c.train_steps)
+
     defaults = MdgpsConfig()
-    assert steps == [(20000, 5000), (20000, 7),
-                     (defaults.first_train_steps, defaults.train_steps)]
+    sweep = tuple(SWEEP_RECIPE[k] for k in ("conditions", "samples", "iterations", "hidden",
+                                            "first_train_steps", "train_steps"))
+    assert sweep == (40, 2, 4, (160, 160, 160, 160), 20000, 5000)
+    assert [recipe(kw) for kw in seen] == [
+        sweep, (3, *sweep[1:3], (20, 20), 20000, 7),
+        (8, defaults.samples, defaults.iterations, None, defaults.first_train_steps,
+         defaults.train_steps)]

@@ -80,6 +80,22 @@ HOLD_BELOW = 0.9
 #: policy; 1506 s of GPS on 2 cores shared with one other job).
 SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 
+#: The sweep's MDGPS recipe (train-policy --task sweep uses it unless a flag
+#: says otherwise): 40 layouts, 2 samples each, 4 iterations, a 4x160
+#: network, SWEEP_TRAIN_STEPS. Coverage of the layouts is what the sweep
+#: lacked: with 8 layouts (5 samples, 20 iterations, 4x80) the held-out
+#: layouts lay a median 81 mm from the nearest training one, and closed loop
+#: the brush reached the push's start 89-235 mm from where that layout's
+#: own plan puts it, pushing 24-161 degrees off its line (5 held-out
+#: layouts); 5/16 held out swept. With 40 (median 36 mm): 12-41 mm and
+#: 1-13 degrees, 8/16 swept (9/16 after 2 and after 3 iterations), for 320
+#: rollouts where the 8-layout recipe sampled 800. The 4x80 network fit 16
+#: layouts worse than 8 (brush edge 13.6 mm against 7.2 mm at 5 s); 4x160
+#: fits 40 to 12.7 mm. 4 iterations is the time budget of one session, not a
+#: measured optimum (the policy's sample cost was 185, 667, 935, 427).
+SWEEP_RECIPE = {"conditions": 40, "samples": 2, "iterations": 4,
+                "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS}
+
 
 def sweep_cost_weights() -> PourCostWeights:
     """PourCostWeights for the push: the front edge tracked hard from the
