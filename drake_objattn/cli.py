@@ -616,7 +616,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated uniform scales of the training mug, given to the "
                         "conditions in turn (e.g. 0.75,1,1.3: three rim heights)")
     p.add_argument("--iterations", type=int_at_least(1, 1000), default=None,
-                   help="MDGPS iterations (default 20; the sweep 10)")
+                   help="MDGPS iterations (default 20; the sweep 4)")
     p.add_argument("--samples", type=int_at_least(1, 100), default=None,
                    help="rollouts per condition and iteration (default 5; the sweep 2)")
     p.add_argument("--train_steps", type=int_at_least(1, 1000000), default=None,

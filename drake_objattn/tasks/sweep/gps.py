@@ -71,13 +71,13 @@ from drake_objattn.timing import CONTROL_DT, HORIZON
 #: wrong argmaxes on the arm or brush at 0.25-0.9.
 HOLD_BELOW = 0.9
 
-#: The sweep's S-step budget (MdgpsConfig fields; train-policy --task sweep
-#: uses them unless told otherwise). The network must follow local
-#: controllers that push through contact: with the pour's 3000 / 1000 steps
-#: on the arm-clearing nominal, the brush edge ended a median 47 mm off at
-#: 5 s (arm-only plant, the training layouts) and 0/16 held-out layouts were
-#: swept; with 20000 / 5000, 7.2 mm and 5/16 [0.14, 0.56] (the shipped
-#: policy; 1506 s of GPS on 2 cores shared with one other job).
+#: The sweep's S-step budget (MdgpsConfig fields; part of SWEEP_RECIPE).
+#: The network must follow local controllers that push through contact:
+#: with the pour's 3000 / 1000 steps on the arm-clearing nominal (8 layouts,
+#: 4x80), the brush edge ended a median 47 mm off at 5 s (arm-only plant,
+#: the training layouts) and 0/16 held-out layouts were swept; with 20000 /
+#: 5000, 7.2 mm and 5/16 [0.14, 0.56] (session 8's policy; 1506 s of GPS on
+#: 2 cores shared with one other job).
 SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 
 #: The sweep's MDGPS recipe (train-policy --task sweep uses it unless a flag
