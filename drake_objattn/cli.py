@@ -356,7 +356,7 @@ def cmd_train_policy(args) -> int:
                            conditions=recipe["conditions"], seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers, mug_scales=args.mug_scales,
-                           hidden=recipe["hidden"])
+                           hidden=recipe["hidden"], keep_iterations=args.keep_iterations)
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -629,6 +629,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the paper's; the sweep 160,160,160,160; the raw-pixel baseline 40,40)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
+    p.add_argument("--keep_iterations", action="store_true",
+                   help="also write the policy after every iteration (OUT's stem.itN.pt), to "
+                        "rank the checkpoints with evaluate on layouts of their own")
     p.add_argument("--seed", type=int_at_least(0), default=None,
                    help="default: the scenario's random_seed")
     _add_executor_args(p)

@@ -43,9 +43,17 @@ def state_path(out) -> Path:
     return out.with_name(out.name + ".gps_state.pt")
 
 
+def iteration_path(out, iteration: int) -> Path:
+    """Where --keep_iterations writes the policy after `iteration`
+    iterations: policies/sweep.pt -> policies/sweep.it3.pt."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.it{int(iteration)}{out.suffix}")
+
+
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
                  config=None, perception=None, progress: bool = True, log=print,
-                 workers: int = 1, rawpixels=None, mug_scales=(1.0,), hidden=None) -> dict:
+                 workers: int = 1, rawpixels=None, mug_scales=(1.0,), hidden=None,
+                 keep_iterations: bool = False) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
     `attention=None` trains the no-vision baseline (nu left out);
@@ -58,7 +66,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     not depend on it: the noise is drawn in this process, in order).
     `mug_scales`: the conditions' mug heights (PourGpsProblem). `hidden`:
     the network's hidden widths (default: 4x80, the raw-pixel baseline's
-    2x40)."""
+    2x40). `keep_iterations`: also write the policy after every iteration
+    (iteration_path), a file evaluate takes like the final one, so that
+    checkpoints can be ranked on layouts of their own."""
     import torch
     from tqdm import tqdm
 
@@ -81,7 +91,6 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     if rawpixels is not None:
         if attention_model is not None:
             raise ValueError("give an attention file or a raw-pixel model, not both")
-        from drake_objattn.perception.raw_pixels import rawpixel_payload
         from drake_objattn.systems.perception import RawPixelPerception
 
         raw = RawPixelPerception.from_file(rawpixels)
@@ -120,6 +129,11 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     while gps.iteration < config.iterations:
         row = gps.run_iteration()
         save_payload({**gps.state_dict(), "meta": meta}, saved)
+        if keep_iterations:
+            save_policy(net, iteration_path(out, gps.iteration),
+                        extra=policy_extra(scenario, meta, config, gps.iteration, raw,
+                                           no_vision=attention_model is None and raw is None,
+                                           seed=seed))
         bar.update(1)
         for cond in row["conditions"]:
             if cond.get("policy_diverged"):
@@ -151,15 +165,28 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         "history": [{k: v for k, v in row.items() if k != "conditions"} for row in gps.history],
         "policy_mouth_error_mm": errors,
     }
-    extra = {"gps": {k: summary[k] for k in (
-        "seed", "iterations", "conditions", "no_vision", "attention", "config", "wall_s",
-        "policy_mouth_error_mm")}, "scenario_seed": int(scenario.random_seed),
-        "task": scenario.task}
-    if raw is not None:  # the frozen conv layers travel with the policy
-        extra["gps"]["rawpixels"] = meta["rawpixels"]
-        extra["rawpixels"] = rawpixel_payload(raw.net)
+    extra = policy_extra(scenario, meta, config, gps.iteration, raw, no_vision=summary["no_vision"],
+                         seed=seed)
+    extra["gps"].update({k: summary[k] for k in ("wall_s", "policy_mouth_error_mm")})
     save_policy(net, out, extra=extra)
     return summary
+
+
+def policy_extra(scenario, meta: dict, config, iterations: int, raw, *, no_vision: bool,
+                 seed: int | None = None) -> dict:
+    """The policy file's extra: how it was trained (extra["gps"]), its task
+    and scenario seed, and a raw-pixel baseline's frozen conv layers."""
+    seed = int(scenario.random_seed if seed is None else seed)
+    extra = {"gps": {"seed": seed, "iterations": int(iterations), "conditions": meta["conditions"],
+                     "no_vision": bool(no_vision), "attention": meta["attention"],
+                     "config": dataclasses.asdict(config)},
+             "scenario_seed": int(scenario.random_seed), "task": scenario.task}
+    if raw is not None:  # the frozen conv layers travel with the policy
+        from drake_objattn.perception.raw_pixels import rawpixel_payload
+
+        extra["gps"]["rawpixels"] = meta["rawpixels"]
+        extra["rawpixels"] = rawpixel_payload(raw.net)
+    return extra
 
 
 def policy_mouth_errors(problem, net) -> dict:
