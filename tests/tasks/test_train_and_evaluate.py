@@ -12,7 +12,7 @@ from drake_objattn.cli import main
 from drake_objattn.gps.mdgps import MdgpsConfig
 from drake_objattn.gps.policy_net import load_policy
 from drake_objattn.scenario import load_scenario
-from drake_objattn.tasks.train_policy import state_path, train_policy
+from drake_objattn.tasks.train_policy import iteration_path, state_path, train_policy
 
 TINY = MdgpsConfig(iterations=2, samples=2, first_train_steps=100, train_steps=50)
 
@@ -79,6 +79,27 @@ def test_hidden_widths_shape_the_policy_and_a_state_of_other_widths_is_refused(t
     with pytest.raises(ValueError, match=r"hidden widths \[80, 80, 80, 80\], not \[16, 16, 16\]"):
         train_policy(scenario, out=other, conditions=1, config=TINY, progress=False,
                      hidden=(16, 16, 16))
+
+
+def test_keep_iterations_writes_each_iterations_policy_as_it_was(trained, tmp_path):
+    """--keep_iterations: the checkpoint after 1 iteration is the policy a
+    1-iteration run writes, the one after 2 the final policy; both load and
+    say how many iterations made them."""
+    out, scenario, _, _ = trained
+    kept = tmp_path / "kept.pt"
+    train_policy(scenario, out=kept, conditions=1, config=TINY, progress=False,
+                 log=lambda m: None, keep_iterations=True)
+    assert sorted(p.name for p in tmp_path.glob("kept.it*.pt")) == ["kept.it1.pt", "kept.it2.pt"]
+    one = tmp_path / "one.pt"
+    train_policy(scenario, out=one, conditions=1, config=dataclasses.replace(TINY, iterations=1),
+                 progress=False, log=lambda m: None)
+    for checkpoint, reference, iterations in ((iteration_path(kept, 1), one, 1),
+                                              (iteration_path(kept, 2), kept, 2)):
+        policy = load_policy(checkpoint)
+        assert policy.extra["gps"]["iterations"] == iterations
+        assert policy.extra["task"] == "pour" and policy.extra["gps"]["no_vision"]
+        a, b = policy.state_dict(), load_policy(reference).state_dict()
+        assert all(torch.equal(a[k], b[k]) for k in a), checkpoint
 
 
 def test_evaluate_shipped_policy_pours_into_the_brown_mug_at_a_held_out_position(capsys,
