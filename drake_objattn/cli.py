@@ -375,7 +375,8 @@ def cmd_evaluate(args) -> int:
                              positions=args.positions, attention=args.attention,
                              replay_dir=replay_dir, overlay=args.overlay,
                              progress=not args.quiet, workers=args.workers,
-                             redraw_layout=args.redraw_layout)
+                             redraw_layout=args.redraw_layout,
+                             first_position=args.first_position)
     if args.plot:
         from drake_objattn.plots import plot_success
 
@@ -649,6 +650,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the scenario's own target, a mug or a container mesh)")
     p.add_argument("--positions", type=int_at_least(1, 1000), default=8,
                    help="held-out mug positions per mug")
+    p.add_argument("--first_position", type=int_at_least(0, 100000), default=0,
+                   help="start at this held-out position of the same draw (e.g. 16 with "
+                        "--positions 32: layouts the paper table's 16 do not include)")
     p.add_argument("--redraw_layout", action="store_true",
                    help="draw the other objects (distractor mugs, clutter) afresh at each "
                         "position, from the position's own seed (default: one layout)")

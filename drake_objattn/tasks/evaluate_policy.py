@@ -306,8 +306,13 @@ def layout_seed(scenario_seed: int, position: int) -> int:
 def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1, hold_below: float | None = None,
-                    redraw_layout: bool = False) -> dict:
+                    redraw_layout: bool = False, first_position: int = 0) -> dict:
     """Success per mug preset over `positions` held-out mug positions.
+
+    `first_position`: evaluate positions first_position .. first_position +
+    positions - 1 of the same held-out draw (the draw's first n positions do
+    not depend on how many follow), e.g. layouts the paper table does not
+    use (it takes 0..15), to rank checkpoints without choosing on its cells.
 
     `mugs`: mug presets that replace the scenario's target mug in turn; None
     or empty = the scenario's own target: a mug's `variant` preset, or a
@@ -334,13 +339,17 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
 
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
+    if int(first_position) != first_position or first_position < 0:
+        raise ValueError(f"--first_position {first_position!r} must be a non-negative integer")
+    first_position = int(first_position)
     if scenario.task == "sweep":
         if mugs:
             raise ValueError(f"--mugs {','.join(mugs)}: a sweep scenario has no mug; leave "
                              "--mugs out")
         return evaluate_sweep(policy_path, scenario, positions=positions, attention=attention,
                               replay_dir=replay_dir, overlay=overlay, progress=progress,
-                              workers=workers, hold_below=hold_below)
+                              workers=workers, hold_below=hold_below,
+                              first_position=first_position)
     check_pour_scenario(scenario)
     target = target_container(scenario)
     if not mugs and target.kind == "mug":
@@ -388,20 +397,20 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         if vectors != policy.config.num_vectors:
             raise ValueError(f"attention file {attention} has {vectors} vector(s); the policy "
                              f"{policy_path} was trained on {policy.config.num_vectors}")
-    spots = heldout_positions(scenario, positions)
+    spots = heldout_positions(scenario, first_position + positions)[first_position:]
     trained_at = [c["mug_xy_yaw"] for c in policy.extra.get("gps", {}).get("conditions", [])]
     nearest = [nearest_distance_m(spot, trained_at) for spot in spots]
 
     def episode(spot, k, mug):
         out = condition_scenario(scenario, spot, mug_variant=labels[mug])
         if redraw_layout:
-            out.random_seed = layout_seed(scenario.random_seed, k)
+            out.random_seed = layout_seed(scenario.random_seed, first_position + k)
         return out
 
     jobs = [RolloutJob(
         policy=str(policy_path), attention=attention,
         scenario=episode(spot, k, mug), mug=mug,
-        position=k,
+        position=first_position + k,
         mug_xy_yaw=tuple(spot),
         nearest_training_mm=None if nearest[k] is None else round(1000 * nearest[k], 1),
         replay=(str(Path(replay_dir) / f"pour_{mug}.html")
@@ -422,7 +431,7 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "benchmark": "evaluate_policy", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0 and not policy.config.raw_pixels,
         "raw_pixels": policy.config.raw_pixels, "attention": None if attention is None
-        else str(attention), "positions": len(spots),
+        else str(attention), "positions": len(spots), "first_position": first_position,
         "position_seed": [int(scenario.random_seed), HELDOUT_STREAM],
         "redraw_layout": bool(redraw_layout),
         "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAM, "position"] if redraw_layout
@@ -468,14 +477,14 @@ def _policy_attention(policy, policy_path, attention):
 
 def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None,
                    replay_dir=None, overlay=None, progress: bool = True, workers: int = 1,
-                   hold_below: float | None = None) -> dict:
+                   hold_below: float | None = None, first_position: int = 0) -> dict:
     """Sweep success of a policy at `positions` held-out layouts (orange and
     dustpan each uniform over its region from its own seed,
     tasks/sweep/conditions.heldout_poses), closed loop with the orange
     rolling under real contact; success = the orange's centre ends inside
     the dustpan, behind its lip (tasks/sweep/success.py). One cell, keyed by
     the fruit's variant. `hold_below`: the nu hold (None: the default the
-    policy was trained with; 0: none)."""
+    policy was trained with; 0: none). `first_position`: as evaluate_policy's."""
     from tqdm import tqdm
 
     from drake_objattn import executor
@@ -499,7 +508,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
             raise ValueError(f"attention file {attention} has {model.config.num_vectors} "
                              f"vector(s); the policy {policy_path} was trained on "
                              f"{policy.config.num_vectors}")
-    layouts = heldout_poses(scenario, positions)
+    layouts = heldout_poses(scenario, first_position + positions)[first_position:]
     trained = [c["layout"] for c in policy.extra.get("gps", {}).get("conditions", [])
                if "layout" in c]
 
@@ -512,7 +521,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
 
     jobs = [RolloutJob(
         policy=str(policy_path), attention=attention, scenario=sweep_scenario(scenario, poses),
-        mug=label, position=k, mug_xy_yaw=tuple(flat_pose(poses, scenario)),
+        mug=label, position=first_position + k, mug_xy_yaw=tuple(flat_pose(poses, scenario)),
         nearest_training_mm=nearest(flat_pose(poses, scenario)),
         replay=(str(Path(replay_dir) / f"sweep_{label}.html")
                 if replay_dir is not None and k == 0 else None),
@@ -530,7 +539,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
         "benchmark": "evaluate_policy", "task": "sweep", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0,
         "attention": None if attention is None else str(attention),
-        "hold_below": hold_below, "positions": len(layouts),
+        "hold_below": hold_below, "positions": len(layouts), "first_position": first_position,
         "position_seed": [int(scenario.random_seed), HELDOUT_STREAM, "per object"],
         "nearest_training_mm": _summary([j.nearest_training_mm for j in jobs
                                          if j.nearest_training_mm is not None]),

@@ -182,6 +182,12 @@ def test_evaluate_rows_do_not_depend_on_the_number_of_workers(trained):
     assert [[r[k] for k in keys] for r in one["rollouts"]] == \
         [[r[k] for k in keys] for r in two["rollouts"]]
     assert two["workers"] == 2
+    # --first_position 1: position 1 of the same draw, the same row
+    later = evaluate_policy(out, scenario, workers=1, **{**kwargs, "positions": 1},
+                            first_position=1)
+    assert later["first_position"] == 1 and later["positions"] == 1
+    assert [[r[k] for k in keys + ("mug_xy_yaw",)] for r in later["rollouts"]] == \
+        [[r[k] for k in keys + ("mug_xy_yaw",)] for r in one["rollouts"][1:]]
     for row in one["rollouts"]:  # the tiny policy's rows add up too
         assert row["in_mug"] + row["spilled"] + row["in_bottle"] == scenario.held.num_almonds
         assert row["success"] == (row["in_mug"] > row["spilled"])
