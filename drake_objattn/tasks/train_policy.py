@@ -85,6 +85,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     torch.set_num_threads(1)  # measured faster than 2 for these small batches
     start = time.perf_counter()
     attention_model = load_attention(attention) if attention is not None else None
+    # The sweep's workers can compute the layouts' nu themselves only with
+    # the perception they would build from the file (perception_for).
+    nu_in_workers = attention_model is not None and perception is None
     if attention_model is not None:
         perception = perception or perception_for(attention_model)
     raw = None
@@ -94,11 +97,11 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         from drake_objattn.systems.perception import RawPixelPerception
 
         raw = RawPixelPerception.from_file(rawpixels)
-    pour_only = ({"rawpixels": raw, "mug_scales": mug_scales}
-                 if scenario.task == "pour" else {})
+    task_only = ({"rawpixels": raw, "mug_scales": mug_scales} if scenario.task == "pour" else
+                 {"attention_path": attention if nu_in_workers else None})
     problem = problem_class(scenario, num_conditions=conditions, perception=perception,
                             attention_model=attention_model, progress=progress,
-                            workers=workers, **pour_only)
+                            workers=workers, **task_only)
     num_vectors = 0 if attention_model is None else attention_model.config.num_vectors
     policy_config = (PolicyConfig(num_vectors=0, hidden=hidden or (40, 40),
                                   feature_dim=raw.feature_dim)

@@ -212,16 +212,52 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
     return NuTrace(nu=nu, nu_raw=raw, prob=prob, gt=gt, centre=centre, success=outcome.success)
 
 
+#: Per process: attention file key -> (attention model, its perception), for
+#: expert_nu_job in a kept worker.
+_NU_MODELS: dict = {}
+
+
+def expert_nu_job(job) -> NuTrace:
+    """expert_nu in any worker: job = (layout scenario, attention file,
+    hold_below, horizon, dt). The model and its perception
+    (attention.pipeline.perception_for) are loaded once per process; torch
+    runs on one thread, as in train_policy's own process, so that the nu is
+    the one a serial setup computes."""
+    import torch
+
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.executor import file_key
+
+    scenario, attention_path, hold_below, horizon, dt = job
+    torch.set_num_threads(1)
+    key = file_key(attention_path)
+    if key not in _NU_MODELS:
+        model = load_attention(attention_path)
+        _NU_MODELS[key] = (model, perception_for(model))
+    model, perception = _NU_MODELS[key]
+    return expert_nu(scenario, perception, model, hold_below=hold_below, horizon=horizon, dt=dt)
+
+
 class SweepGpsProblem(PourGpsProblem):
     """The sweeping conditions with everything MDGPS asks of them: the
     interface of PourGpsProblem (gps/mdgps.py), two attention vectors
-    (orange, dustpan) or none (the no-vision baseline)."""
+    (orange, dustpan) or none (the no-vision baseline).
+
+    `attention_path`: the file `attention_model` was loaded from, whose
+    perception is `perception_for(attention_model)`; with it and workers > 1
+    the layouts' expert nu (one full-contact rollout with the camera and the
+    attention each) run in the workers (expert_nu_job), the same nu as a
+    serial setup's."""
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
-                 workers: int = 1, hold_below: float = HOLD_BELOW, clear_table: bool = True):
+                 workers: int = 1, hold_below: float = HOLD_BELOW, clear_table: bool = True,
+                 attention_path=None):
         from tqdm import tqdm
+
+        from drake_objattn import executor
 
         from drake_objattn.diagram import MakeObjAttnDiagram
         from drake_objattn.tasks.collect_demos import plan_for
@@ -249,6 +285,7 @@ class SweepGpsProblem(PourGpsProblem):
                      for p in condition_poses(scenario, num_conditions,
                                               seed_offset=seed_offset + 1000 * k))
         bar = tqdm(total=int(num_conditions), desc="conditions", disable=not progress)
+        planned = []  # (poses, layout scenario, station, nominal) per condition
         for poses in wanted:
             while True:
                 cond = sweep_scenario(scenario, poses)
@@ -262,20 +299,33 @@ class SweepGpsProblem(PourGpsProblem):
                     # optimisation through the keyframes): the next spare layout
                     self.skipped.append({"layout": flat_pose(poses, scenario), "why": str(e)})
                     poses = next(spare)
-            cost = PourCost(self.kinematics, nominal, weights, dt=dt)
-            if attention_model is not None:
-                trace = expert_nu(cond, perception, attention_model, hold_below=hold_below,
-                                  horizon=horizon, dt=dt)
-                nu = trace.nu
-                self.traces.append(trace)
+            planned.append((poses, cond, station, nominal))
+            bar.update(1)
+        bar.close()
+        if attention_model is not None:
+            if attention_path is not None and self.workers > 1:
+                bar = tqdm(total=len(planned), desc="expert nu", disable=not progress)
+                self.traces = executor.map_jobs(
+                    expert_nu_job, [(cond, str(attention_path), hold_below, horizon, dt)
+                                    for _, cond, _, _ in planned],
+                    workers=self.workers, on_done=lambda _: bar.update(1))
+                bar.close()
+                failed = executor.failures(self.traces)
+                if failed:
+                    raise RuntimeError(f"expert nu failed in the workers: {failed}")
             else:
-                nu = np.zeros((self.T, 0, 4), np.float32)
+                self.traces = [expert_nu(cond, perception, attention_model,
+                                         hold_below=hold_below, horizon=horizon, dt=dt)
+                               for _, cond, _, _ in tqdm(planned, desc="expert nu",
+                                                          disable=not progress)]
+        for k, (poses, cond, station, nominal) in enumerate(planned):
+            cost = PourCost(self.kinematics, nominal, weights, dt=dt)
+            nu = (self.traces[k].nu if attention_model is not None
+                  else np.zeros((self.T, 0, 4), np.float32))
             self.stations.append(station)
             self.conditions.append(PourCondition(len(self.conditions),
                                                  tuple(flat_pose(poses, scenario)), cond,
                                                  nominal, cost, nu))
-            bar.update(1)
-        bar.close()
 
     #: One rollout job in any worker (sample_batch): the full world's.
     sample_job_function = staticmethod(contact_sample_job)

@@ -146,3 +146,23 @@ def test_expert_nu_follows_the_rolling_orange(scenario):
     err = np.linalg.norm(centre - true, axis=1)
     assert np.median(err[seen]) < 0.03  # the box follows it while seen
     assert np.linalg.norm(centre[-1] - centre[0]) > 0.05  # nu is not latched
+
+
+def test_expert_nu_in_workers_is_the_serial_nu(scenario):
+    """With its attention file and 2 workers the problem computes the
+    layouts' nu in the workers (expert_nu_job); each condition gets its own
+    layout's nu, the one expert_nu computes here."""
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.tasks.sweep.gps import SweepGpsProblem, expert_nu
+
+    path = DIAGRAMS.parent / "attention" / "sweep_orange_dustpan.pt"
+    model = load_attention(path)
+    perception = perception_for(model)
+    problem = SweepGpsProblem(scenario, num_conditions=2, perception=perception,
+                              attention_model=model, attention_path=path, workers=2,
+                              progress=False)
+    assert [c.nu.shape for c in problem.conditions] == [(100, 2, 4)] * 2
+    here = expert_nu(problem.conditions[1].scenario, perception, model)
+    np.testing.assert_array_equal(problem.conditions[1].nu, here.nu)
+    assert not np.array_equal(problem.conditions[0].nu, here.nu)
