@@ -134,7 +134,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         save_payload({**gps.state_dict(), "meta": meta}, saved)
         if keep_iterations:
             save_policy(net, iteration_path(out, gps.iteration),
-                        extra=policy_extra(scenario, meta, config, gps.iteration, raw,
+                        extra=policy_extra(scenario, meta,
+                                           dataclasses.replace(config, iterations=gps.iteration),
+                                           gps.iteration, raw,
                                            no_vision=attention_model is None and raw is None,
                                            seed=seed))
         bar.update(1)

@@ -97,6 +97,7 @@ def test_keep_iterations_writes_each_iterations_policy_as_it_was(trained, tmp_pa
                                               (iteration_path(kept, 2), kept, 2)):
         policy = load_policy(checkpoint)
         assert policy.extra["gps"]["iterations"] == iterations
+        assert policy.extra["gps"]["config"]["iterations"] == iterations  # as a run that long
         assert policy.extra["task"] == "pour" and policy.extra["gps"]["no_vision"]
         a, b = policy.state_dict(), load_policy(reference).state_dict()
         assert all(torch.equal(a[k], b[k]) for k in a), checkpoint
