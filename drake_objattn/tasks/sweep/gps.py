@@ -91,8 +91,10 @@ SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 #: 1-13 degrees, 8/16 swept (9/16 after 2 and after 3 iterations), for 320
 #: rollouts where the 8-layout recipe sampled 800. The 4x80 network fit 16
 #: layouts worse than 8 (brush edge 13.6 mm against 7.2 mm at 5 s); 4x160
-#: fits 40 to 12.7 mm. 4 iterations is the time budget of one session, not a
-#: measured optimum (the policy's sample cost was 185, 667, 935, 427).
+#: fits 40 to 12.7 mm. 4 iterations was the time budget of one session; the
+#: checkpoints of an 8-iteration run (--keep_iterations) sweep 5-8 of held-out
+#: layouts 16..31 after 1..8 iterations, so no count stands out (README,
+#: "Sweeping, measured").
 SWEEP_RECIPE = {"conditions": 40, "samples": 2, "iterations": 4,
                 "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS}
 
