@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LOG_DT = 0.1
 
 
-def track_layout(policy_path, scenario, poses, *, models) -> dict:
+def track_layout(scenario, poses, *, models) -> dict:
     """One closed-loop rollout at `poses`, logged and compared with the plan."""
     from pydrake.systems.analysis import Simulator
 
@@ -160,8 +160,7 @@ def main() -> None:
     layouts = heldout_poses(scenario, max(indices) + 1)
     rows = []
     for k in tqdm(indices, desc="sweep tracking", unit="layout", disable=args.json):
-        rows.append({"position": k, **track_layout(args.policy, scenario, layouts[k],
-                                                   models=models)})
+        rows.append({"position": k, **track_layout(scenario, layouts[k], models=models)})
     k = sum(r["success"] for r in rows)
     causes = {}
     for r in rows:
