@@ -78,32 +78,18 @@ def pair_targets(attention_path, names, scenario, targets, m: int, *, warn=None)
     return list(targets)
 
 
-_PERCEPTION: dict = {}  # attention path -> (model, perception), once per process
-
-
-def _attention_and_perception(attention_path):
-    from drake_objattn.attention.model import load_attention
-    from drake_objattn.attention.pipeline import perception_for
-    from drake_objattn.executor import file_key
-
-    key = file_key(attention_path)
-    if key not in _PERCEPTION:
-        model = load_attention(attention_path)
-        _PERCEPTION[key] = (model, perception_for(model))
-    return _PERCEPTION[key]
-
-
 def score_episode(job) -> dict:
     """One eval-attention episode (attention path, scenario, k, targets) ->
     {'total', 'correct', 'confusions'} counts of its first frame. Runs in
     any worker (executor.map_jobs); the episode's seed is in the job."""
     import torch
 
+    from drake_objattn.attention.pipeline import attention_and_perception
     from drake_objattn.tasks.collect_demos import episode_scenario, gt_boxes_from_label
 
     attention_path, scenario, k, targets = job
     torch.set_num_threads(1)
-    model, perception = _attention_and_perception(attention_path)
+    model, perception = attention_and_perception(attention_path)
     episode = episode_scenario(scenario, EVAL_SEED_OFFSET + k)
     rgb, label, station, hypotheses = scene_frame(episode, perception)
     objects = station.world.objects
@@ -146,7 +132,7 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
 
     from drake_objattn import executor
     from drake_objattn.attention.model import load_attention
-    from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.attention.pipeline import attention_and_perception
 
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r} must be > 0")
@@ -154,9 +140,7 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
     m = model.config.num_vectors
     targets = pair_targets(attention_path, model.extra.get("vector_names"), scenario, targets, m,
                            warn=warn)
-    from drake_objattn.executor import file_key
-
-    _PERCEPTION[file_key(attention_path)] = (model, perception or perception_for(model))
+    attention_and_perception(attention_path, model=model, perception=perception)
     correct = defaultdict(int)
     total = defaultdict(int)
     confusions = defaultdict(int)

@@ -98,6 +98,27 @@ def perception_for(model, *, base=None):
     return Perception(perception_config_for(model, base=base))
 
 
+#: Per process: attention file key (executor.file_key) -> (model, perception).
+_LOADED: dict = {}
+
+
+def attention_and_perception(attention_path, *, model=None, perception=None):
+    """(attention model, its perception_for) of the file `attention_path`,
+    loaded once per process (workers are kept: a file rewritten at the same
+    path is reloaded). `model` (and `perception`): already built for that
+    file, kept instead of loading it again."""
+    from drake_objattn.attention.model import load_attention
+    from drake_objattn.executor import file_key
+
+    key = file_key(attention_path)
+    if model is not None:
+        _LOADED[key] = (model, perception or perception_for(model))
+    if key not in _LOADED:
+        loaded = load_attention(attention_path)
+        _LOADED[key] = (loaded, perception_for(loaded))
+    return _LOADED[key]
+
+
 def perception_for_demos(demo_paths):
     """Perception whose f(o) is the one the demo files were recorded with."""
     from drake_objattn.systems.perception import Perception, config_for_spec

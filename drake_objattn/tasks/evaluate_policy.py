@@ -107,8 +107,7 @@ _MODELS: dict = {}
 def _models(policy_path, attention_path, policy=None):
     """(policy, attention model, perception), loaded once per process
     (`policy`: the already loaded policy file, to reuse)."""
-    from drake_objattn.attention.model import load_attention
-    from drake_objattn.attention.pipeline import perception_for
+    from drake_objattn.attention.pipeline import attention_and_perception
     from drake_objattn.executor import file_key
     from drake_objattn.gps.policy_net import load_policy
 
@@ -121,8 +120,7 @@ def _models(policy_path, attention_path, policy=None):
         elif attention_path is None:
             _MODELS[key] = (policy, None, None)
         else:
-            attention = load_attention(attention_path)
-            _MODELS[key] = (policy, attention, perception_for(attention))
+            _MODELS[key] = (policy, *attention_and_perception(attention_path))
     return _MODELS[key]
 
 

@@ -214,30 +214,19 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
     return NuTrace(nu=nu, nu_raw=raw, prob=prob, gt=gt, centre=centre, success=outcome.success)
 
 
-#: Per process: attention file key -> (attention model, its perception), for
-#: expert_nu_job in a kept worker.
-_NU_MODELS: dict = {}
-
-
 def expert_nu_job(job) -> NuTrace:
     """expert_nu in any worker: job = (layout scenario, attention file,
-    hold_below, horizon, dt). The model and its perception
-    (attention.pipeline.perception_for) are loaded once per process; torch
+    hold_below, horizon, dt). The model and its perception are loaded once
+    per process (attention.pipeline.attention_and_perception); torch
     runs on one thread, as in train_policy's own process, so that the nu is
     the one a serial setup computes."""
     import torch
 
-    from drake_objattn.attention.model import load_attention
-    from drake_objattn.attention.pipeline import perception_for
-    from drake_objattn.executor import file_key
+    from drake_objattn.attention.pipeline import attention_and_perception
 
     scenario, attention_path, hold_below, horizon, dt = job
     torch.set_num_threads(1)
-    key = file_key(attention_path)
-    if key not in _NU_MODELS:
-        model = load_attention(attention_path)
-        _NU_MODELS[key] = (model, perception_for(model))
-    model, perception = _NU_MODELS[key]
+    model, perception = attention_and_perception(attention_path)
     return expert_nu(scenario, perception, model, hold_below=hold_below, horizon=horizon, dt=dt)
 
 
@@ -260,7 +249,6 @@ class SweepGpsProblem(PourGpsProblem):
         from tqdm import tqdm
 
         from drake_objattn import executor
-
         from drake_objattn.diagram import MakeObjAttnDiagram
         from drake_objattn.tasks.collect_demos import plan_for
         from drake_objattn.tasks.planning import PlanningError
