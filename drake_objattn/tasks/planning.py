@@ -35,11 +35,37 @@ class ExpertPlan:
     path_constraints: tuple = ()
 
 
+#: Spread [rad] of the perturbed initial guesses of solve_arm_ik's restarts.
+RESTART_SPREAD = 0.3
+
+
 def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02,
-                 q_nominal=None, constraints=(), what: str = "") -> np.ndarray:
+                 q_nominal=None, constraints=(), what: str = "", restarts: int = 0) -> np.ndarray:
     """q (7,) placing `frame` at p_W with orientation R_W (None: any), and
     satisfying `constraints` (Drake Constraints on q, e.g. the arm-table
-    clearance of tasks/table_clearance.py)."""
+    clearance of tasks/table_clearance.py).
+
+    The solver is local: from q_guess it can stop in a minimum that misses a
+    reachable target. When it fails, `restarts` more solves start from
+    q_guess + N(0, RESTART_SPREAD^2) per joint (restart k's draw seeded by k,
+    so a call always gives the same q), clipped to the joint limits; the cost
+    still pulls toward q_guess (or q_nominal). A call that succeeds at once
+    is the same as with restarts=0."""
+    nominal = q_guess if q_nominal is None else q_nominal
+    q_guess = np.asarray(q_guess, dtype=float)
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    for k in range(int(restarts) + 1):
+        guess = q_guess if k == 0 else np.clip(
+            q_guess + np.random.default_rng(k).normal(0.0, RESTART_SPREAD, q_guess.shape),
+            lower, upper)
+        q = _solve_ik_once(plant, frame, p_W, R_W, guess, nominal, pos_tol, rot_tol, constraints)
+        if q is not None:
+            return q
+    raise PlanningError(f"inverse kinematics failed for {what} at {np.round(p_W, 3)}")
+
+
+def _solve_ik_once(plant, frame, p_W, R_W, q_guess, nominal, pos_tol, rot_tol, constraints):
+    """One solve of solve_arm_ik's program from q_guess: q, or None."""
     ik = InverseKinematics(plant)
     p_W = np.asarray(p_W, dtype=float)
     ik.AddPositionConstraint(frame, np.zeros(3), plant.world_frame(), p_W - pos_tol,
@@ -50,13 +76,10 @@ def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02
     q = ik.q()
     for constraint in constraints:
         prog.AddConstraint(constraint, q)
-    nominal = q_guess if q_nominal is None else q_nominal
     prog.AddQuadraticErrorCost(0.05 * np.eye(7), nominal, q)
     prog.SetInitialGuess(q, q_guess)
     result = Solve(prog)
-    if not result.is_success():
-        raise PlanningError(f"inverse kinematics failed for {what} at {np.round(p_W, 3)}")
-    return result.GetSolution(q)
+    return result.GetSolution(q) if result.is_success() else None
 
 
 def spline_through(times, knots) -> PiecewisePolynomial:

@@ -35,6 +35,14 @@ VIA_HEIGHT = 0.15
 TURN = 1.0
 
 
+#: With `clear_table`, each keyframe's IK that fails is retried from this
+#: many perturbed guesses (tasks/planning.solve_arm_ik): from its one guess
+#: the solver missed the cleared keyframes of 16 of the first 48 held-out
+#: layouts, with 8 restarts 6 (5 of them approaches near the body, which
+#: miss without the clearance too; and layout 6's start). The plan
+#: without it, the demonstrations', is left as they were recorded.
+CLEARED_IK_RESTARTS = 8
+
 #: The push: from the brush down behind the orange to its end, in this many
 #: straight-line segments.
 PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES = 2.7, 4.4, 4
@@ -51,7 +59,7 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     one the demonstrations were recorded with."""
     plant, pr2 = make_counterbalance_plant(scenario, payload=False)
     tool = pr2.frame(TOOL_FRAME)
-    constraints = ()
+    constraints, restarts = (), CLEARED_IK_RESTARTS if clear_table else 0
     if clear_table:
         from drake_objattn.tasks.table_clearance import TableClearance
 
@@ -80,19 +88,19 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     end = lip[:2] - d * u
     R = level_tool(yaw_push)
     q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R, q0,
-                        constraints=constraints, what="sweep approach")
+                        constraints=constraints, restarts=restarts, what="sweep approach")
     # High over the start first: a joint-space spline from q0 straight to
     # the low approach can swing the forearm through the table.
     # (Lower when the arm cannot reach that high there.)
     for via in (VIA_HEIGHT, 0.5 * (VIA_HEIGHT + 0.06), 0.06):
         try:
             q_via = solve_arm_ik(plant, tool, tool_at(start, height + via, yaw_push), R, q_up,
-                                 constraints=constraints, what="sweep via")
+                                 constraints=constraints, restarts=restarts, what="sweep via")
             break
         except PlanningError:
             continue
     q_down = solve_arm_ik(plant, tool, tool_at(start, height, yaw_push), R, q_up,
-                          constraints=constraints, what="sweep start")
+                          constraints=constraints, restarts=restarts, what="sweep start")
     # The push is a straight line: IK keyframes along it (a joint-space
     # spline between its two ends alone bows the brush off the line).
     push = [q_down]
@@ -100,11 +108,11 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
         yaw = yaw_push + TURN * s * (yaw_pan - yaw_push)
         push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),
                                  level_tool(yaw), push[-1], constraints=constraints,
-                                 what="sweep push"))
+                                 restarts=restarts, what="sweep push"))
     q_end = push[-1]
     yaw = yaw_push + TURN * (yaw_pan - yaw_push)
     q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06, yaw), level_tool(yaw), q_end,
-                          constraints=constraints, what="sweep lift")
+                          constraints=constraints, restarts=restarts, what="sweep lift")
     push_times = np.linspace(PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES + 1)
     times = np.array([0.0, 1.2, 2.0, *push_times, EPISODE_S])
     knots = np.array([q0, q_via, q_up, *push, q_lift])
