@@ -62,3 +62,23 @@ def test_a_cleared_plan_keeps_the_arm_off_the_table_all_along(scenario, clearanc
     for t in (55, 88):
         a, b = (kin.mouth_and_axis(n.x[t, :7])[0] for n in (plain, cleared))
         assert np.linalg.norm(a - b) < 0.01
+
+
+def test_a_cleared_keyframe_the_first_guess_misses_is_found_by_the_restarts(scenario, clearance,
+                                                                           monkeypatch):
+    """Held-out layout 8: from its one guess the IK misses the cleared push;
+    the seeded restarts find it, the same q on every call, and it is clear."""
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.tasks.collect_demos import plan_for
+    from drake_objattn.tasks.planning import PlanningError
+    from drake_objattn.tasks.sweep import expert
+    from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
+
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 9)[8])
+    world = MakeObjAttnDiagram(cond).world
+    first, again = (plan_for(cond, world, clear_table=True) for _ in range(2))
+    np.testing.assert_array_equal(first.q_knots, again.q_knots)
+    assert all(clearance.distance(q) > clearance.bound - 1e-4 for q in first.q_knots)
+    monkeypatch.setattr(expert, "CLEARED_IK_RESTARTS", 0)
+    with pytest.raises(PlanningError, match="sweep push"):
+        plan_for(cond, world, clear_table=True)
