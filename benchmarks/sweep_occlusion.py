@@ -99,7 +99,8 @@ def main() -> None:
         traces, skipped = [], 0
         for poses in heldout_poses(scenario, args.positions):
             try:
-                traces.append(expert_nu(sweep_scenario(scenario, poses), perception, model))
+                traces.append(expert_nu(sweep_scenario(scenario, poses), perception, model,
+                                        clear_table=False))  # the demonstrations' plan
             except PlanningError:
                 skipped += 1
         size = (scenario.camera.width, scenario.camera.height)

@@ -85,7 +85,9 @@ class ExpertRig:
     plan: object
 
 
-def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None) -> ExpertRig:
+def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
+                     clear_table: bool = False) -> ExpertRig:
+    """The expert tracking plan_for's plan (`pour_style`, `clear_table`)."""
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -97,7 +99,7 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None) -> 
     parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
     export_world_ports(builder, parts, export_actuation=False)
     featurizer = None if perception is None else AddPerception(builder, parts, perception)[1]
-    plan = plan_for(scenario, parts.world, pour_style=pour_style)
+    plan = plan_for(scenario, parts.world, pour_style=pour_style, clear_table=clear_table)
     arm_model, _ = make_counterbalance_plant(scenario, payload=False)
     controller = builder.AddNamedSystem("expert_controller", InverseDynamicsController(
         arm_model, kp=np.full(7, KP), ki=np.zeros(7), kd=np.full(7, KD),

@@ -148,8 +148,12 @@ class NuTrace:
 
 
 def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD_BELOW,
-              horizon: int = HORIZON, dt: float = CONTROL_DT) -> NuTrace:
-    """nu along the expert's full-contact rollout of `scenario` (one layout)."""
+              horizon: int = HORIZON, dt: float = CONTROL_DT, clear_table: bool = True
+              ) -> NuTrace:
+    """nu along the expert's full-contact rollout of `scenario` (one layout),
+    tracking the plan GPS's nominal is drawn through (`clear_table`, as
+    SweepGpsProblem's): every layout with a nominal has its nu, also those
+    whose keyframes only the cleared plan's IK restarts reach."""
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.systems.task_attention import TaskAttention, hold_confident
@@ -160,7 +164,7 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
         sweep_outcome,
     )
 
-    rig = build_expert_rig(scenario, perception)
+    rig = build_expert_rig(scenario, perception, clear_table=clear_table)
     info = rig.parts.camera_info
     W, H = info.width(), info.height()
     attention = TaskAttention(model=attention_model, width=W, height=H, period=dt)
@@ -216,18 +220,19 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
 
 def expert_nu_job(job) -> NuTrace:
     """expert_nu in any worker: job = (layout scenario, attention file,
-    hold_below, horizon, dt). The model and its perception are loaded once
-    per process (attention.pipeline.attention_and_perception); torch
+    hold_below, horizon, dt, clear_table). The model and its perception are
+    loaded once per process (attention.pipeline.attention_and_perception); torch
     runs on one thread, as in train_policy's own process, so that the nu is
     the one a serial setup computes."""
     import torch
 
     from drake_objattn.attention.pipeline import attention_and_perception
 
-    scenario, attention_path, hold_below, horizon, dt = job
+    scenario, attention_path, hold_below, horizon, dt, clear_table = job
     torch.set_num_threads(1)
     model, perception = attention_and_perception(attention_path)
-    return expert_nu(scenario, perception, model, hold_below=hold_below, horizon=horizon, dt=dt)
+    return expert_nu(scenario, perception, model, hold_below=hold_below, horizon=horizon, dt=dt,
+                     clear_table=clear_table)
 
 
 class SweepGpsProblem(PourGpsProblem):
@@ -296,8 +301,9 @@ class SweepGpsProblem(PourGpsProblem):
             if attention_path is not None and self.workers > 1:
                 bar = tqdm(total=len(planned), desc="expert nu", disable=not progress)
                 self.traces = executor.map_jobs(
-                    expert_nu_job, [(cond, str(attention_path), hold_below, horizon, dt)
-                                    for _, cond, _, _ in planned],
+                    expert_nu_job,
+                    [(cond, str(attention_path), hold_below, horizon, dt, clear_table)
+                     for _, cond, _, _ in planned],
                     workers=self.workers, on_done=lambda _: bar.update(1))
                 bar.close()
                 failed = executor.failures(self.traces)
@@ -305,7 +311,8 @@ class SweepGpsProblem(PourGpsProblem):
                     raise RuntimeError(f"expert nu failed in the workers: {failed}")
             else:
                 self.traces = [expert_nu(cond, perception, attention_model,
-                                         hold_below=hold_below, horizon=horizon, dt=dt)
+                                         hold_below=hold_below, horizon=horizon, dt=dt,
+                                         clear_table=clear_table)
                                for _, cond, _, _ in tqdm(planned, desc="expert nu",
                                                           disable=not progress)]
         for k, (poses, cond, station, nominal) in enumerate(planned):
