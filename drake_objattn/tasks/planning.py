@@ -40,7 +40,8 @@ RESTART_SPREAD = 0.3
 
 
 def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02,
-                 q_nominal=None, constraints=(), what: str = "", restarts: int = 0) -> np.ndarray:
+                 q_nominal=None, constraints=(), what: str = "", restarts: int = 0,
+                 q_box=None) -> np.ndarray:
     """q (7,) placing `frame` at p_W with orientation R_W (None: any), and
     satisfying `constraints` (Drake Constraints on q, e.g. the arm-table
     clearance of tasks/table_clearance.py).
@@ -50,21 +51,27 @@ def solve_arm_ik(plant, frame, p_W, R_W, q_guess, *, pos_tol=0.003, rot_tol=0.02
     q_guess + N(0, RESTART_SPREAD^2) per joint (restart k's draw seeded by k,
     so a call always gives the same q), clipped to the joint limits; the cost
     still pulls toward q_guess (or q_nominal). A call that succeeds at once
-    is the same as with restarts=0."""
+    is the same as with restarts=0. `q_box` = (lower, upper) (7,) each:
+    bounds on q besides the joint limits (one arm configuration family)."""
     nominal = q_guess if q_nominal is None else q_nominal
     q_guess = np.asarray(q_guess, dtype=float)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    if q_box is not None:
+        lower, upper = np.maximum(lower, q_box[0]), np.minimum(upper, q_box[1])
+        q_guess = np.clip(q_guess, lower, upper)
     for k in range(int(restarts) + 1):
         guess = q_guess if k == 0 else np.clip(
             q_guess + np.random.default_rng(k).normal(0.0, RESTART_SPREAD, q_guess.shape),
             lower, upper)
-        q = _solve_ik_once(plant, frame, p_W, R_W, guess, nominal, pos_tol, rot_tol, constraints)
+        q = _solve_ik_once(plant, frame, p_W, R_W, guess, nominal, pos_tol, rot_tol, constraints,
+                           None if q_box is None else (lower, upper))
         if q is not None:
             return q
     raise PlanningError(f"inverse kinematics failed for {what} at {np.round(p_W, 3)}")
 
 
-def _solve_ik_once(plant, frame, p_W, R_W, q_guess, nominal, pos_tol, rot_tol, constraints):
+def _solve_ik_once(plant, frame, p_W, R_W, q_guess, nominal, pos_tol, rot_tol, constraints,
+                   box=None):
     """One solve of solve_arm_ik's program from q_guess: q, or None."""
     ik = InverseKinematics(plant)
     p_W = np.asarray(p_W, dtype=float)
@@ -76,6 +83,8 @@ def _solve_ik_once(plant, frame, p_W, R_W, q_guess, nominal, pos_tol, rot_tol, c
     q = ik.q()
     for constraint in constraints:
         prog.AddConstraint(constraint, q)
+    if box is not None:
+        prog.AddBoundingBoxConstraint(box[0], box[1], q)
     prog.AddQuadraticErrorCost(0.05 * np.eye(7), nominal, q)
     prog.SetInitialGuess(q, q_guess)
     result = Solve(prog)

@@ -43,6 +43,21 @@ TURN = 1.0
 #: without it, the demonstrations', is left as they were recorded.
 CLEARED_IK_RESTARTS = 8
 
+#: With `clear_table`, the posture [rad] every keyframe's IK is pulled toward
+#: (the approach's IK also starts from it, not from the arm's start q0), and
+#: POSTURE_BOX keeps the two continuous rolls (forearm, wrist) within half a
+#: turn of it: one arm configuration for neighbouring layouts, which one
+#: network has to fit. From q0, with the previous keyframe as the pull, the
+#: push's start fell in four families over the first 40 GPS grid layouts
+#: (15, 11, 6, 3 layouts: the shoulder pan -1.1..-0.8 or +0.4..+0.5, the
+#: forearm roll 1.1-1.7, 2.1-2.9 or 4.2-4.5) and the rolls of some layouts
+#: were a turn or more apart (their spread over the keyframes of the push:
+#: 2.64 and 4.09 rad); with the posture 21, 6, 4, 3 and 0.40 and 0.59 rad
+#: (5 and 6 layouts unplannable; scratch family scan, session 11). This is
+#: the median push start of the most common family.
+SWEEP_POSTURE = (-0.9, -0.19, -2.65, -1.55, 1.25, -1.2, 0.35)
+POSTURE_BOX = np.array([np.inf, np.inf, np.inf, np.inf, np.pi, np.inf, np.pi])
+
 #: The push: from the brush down behind the orange to its end, in this many
 #: straight-line segments.
 PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES = 2.7, 4.4, 4
@@ -87,7 +102,10 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     d = PUSH_END_BEFORE_LIP if push_end_before_lip is None else float(push_end_before_lip)
     end = lip[:2] - d * u
     R = level_tool(yaw_push)
-    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R, q0,
+    posture = np.asarray(SWEEP_POSTURE, float) if clear_table else None
+    box = None if posture is None else (posture - POSTURE_BOX, posture + POSTURE_BOX)
+    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R,
+                        q0 if posture is None else posture, q_nominal=posture, q_box=box,
                         constraints=constraints, restarts=restarts, what="sweep approach")
     # High over the start first: a joint-space spline from q0 straight to
     # the low approach can swing the forearm through the table.
@@ -95,24 +113,27 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     for via in (VIA_HEIGHT, 0.5 * (VIA_HEIGHT + 0.06), 0.06):
         try:
             q_via = solve_arm_ik(plant, tool, tool_at(start, height + via, yaw_push), R, q_up,
-                                 constraints=constraints, restarts=restarts, what="sweep via")
+                                 q_nominal=posture, q_box=box, constraints=constraints, restarts=restarts,
+                                 what="sweep via")
             break
         except PlanningError:
             continue
     q_down = solve_arm_ik(plant, tool, tool_at(start, height, yaw_push), R, q_up,
-                          constraints=constraints, restarts=restarts, what="sweep start")
+                          q_nominal=posture, q_box=box, constraints=constraints, restarts=restarts,
+                          what="sweep start")
     # The push is a straight line: IK keyframes along it (a joint-space
     # spline between its two ends alone bows the brush off the line).
     push = [q_down]
     for s in np.linspace(0.0, 1.0, PUSH_KEYFRAMES + 1)[1:]:
         yaw = yaw_push + TURN * s * (yaw_pan - yaw_push)
         push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),
-                                 level_tool(yaw), push[-1], constraints=constraints,
-                                 restarts=restarts, what="sweep push"))
+                                 level_tool(yaw), push[-1], q_nominal=posture, q_box=box,
+                                 constraints=constraints, restarts=restarts, what="sweep push"))
     q_end = push[-1]
     yaw = yaw_push + TURN * (yaw_pan - yaw_push)
     q_lift = solve_arm_ik(plant, tool, tool_at(end, height + 0.06, yaw), level_tool(yaw), q_end,
-                          constraints=constraints, restarts=restarts, what="sweep lift")
+                          q_nominal=posture, q_box=box, constraints=constraints, restarts=restarts,
+                          what="sweep lift")
     push_times = np.linspace(PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES + 1)
     times = np.array([0.0, 1.2, 2.0, *push_times, EPISODE_S])
     knots = np.array([q0, q_via, q_up, *push, q_lift])
