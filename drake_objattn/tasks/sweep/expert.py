@@ -36,11 +36,14 @@ TURN = 1.0
 
 
 #: With `clear_table`, each keyframe's IK that fails is retried from this
-#: many perturbed guesses (tasks/planning.solve_arm_ik): from its one guess
-#: the solver missed the cleared keyframes of 16 of the first 48 held-out
-#: layouts, with 8 restarts 6 (5 of them approaches near the body, which
-#: miss without the clearance too; and layout 6's start). The plan
-#: without it, the demonstrations', is left as they were recorded.
+#: many perturbed guesses (tasks/planning.solve_arm_ik). Pulled toward
+#: SWEEP_POSTURE, the solver misses the cleared keyframes of 9 of the first
+#: 48 held-out layouts and 11 of the first 40 GPS grid layouts from its one
+#: guess, 7 and 6 with 8 restarts (most of those left are approaches near
+#: the body, which miss without the clearance too). (Before the posture,
+#: with the previous keyframe as guess and pull: 16 of the 48, 6 with
+#: restarts.) The plan without the clearance, the demonstrations', is left
+#: as they were recorded.
 CLEARED_IK_RESTARTS = 8
 
 #: With `clear_table`, the posture [rad] every keyframe's IK is pulled toward

@@ -7,9 +7,12 @@ from conftest import DIAGRAMS
 from drake_objattn.scenario import load_scenario
 
 #: A training layout (orange x, y, yaw; dustpan x, y, yaw) of the 16-layout
-#: set whose plan without the clearance runs the arm 8-10 mm into the
-#: table's near edge (GPS's TVLQR then pressed the forearm on it at 184 N).
-INTO_THE_TABLE = (0.649, -0.197, 41.258, 0.812, -0.089, 161.381)
+#: set whose plan without the clearance runs the arm 3 mm into the table's
+#: near edge. (The layout this test used before, 8-10 mm in, where GPS's
+#: TVLQR pressed the forearm on the table at 184 N, has no cleared nominal
+#: since the plan's IK is pulled toward SWEEP_POSTURE: its trajectory
+#: optimisation finds no path.)
+INTO_THE_TABLE = (0.63, -0.141, -53.633, 0.839, -0.015, 191.319)
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +69,7 @@ def test_a_cleared_plan_keeps_the_arm_off_the_table_all_along(scenario, clearanc
 
 def test_a_cleared_keyframe_the_first_guess_misses_is_found_by_the_restarts(scenario, clearance,
                                                                            monkeypatch):
-    """Held-out layout 8: from its one guess the IK misses the cleared push;
+    """Held-out layout 28: from its one guess the IK misses the cleared push;
     the seeded restarts find it, the same q on every call, and it is clear."""
     from drake_objattn.diagram import MakeObjAttnDiagram
     from drake_objattn.tasks.collect_demos import plan_for
@@ -74,7 +77,7 @@ def test_a_cleared_keyframe_the_first_guess_misses_is_found_by_the_restarts(scen
     from drake_objattn.tasks.sweep import expert
     from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
 
-    cond = sweep_scenario(scenario, heldout_poses(scenario, 9)[8])
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 29)[28])
     world = MakeObjAttnDiagram(cond).world
     first, again = (plan_for(cond, world, clear_table=True) for _ in range(2))
     np.testing.assert_array_equal(first.q_knots, again.q_knots)
