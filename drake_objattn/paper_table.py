@@ -112,17 +112,6 @@ MAKE = {
     "policies/sweep_novision.pt": [
         objattn("train-policy", "--task", "sweep", "--no_vision", "--out",
                 "policies/sweep_novision.pt", "--workers", "2", "--quiet", "--json")],
-    # Each at the iteration count whose checkpoint swept the most of held-out
-    # layouts 16..31 (train-policy --iterations 8 --keep_iterations, then
-    # evaluate --first_position 16 --positions 16 on each; ties: the fewer
-    # iterations), which the table's 16 layouts (0..15) do not include.
-    "policies/sweep_it2.pt": [
-        objattn("train-policy", "--task", "sweep", "--attention",
-                "attention/sweep_orange_dustpan.pt", "--iterations", "2", "--out",
-                "policies/sweep_it2.pt", "--workers", "2", "--quiet", "--json")],
-    "policies/sweep_novision_it1.pt": [
-        objattn("train-policy", "--task", "sweep", "--no_vision", "--iterations", "1", "--out",
-                "policies/sweep_novision_it1.pt", "--workers", "2", "--quiet", "--json")],
 }
 #: Files a made file needs first.
 MAKE_NEEDS = {
@@ -303,14 +292,6 @@ ROWS = (
         _sweep_evaluate("policies/sweep_novision.pt"),
         sweep_cells("sweep, no vision", "11%", "measured"), needs=("policies/sweep_novision.pt",),
         group="sweep"),
-    Row("sweep_ours_it2", "sweep, ours, the checkpoint best on other layouts (2 iterations)",
-        _sweep_evaluate("policies/sweep_it2.pt"),
-        sweep_cells("sweep, ours, best checkpoint", "77%", ">= 0.85"),
-        needs=("policies/sweep_it2.pt",), group="sweep"),
-    Row("sweep_novision_it1", "sweep, no vision, the checkpoint best on other layouts (1 iteration)",
-        _sweep_evaluate("policies/sweep_novision_it1.pt"),
-        sweep_cells("sweep, no vision, best checkpoint", "11%", "measured"),
-        needs=("policies/sweep_novision_it1.pt",), group="sweep"),
     Row("citrus", "citrus attention (argmax on the fruit), after broadening",
         objattn("eval-attention", "--attention", "attention/sweep_citrus_dustpan.pt",
                 "--scenario_file", "diagrams/eval_citrus.yaml", "--targets", "fruit,dustpan",

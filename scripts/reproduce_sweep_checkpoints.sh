@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Reproduces the sweep's checkpoint curves (README "Sweeping, measured",
-# session 10) and the iteration counts of policies/sweep_it2.pt and
-# policies/sweep_novision_it1.pt: both sweep policies trained for 8 MDGPS
-# iterations with the policy kept after each (--keep_iterations), every
-# checkpoint evaluated at held-out layouts 16..31 (the paper table's 16 are
-# 0..15), and the no-vision checkpoints also at 16..47. The checkpoint that
-# sweeps the most at 16..31 (ties: the fewer iterations) is the one the
-# table's "best checkpoint" rows ship. About 3.5 hours on 2 cores (GPS about
-# 60 and 30 min, the vision checkpoints' evaluations about 8 min each).
+# The sweep's checkpoint curves (README "Sweeping, measured"): both sweep
+# policies trained for 8 MDGPS iterations with the policy kept after each
+# (--keep_iterations), every checkpoint evaluated at held-out layouts 16..31
+# (the paper table's 16 are 0..15), and the no-vision checkpoints also at
+# 16..47. Session 10 measured these curves on the nominals before
+# SWEEP_POSTURE; session 11 measured the first 4 checkpoints of the shipped
+# 4-iteration runs the same way (the first 4 of an 8-iteration run are the
+# same files). About 3.5 hours on 2 cores (GPS about 60 and 30 min, the
+# vision checkpoints' evaluations about 5-8 min each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

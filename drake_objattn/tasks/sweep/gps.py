@@ -94,7 +94,9 @@ SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 #: fits 40 to 12.7 mm. 4 iterations was the time budget of one session; the
 #: checkpoints of an 8-iteration run (--keep_iterations) sweep 5-8 of held-out
 #: layouts 16..31 after 1..8 iterations, so no count stands out (README,
-#: "Sweeping, measured").
+#: "Sweeping, measured"). On the nominals pulled toward one arm posture
+#: (expert.SWEEP_POSTURE, session 11) the network fits the 40 to 14.4 mm
+#: (23.4 mm without it) and sweeps 10/16 of the table's layouts.
 SWEEP_RECIPE = {"conditions": 40, "samples": 2, "iterations": 4,
                 "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS}
 
