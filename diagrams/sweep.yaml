@@ -3,6 +3,13 @@
 # two-vector attention task.
 random_seed: 3
 task: sweep
+# The spine raised from the default 0.15 m: at 0.15 the arm could not plan a
+# cleared sweep (the arm 1 cm off the table) for 7 of the first 48 held-out
+# layouts (an orange near the body, or a push from the far left); at 0.22 for
+# none (and for 2 of the first 40 GPS grid layouts, against 6). The head
+# rises with it. The demonstrations the attention learned from were recorded
+# at 0.15 (diagrams/sweep_demos.yaml).
+pr2: {torso_lift: 0.22}
 held: {kind: sweeper}
 objects:
   - name: orange

@@ -20,11 +20,11 @@ mkdir -p demos attention results
 $O collect-demos --scenario_file diagrams/pour.yaml --num 10 --out demos/pour_brown.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/pour_clutter_demos.yaml --num 10 --out demos/pour_clutter_demos.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/pour_distractor.yaml --num 6 --out demos/pour_distractor.hdf5 --quiet --json
-$O collect-demos --scenario_file diagrams/sweep.yaml --num 10 --features shared:16 --out demos/sweep.hdf5 --quiet --json
+$O collect-demos --scenario_file diagrams/sweep_demos.yaml --num 10 --features shared:16 --out demos/sweep.hdf5 --quiet --json
 $O collect-demos --scenario_file diagrams/sweep_citrus.yaml --num 6 --features shared:16 --out demos/sweep_citrus.hdf5 --quiet --json
 # the citrus attention uses the context-crop f(o): its own sweep demos, and
 # citrus demos with the apple and a cup on the table (hard negatives)
-$O collect-demos --scenario_file diagrams/sweep.yaml --num 10 --out demos/sweep_ctx.hdf5 --workers 2 --quiet --json
+$O collect-demos --scenario_file diagrams/sweep_demos.yaml --num 10 --out demos/sweep_ctx.hdf5 --workers 2 --quiet --json
 $O collect-demos --scenario_file diagrams/sweep_citrus_distractors.yaml --num 8 --out demos/sweep_citrus_distractors_ctx.hdf5 --workers 2 --quiet --json
 # 1. brown mug only (W initialised from the brown mug's crop), on the plain
 #    table and among our own clutter (the hard negatives: apple, purple cup,
@@ -45,7 +45,7 @@ $O eval-attention --attention attention/pour_brown_distractor.pt --scenario_file
 #    sweep's files keep the paper's plain argmax and colour-only proposals
 #    (--objectness_prior 0 --depth_occlusion 0: its
 #    policy and hold rule were measured with it)
-$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --depth_occlusion 0 --out attention/sweep_orange_dustpan.pt --quiet --json
+$O train-attention --scenario_file diagrams/sweep_demos.yaml --init_object orange --init_object dustpan --demos demos/sweep.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --depth_occlusion 0 --out attention/sweep_orange_dustpan.pt --quiet --json
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/sweep.yaml --episodes 50 --quiet --json
 # 3. orange attention on lemons/limes (with an apple and a cup about), before and after citrus demos
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
@@ -54,7 +54,7 @@ $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file 
 #    attention already takes lemons and limes; finetuning on the citrus demos
 #    among decoys gives attention/sweep_citrus_dustpan.pt (the sweep policy
 #    keeps attention/sweep_orange_dustpan.pt).
-$O train-attention --scenario_file diagrams/sweep.yaml --init_object orange --init_object dustpan --demos demos/sweep_ctx.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --depth_occlusion 0 --out attention/sweep_orange_dustpan_ctx.pt --quiet --json
+$O train-attention --scenario_file diagrams/sweep_demos.yaml --init_object orange --init_object dustpan --demos demos/sweep_ctx.hdf5 --vectors 2 --names orange,dustpan --objectness_prior 0 --depth_occlusion 0 --out attention/sweep_orange_dustpan_ctx.pt --quiet --json
 $O eval-attention --attention attention/sweep_orange_dustpan_ctx.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --workers 2 --quiet --json
 $O train-attention --init attention/sweep_orange_dustpan_ctx.pt --demos demos/sweep_ctx.hdf5 demos/sweep_citrus_distractors_ctx.hdf5 --vectors 2 --names citrus,dustpan --out attention/sweep_citrus_dustpan.pt --quiet --json
 $O eval-attention --attention attention/sweep_citrus_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --targets fruit,dustpan --episodes 60 --workers 2 --quiet --json
