@@ -17,7 +17,11 @@ INTO_THE_TABLE = (0.63, -0.141, -53.633, 0.839, -0.015, 191.319)
 
 @pytest.fixture(scope="module")
 def scenario():
-    return load_scenario(filename=DIAGRAMS / "sweep.yaml")
+    """The sweep's scene with the PR2's default spine (0.15 m), where the
+    layouts below were found: diagrams/sweep.yaml raises it to 0.22, where
+    the plan of every one of its first 48 held-out layouts clears the table
+    (test_the_raised_spine_plans_the_layouts_the_default_one_cannot)."""
+    return load_scenario(filename=DIAGRAMS / "sweep_demos.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -85,3 +89,29 @@ def test_a_cleared_keyframe_the_first_guess_misses_is_found_by_the_restarts(scen
     monkeypatch.setattr(expert, "CLEARED_IK_RESTARTS", 0)
     with pytest.raises(PlanningError, match="sweep push"):
         plan_for(cond, world, clear_table=True)
+
+
+@pytest.mark.parametrize("layout", [6, 11])
+def test_the_raised_spine_plans_the_layouts_the_default_one_cannot(scenario, layout):
+    """Held-out layouts 6 (a push from the far left: the brush's start at
+    y ~ +0.12) and 11 (an orange near the body: the approach at x ~ 0.39)
+    have no cleared plan with the spine at 0.15 m; sweep.yaml's 0.22 plans
+    them, and the plan is clear of the table."""
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.tasks.collect_demos import plan_for
+    from drake_objattn.tasks.planning import PlanningError
+    from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
+    from drake_objattn.tasks.table_clearance import TableClearance
+
+    raised = load_scenario(filename=DIAGRAMS / "sweep.yaml")
+    assert raised.pr2.torso_lift > scenario.pr2.torso_lift
+    # The same layout in both scenes: the regions and seeds are the same.
+    poses = heldout_poses(scenario, layout + 1)[layout]
+    assert poses == heldout_poses(raised, layout + 1)[layout]
+    cond = sweep_scenario(scenario, poses)
+    with pytest.raises(PlanningError, match="sweep (start|approach)"):
+        plan_for(cond, MakeObjAttnDiagram(cond).world, clear_table=True)
+    cond = sweep_scenario(raised, poses)
+    plan = plan_for(cond, MakeObjAttnDiagram(cond).world, clear_table=True)
+    clearance = TableClearance(raised)
+    assert all(clearance.distance(q) > clearance.bound - 1e-4 for q in plan.q_knots)
