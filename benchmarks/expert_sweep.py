@@ -2,6 +2,10 @@
 sweep policy: its keyframes are the GPS nominal's).
 
     python benchmarks/expert_sweep.py --positions 16 --json
+    python benchmarks/expert_sweep.py --positions 16 --clear_table --json
+
+`--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
+off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
 
 Runs the demonstrator of tasks/sweep/expert.py (InverseDynamicsController
 tracking the keyframe spline; no perception) for the 5 s horizon in the full
@@ -25,6 +29,8 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "sweep.yaml")
     parser.add_argument("--positions", type=int, default=16)
+    parser.add_argument("--clear_table", action="store_true",
+                        help="track the cleared plan (GPS's nominal), not the demonstrations'")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -45,7 +51,7 @@ def main() -> None:
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
-            rig = build_expert_rig(episode, None)
+            rig = build_expert_rig(episode, None, clear_table=args.clear_table)
         except PlanningError as e:  # out of the arm's reach: a failure of the expert
             rows.append({"position": k, "layout": layout, "success": False,
                          "unreachable": str(e)})
@@ -58,6 +64,7 @@ def main() -> None:
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
               "positions": len(rows), "horizon_s": EPISODE_S,
+              "clear_table": bool(args.clear_table),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},
               "wall_s": round(time.perf_counter() - start, 1), "rollouts": rows}
     print(json.dumps(result, indent=None if args.json else 2))
