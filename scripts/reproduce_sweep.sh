@@ -7,8 +7,8 @@
 # in full contact, the local controllers', the policies' success at 16
 # held-out layouts drawn uniformly over both regions (the orange rolling
 # under real contact), and what occlusion costs nu and the policy. About
-# 90 minutes on 2 cores (GPS samples the sweep in full contact: ~35-45 min
-# per policy).
+# 60 minutes on 2 cores (GPS samples the sweep in full contact: ~26 min for
+# the vision policy, ~18 for the blind one; session 13).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -17,6 +17,7 @@ P=.venv/bin/python
 mkdir -p policies results
 rm -f policies/sweep.pt.gps_state.pt policies/sweep_novision.pt.gps_state.pt
 $P benchmarks/expert_sweep.py --positions 16 --json
+$P benchmarks/expert_sweep.py --positions 16 --clear_table --json
 $O train-policy --task sweep --attention attention/sweep_orange_dustpan.pt --out policies/sweep.pt --plot results/gps_sweep.png --workers 2 --quiet --json
 $O train-policy --task sweep --no_vision --out policies/sweep_novision.pt --plot results/gps_sweep_novision.png --workers 2 --quiet --json
 $P benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json
