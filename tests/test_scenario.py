@@ -56,7 +56,12 @@ def test_shipped_scenarios_load_what_the_yaml_says(path):
     # What the file leaves out is the dataclass default.
     assert "camera" not in raw and scenario.camera == CameraConfig()
     assert scenario.camera.width == 320 and scenario.camera.height == 240
-    assert "pr2" not in raw and scenario.pr2 == Pr2Config()
+    # The PR2 keys a file sets are compared above (sweep.yaml raises the
+    # spine); every other one is the default.
+    given = raw.get("pr2", {})
+    assert set(given) <= {"torso_lift"}, (path.name, given)
+    assert all(getattr(scenario.pr2, f.name) == getattr(Pr2Config(), f.name)
+               for f in dataclasses.fields(Pr2Config) if f.name not in given)
     assert [o.name for o in scenario.objects] == [o["name"] for o in raw["objects"]]
 
 
