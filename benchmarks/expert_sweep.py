@@ -3,6 +3,7 @@ sweep policy: its keyframes are the GPS nominal's).
 
     python benchmarks/expert_sweep.py --positions 16 --json
     python benchmarks/expert_sweep.py --positions 16 --clear_table --json
+    python benchmarks/expert_sweep.py --first_position 16 --positions 48 --clear_table --json
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
@@ -29,6 +30,8 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "sweep.yaml")
     parser.add_argument("--positions", type=int, default=16)
+    parser.add_argument("--first_position", type=int, default=0,
+                        help="run held-out layouts K..K+positions-1 of the same draw")
     parser.add_argument("--clear_table", action="store_true",
                         help="track the cleared plan (GPS's nominal), not the demonstrations'")
     parser.add_argument("--json", action="store_true")
@@ -47,7 +50,11 @@ def main() -> None:
     scenario = load_scenario(filename=args.scenario_file)
     fruit, pan = sweep_objects(scenario)
     rows, start = [], time.perf_counter()
-    for k, poses in enumerate(heldout_poses(scenario, args.positions)):
+    if args.positions < 1 or args.first_position < 0:
+        parser.error(f"--positions must be >= 1 and --first_position >= 0, got "
+                     f"{args.positions} and {args.first_position}")
+    draw = heldout_poses(scenario, args.first_position + args.positions)
+    for k, poses in enumerate(draw[args.first_position:], start=args.first_position):
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
@@ -63,7 +70,7 @@ def main() -> None:
         rows.append({"position": k, "layout": layout, **out.as_dict()})
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
-              "positions": len(rows), "horizon_s": EPISODE_S,
+              "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
               "clear_table": bool(args.clear_table),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},
               "wall_s": round(time.perf_counter() - start, 1), "rollouts": rows}
