@@ -34,13 +34,17 @@ START_BEHIND = 0.055
 #: stands 3.4 mm proud of the bristles, its lower front edge at the orange's
 #: equator (34 mm) when the bristles are BRUSH_CLEARANCE over the table, so
 #: a brush that meets the orange a few mm high is pushed up and rides over
-#: it. 5.5 cm behind, the tracking expert's brush arrives still settling (in
-#: held-out layout 23: 17 mm over the table at 3.0 s, the plan 9 mm; 49 mm
+#: it. 5.5 cm behind, the tracking expert's brush can arrive still settling
+#: (held-out layout 23: 17 mm over the table at 3.0 s, the plan 9 mm; 49 mm
 #: at 3.25 s, and the orange left behind). Cleared expert, held-out layouts
 #: 16..63 (benchmarks/expert_sweep.py --clear_table --first_position 16
 #: --positions 48, session 14): 34/48 swept at 5.5 cm, 42/48 at 7 cm,
-#: 41/48 at 8.5 cm.
-CLEARED_START_BEHIND = 0.07
+#: 41/48 at 8.5 cm. Not shipped: the vision policy trained on the 7 cm
+#: nominals (SWEEP_RECIPE) swept 18/32 of layouts 16..47, the shipped one
+#: 19/32, and the no-vision run stopped in iteration 2 (no positive-definite
+#: C-step for condition 34 even at eta = 1e16). The shipped policies were
+#: trained on 5.5 cm.
+CLEARED_START_BEHIND = START_BEHIND
 #: The approach passes this high [m] over the push's start.
 VIA_HEIGHT = 0.15
 #: How far the brush turns from square to the push toward square to the pan.
