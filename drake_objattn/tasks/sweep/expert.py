@@ -27,24 +27,22 @@ PUSH_END_BEFORE_LIP = -0.05
 #: dustpan's floor (4 mm) as it follows the orange past the lip, well below
 #: the orange's centre (34 mm), where the push meets it.
 BRUSH_CLEARANCE = 0.012
-#: The brush's front edge goes down this far [m] behind the orange's centre
-#: (the demonstrations' plan).
+#: The brush's front edge goes down this far [m] behind the orange's centre.
+#: The brush's wooden head stands 3.4 mm proud of the bristles, its lower
+#: front edge at the orange's equator (34 mm) when the bristles are
+#: BRUSH_CLEARANCE over the table, so a brush that meets the orange a few mm
+#: high is pushed up and rides over it. 5.5 cm behind, the tracking expert's
+#: brush can arrive still settling (held-out layout 23, cleared plan: 17 mm
+#: over the table at 3.0 s, the plan 9 mm; 49 mm at 3.25 s, and the orange
+#: left behind). Cleared expert, held-out layouts 16..63
+#: (benchmarks/expert_sweep.py --clear_table --first_position 16
+#: --positions 48, session 14): 34/48 swept at 5.5 cm, 42/48 at 7 cm, 41/48
+#: at 8.5 cm. 7 cm for the cleared plan alone was tried and not kept: the
+#: vision policy trained on its nominals (SWEEP_RECIPE) swept 18/32 of
+#: layouts 16..47, the shipped one 19/32, and the no-vision run stopped in
+#: iteration 2 (no positive-definite C-step for condition 34 even at
+#: eta = 1e16). The shipped policies and the demonstrations use 5.5 cm.
 START_BEHIND = 0.055
-#: The same for the cleared plan (GPS's nominal). The brush's wooden head
-#: stands 3.4 mm proud of the bristles, its lower front edge at the orange's
-#: equator (34 mm) when the bristles are BRUSH_CLEARANCE over the table, so
-#: a brush that meets the orange a few mm high is pushed up and rides over
-#: it. 5.5 cm behind, the tracking expert's brush can arrive still settling
-#: (held-out layout 23: 17 mm over the table at 3.0 s, the plan 9 mm; 49 mm
-#: at 3.25 s, and the orange left behind). Cleared expert, held-out layouts
-#: 16..63 (benchmarks/expert_sweep.py --clear_table --first_position 16
-#: --positions 48, session 14): 34/48 swept at 5.5 cm, 42/48 at 7 cm,
-#: 41/48 at 8.5 cm. Not shipped: the vision policy trained on the 7 cm
-#: nominals (SWEEP_RECIPE) swept 18/32 of layouts 16..47, the shipped one
-#: 19/32, and the no-vision run stopped in iteration 2 (no positive-definite
-#: C-step for condition 34 even at eta = 1e16). The shipped policies were
-#: trained on 5.5 cm.
-CLEARED_START_BEHIND = START_BEHIND
 #: The approach passes this high [m] over the push's start.
 VIA_HEIGHT = 0.15
 #: How far the brush turns from square to the push toward square to the pan.
@@ -117,7 +115,7 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     def tool_at(front_xy, z, yaw):
         return np.array([*(front_xy - BRUSH_FRONT_X * np.array([np.cos(yaw), np.sin(yaw)])), z])
 
-    start = orange - (CLEARED_START_BEHIND if clear_table else START_BEHIND) * u
+    start = orange - START_BEHIND * u
     d = PUSH_END_BEFORE_LIP if push_end_before_lip is None else float(push_end_before_lip)
     end = lip[:2] - d * u
     R = level_tool(yaw_push)

@@ -64,17 +64,11 @@ def test_a_cleared_plan_keeps_the_arm_off_the_table_all_along(scenario, clearanc
     assert min(path) < 0.0  # the defect the clearance removes
     path = [clearance.distance(x[:7]) for x in cleared.x]
     assert min(path) > clearance.bound - 0.0015  # 100 steps; imposed at 41 points
-    # Still the same sweep: the brush's front edge at the push's end, and at
-    # its start the cleared plan's is CLEARED_START_BEHIND - START_BEHIND
-    # farther back along the push.
-    from drake_objattn.tasks.sweep.expert import CLEARED_START_BEHIND, START_BEHIND
-
+    # Still the same sweep: the brush's front edge at the push's start and end.
     kin = BrushKinematics(scenario)
-    back = np.zeros(3)
-    back[:2] = (CLEARED_START_BEHIND - START_BEHIND) * np.asarray(cleared_plan.targets["direction"])
-    for t, shift in ((55, back), (88, np.zeros(3))):
+    for t in (55, 88):
         a, b = (kin.mouth_and_axis(n.x[t, :7])[0] for n in (plain, cleared))
-        assert np.linalg.norm(a - shift - b) < 0.01
+        assert np.linalg.norm(a - b) < 0.01
 
 
 def test_a_cleared_keyframe_the_first_guess_misses_is_found_by_the_restarts(scenario, clearance,
