@@ -544,7 +544,15 @@ def kl_constrained_lqr(F, f, dyn_cov, C, c, p_bar: LinearGaussianPolicy, mu0, Si
     ``"raised eta at step t because Q_uu was not PD ..."`` is appended to
     ``info["messages"]``; if even ``max_eta`` fails,
     :class:`NotPositiveDefiniteError` is raised ("failed to find a
-    positive-definite solution even for eta=...").
+    positive-definite solution even for eta=...") when no eta solved yet.
+    When a smaller eta did solve (its KL above epsilon), the search stops
+    there instead, with a ``"no positive-definite solution at eta=..."``
+    message, and returns the best candidate as below. That happens when the
+    policy prior's linearisation is unstable under F: the state covariance of
+    the forward pass grows without bound, the KL stays above epsilon however
+    large eta gets, and at eta near 1e15 round-off makes Q_uu indefinite
+    (session 14, the sweep's no-vision run, condition 34: KL 4800 at eta 1,
+    143 at 1e14, epsilon 116; trace Sigma_x at the last step 1.8e12).
 
     The search also stops when the bracket is narrower than
     ``hi/lo < 1 + bracket_rtol``.  If the bracket is exhausted (eta pinned at ``min_eta`` with kl < epsilon,
@@ -577,6 +585,7 @@ def kl_constrained_lqr(F, f, dyn_cov, C, c, p_bar: LinearGaussianPolicy, mu0, Si
     lo, hi = float(min_eta), float(max_eta)
     eta = float(np.clip(eta_init, min_eta, max_eta))
     eta_raised = False
+    eta_exhausted = False
     converged = False
     chosen: _Candidate | None = None
     itr = 0
@@ -589,6 +598,16 @@ def kl_constrained_lqr(F, f, dyn_cov, C, c, p_bar: LinearGaussianPolicy, mu0, Si
                 policy, _ = lqr_backward(F, f, Cm, cv, reg=reg, min_cov=min_cov)
                 break
             except NotPositiveDefiniteError as err:
+                if eta >= hi and candidates:
+                    # A smaller eta solved, with the KL still above epsilon: the
+                    # largest eta the backward pass can take is reached.
+                    messages.append(
+                        f"no positive-definite solution at eta={eta:.6g}{cond} (Q_uu not PD "
+                        f"at step {err.step}, min eigenvalue {err.min_eigenvalue:.3g}) above "
+                        f"eta={lo:.6g}, whose KL {candidates[-1].kl:.6g} > epsilon "
+                        f"{epsilon:.6g}")
+                    eta_exhausted = True
+                    break
                 if eta >= hi:
                     raise NotPositiveDefiniteError(
                         err.step, err.min_eigenvalue,
@@ -605,6 +624,8 @@ def kl_constrained_lqr(F, f, dyn_cov, C, c, p_bar: LinearGaussianPolicy, mu0, Si
                 eta_raised = True
                 lo = max(lo, eta)
                 eta = new_eta
+        if eta_exhausted:
+            break
         mu, sigma = forward_pass(F, f, dyn_cov, policy, mu0, Sigma0)
         kl = kl_divergence(policy, p_bar, mu, sigma)
         history.append((eta, kl))

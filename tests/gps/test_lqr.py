@@ -456,6 +456,31 @@ def test_impossible_cost_raises_not_positive_definite():
     assert err.value.step == T - 1
 
 
+def test_an_eta_too_large_to_solve_after_a_smaller_one_did_returns_the_best_candidate():
+    """The backward pass solves at eta = 1 and fails above it (here because
+    the prior's precision at the last step is indefinite, as round-off makes
+    it at eta ~ 1e15 when the prior's linearisation is unstable): the search
+    stops and returns eta = 1's controller; no eta solving at all still
+    raises (test_impossible_cost_raises_not_positive_definite)."""
+    import dataclasses
+
+    T = 10
+    F, f, dyn_cov, C, c, mu0, Sigma0 = _di_problem(T=T, R=1.0)
+    p_bar = _zero_policy(T, 1, 2, var=0.5)
+    inv_cov = p_bar.inv_cov.copy()
+    inv_cov[T - 1] = -0.5  # last-step Q_uu = 1/eta - 0.5: PD only for eta < 2
+    p_bar = dataclasses.replace(p_bar, inv_cov=inv_cov)
+    policy, eta, kl, info = kl_constrained_lqr(F, f, dyn_cov, C, c, p_bar, mu0, Sigma0,
+                                               epsilon=1e-6, eta_init=1.0, max_eta=10.0,
+                                               condition=3)
+    assert eta == 1.0
+    assert kl > 1e-6 and not info["converged"]
+    assert info["history"] == [(1.0, kl)]
+    assert info["messages"][-1].startswith(
+        "no positive-definite solution at eta=10 for condition 3 (Q_uu not PD at step 9")
+    assert np.min(np.linalg.eigvalsh(policy.cov)) > 0
+
+
 # ---------------------------------------------------------------------------
 # step-size adaptation
 # ---------------------------------------------------------------------------
