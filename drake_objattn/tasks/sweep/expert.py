@@ -39,9 +39,10 @@ BRUSH_CLEARANCE = 0.012
 #: --positions 48, session 14): 34/48 swept at 5.5 cm, 42/48 at 7 cm, 41/48
 #: at 8.5 cm. 7 cm for the cleared plan alone was tried and not kept: the
 #: vision policy trained on its nominals (SWEEP_RECIPE) swept 18/32 of
-#: layouts 16..47, the shipped one 19/32, and the no-vision run stopped in
-#: iteration 2 (no positive-definite C-step for condition 34 even at
-#: eta = 1e16). The shipped policies and the demonstrations use 5.5 cm.
+#: layouts 16..47, the shipped one 19/32; the no-vision one 8/32, the
+#: shipped one 6/32 (its first run had stopped in a C-step the KL search now
+#: ends, gps/lqr.kl_constrained_lqr). The shipped policies and the
+#: demonstrations use 5.5 cm.
 START_BEHIND = 0.055
 #: The approach passes this high [m] over the push's start.
 VIA_HEIGHT = 0.15
