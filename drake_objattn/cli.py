@@ -322,7 +322,8 @@ def _task_scenario_default(args):
 #: or the network's own); the sweep's recipe (tasks/sweep/gps.SWEEP_RECIPE)
 #: overrides them for --task sweep.
 TRAIN_DEFAULTS = {"conditions": 8, "samples": 5, "iterations": 20, "hidden": None,
-                  "train_steps": None, "first_train_steps": None}
+                  "train_steps": None, "first_train_steps": None,
+                  "dynamics_mean_residual": False}
 
 
 def cmd_train_policy(args) -> int:
@@ -350,7 +351,8 @@ def cmd_train_policy(args) -> int:
         recipe.update(SWEEP_RECIPE)
     recipe.update({k: getattr(args, k) for k in recipe if getattr(args, k) is not None})
     steps = {k: recipe[k] for k in ("train_steps", "first_train_steps") if recipe[k] is not None}
-    config = MdgpsConfig(iterations=recipe["iterations"], samples=recipe["samples"], **steps)
+    config = MdgpsConfig(iterations=recipe["iterations"], samples=recipe["samples"],
+                         dynamics_mean_residual=recipe["dynamics_mean_residual"], **steps)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            rawpixels=args.rawpixels,
                            conditions=recipe["conditions"], seed=args.seed, config=config,
@@ -628,6 +630,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hidden", type=layer_widths, default=None,
                    help="the policy's hidden-layer widths, comma-separated (default 80,80,80,80, "
                         "the paper's; the sweep 160,160,160,160; the raw-pixel baseline 40,40)")
+    p.add_argument("--dynamics_mean_residual", action="store_true", default=None,
+                   help="shift each C-step's local dynamics through the samples' mean "
+                        "transition (what contact adds to the arm-only linearisation; "
+                        "MdgpsConfig.dynamics_mean_residual)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--keep_iterations", action="store_true",

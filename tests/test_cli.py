@@ -76,8 +76,8 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
     out = str(tmp_path / "p.pt")
     assert main(["train-policy", "--task", "sweep", "--no_vision", "--out", out, "--json"]) == 0
     assert main(["train-policy", "--task", "sweep", "--no_vision", "--train_steps", "7",
-                 "--conditions", "3", "--hidden", "20,20", "--keep_iterations", "--out", out,
-                 "--json"]) == 0
+                 "--conditions", "3", "--hidden", "20,20", "--keep_iterations",
+                 "--dynamics_mean_residual", "--out", out, "--json"]) == 0
     assert main(["train-policy", "--task", "pour", "--no_vision", "--out", out, "--json"]) == 0
     capsys.readouterr()
 
@@ -95,3 +95,4 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
         (8, defaults.samples, defaults.iterations, None, defaults.first_train_steps,
          defaults.train_steps)]
     assert [kw["keep_iterations"] for kw in seen] == [False, True, False]
+    assert [kw["config"].dynamics_mean_residual for kw in seen] == [False, True, False]

@@ -12,7 +12,17 @@ One iteration (Montgomery & Levine 2016; the reference code's
 1. sample N rollouts per condition from its local controller p_i(u|x)
    (pre-drawn time-smoothed noise);
 2. local dynamics F_t, f_t: the problem's exact linearisation at the sample
-   mean; dyn_cov_t: the samples' residual covariance about it (floored);
+   mean; dyn_cov_t: the samples' residual covariance about it (floored).
+   With ``dynamics_mean_residual`` f_t is also shifted by the samples' mean
+   residual, so the model passes through their mean transition: what the
+   samples' world adds to the problem's model (the sweep's orange against
+   an arm-only linearisation) enters the C-step instead of only its spread.
+   On a toy whose constant force the model omits, the policy ends 1.03-1.16
+   times the optimal cost with the shift and 1.62-1.80 without
+   (tests/gps/test_mdgps.py). On the sweep (7 cm start, 8 iterations) the
+   sample cost fell to 191 and the brush edge to 12.7 mm at 5 s, against
+   364 and 16.0 mm after 4 iterations without it, and the held-out
+   success did not move (README, "Sweeping, measured");
 3. linearise the global policy pi_theta(o(x)) at every sample with autograd
    (d pi/d o, times d o/d x), averaged over the samples per step:
    p_bar_i(u|x) = N(K_bar x + k_bar, Sigma_pi), with Sigma_pi = the inverse of
@@ -102,6 +112,10 @@ class MdgpsConfig:
     batch_size: int = 256
     learning_rate: float = 1e-3
     weight_decay: float = 1e-5
+    #: f_t shifted by the samples' mean residual about the linearisation,
+    #: so the local model passes through their mean transition (see
+    #: `local_dynamics`). False: the residuals only give dyn_cov.
+    dynamics_mean_residual: bool = False
 
     def __post_init__(self):
         for name in ("iterations", "samples", "train_steps", "first_train_steps", "batch_size"):
@@ -211,7 +225,10 @@ class Mdgps:
         XU = np.concatenate([X, U], axis=2)[:, :-1]  # (N, T-1, n+m)
         pred = np.einsum("tij,ntj->nti", F, XU) + f[None]
         resid = X[:, 1:] - pred
-        resid = resid - resid.mean(axis=0, keepdims=True)
+        mean_resid = resid.mean(axis=0)
+        if self.config.dynamics_mean_residual:
+            f = f + mean_resid
+        resid = resid - mean_resid[None]
         dyn_cov = np.einsum("nti,ntj->tij", resid, resid) / max(len(X) - 1, 1)
         dyn_cov = 0.5 * (dyn_cov + np.swapaxes(dyn_cov, 1, 2)) + self.config.min_dyn_cov * np.eye(n)
         return F, f, dyn_cov
@@ -418,7 +435,10 @@ class Mdgps:
 
     def load_state_dict(self, state: dict) -> None:
         mine = {k: v for k, v in dataclasses.asdict(self.config).items() if k != "iterations"}
-        theirs = {k: v for k, v in dict(state.get("config", {})).items() if k != "iterations"}
+        # A state saved before a field existed was made with its default.
+        defaults = dataclasses.asdict(MdgpsConfig())
+        theirs = {k: v for k, v in {**defaults, **dict(state.get("config", {}))}.items()
+                  if k != "iterations"}
         if state.get("seed") != self.seed or mine != theirs:
             raise ValueError("the saved GPS state was made with another seed or config; "
                              "delete it or use the same options (only the number of "

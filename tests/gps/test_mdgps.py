@@ -91,12 +91,40 @@ CONFIG = MdgpsConfig(iterations=4, samples=3, first_train_steps=400, train_steps
                      batch_size=128)
 
 
+class ResistedToyProblem(ToyProblem):
+    """The toy with a constant force on every mass, against the goal (an
+    orange resisting the brush), that `linearize` does not model: the sweep's
+    arm-only linearisation of rollouts in the contact world."""
+
+    FORCE = 1.5
+
+    def __init__(self, goals):
+        super().__init__(goals)
+        self.drifts = [np.concatenate([np.zeros(7), -DT * self.FORCE * np.sign(g)])
+                       for g in self.goals]
+        self._i = 0
+
+    def sample(self, i, policy, noise=None):
+        self._i = i
+        return super().sample(i, policy, noise)
+
+    def sample_policy(self, i, act, noise=None):
+        self._i = i
+        return super().sample_policy(i, act, noise)
+
+    def step(self, x, u):
+        return super().step(x, u) + self.drifts[self._i]
+
+
 def riccati_optimal_cost(problem, i):
     """The minimum of sum_t cost(x_t, u_t) from x0 for condition i: the
     time-varying LQR controller from a backward Riccati recursion on the
-    toy's own (A, B, goal, weights), rolled out and costed. Independent of
-    gps.lqr."""
+    toy's own (A, B, drift, goal, weights), rolled out and costed.
+    Independent of gps.lqr."""
     A, B = problem.F[:, :14], problem.F[:, 14:]
+    d = getattr(problem, "drifts", [np.zeros(14)] * (i + 1))[i]
+    if hasattr(problem, "_i"):
+        problem._i = i
     Wq, Wu = 10.0 * np.eye(7), 0.01 * np.eye(7)
     Qx = np.zeros((14, 14))
     Qx[:7, :7] = 2 * Wq
@@ -107,13 +135,13 @@ def riccati_optimal_cost(problem, i):
     for _ in range(T):
         Quu = Ru + B.T @ P @ B
         Qux = B.T @ P @ A
-        qu = B.T @ p
+        qu = B.T @ (p + P @ d)
         K = -np.linalg.solve(Quu, Qux)
         k = -np.linalg.solve(Quu, qu)
         gains.append((K, k))
         Qxx = Qx + A.T @ P @ A
         P = Qxx + Qux.T @ K
-        p = qx + A.T @ p + Qux.T @ k
+        p = qx + A.T @ (p + P @ d) + Qux.T @ k
     gains.reverse()
     X, U = problem._rollout(lambda t, x: gains[t][0] @ x + gains[t][1])
     return problem.cost(i, X, U).sum()
@@ -139,11 +167,12 @@ def _policy_cost(problem, net):
                for i in range(problem.num_conditions))
 
 
-def _run(seed, iterations=CONFIG.iterations):
+def _run(seed, iterations=CONFIG.iterations, problem_class=ToyProblem, **config):
     torch.set_num_threads(1)
-    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    problem = problem_class([np.full(7, 0.3), np.full(7, -0.2)])
     net = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(seed))
-    gps = Mdgps(problem, net, dataclasses.replace(CONFIG, iterations=iterations), seed=seed)
+    gps = Mdgps(problem, net, dataclasses.replace(CONFIG, iterations=iterations, **config),
+                seed=seed)
     rows = [gps.run_iteration() for _ in range(iterations)]
     return problem, net, gps, rows
 
@@ -266,3 +295,34 @@ def test_config_rejects_bad_values():
         MdgpsConfig(samples=0)
     with pytest.raises(ValueError, match="kl_step"):
         MdgpsConfig(kl_step=0.0)
+
+
+def test_the_samples_mean_residual_in_the_dynamics_brings_a_resisted_policy_to_the_optimum():
+    # A force the linearisation does not know (the orange against the
+    # brush): with f_t shifted through the samples' mean transition the
+    # C-step plans against it. Measured after 4 iterations, seed 0: 1.03 and
+    # 1.16 times the optimum with the shift, 1.62 and 1.80 without (the
+    # controllers track a goal the force keeps them from).
+    for shift, lo, hi in ((True, 1.0, 1.25), (False, 1.4, np.inf)):
+        problem, net, _, _ = _run(0, problem_class=ResistedToyProblem,
+                                  dynamics_mean_residual=shift)
+        for i in range(problem.num_conditions):
+            best = riccati_optimal_cost(problem, i)
+            problem._i = i
+            cost = problem.cost(i, *problem.sample_policy(i, net.act_on_observation)).sum()
+            assert lo * best * (1 - 1e-9) <= cost <= hi * best, (shift, i, cost / best)
+
+
+def test_a_state_saved_before_the_mean_residual_option_resumes_with_its_default():
+    _, _, gps, _ = _run(0, iterations=1)
+    state = gps.state_dict()
+    del state["config"]["dynamics_mean_residual"]
+    problem = ToyProblem([np.full(7, 0.3), np.full(7, -0.2)])
+    fresh = Mdgps(problem, PolicyNet(PolicyConfig(num_vectors=1)),
+                  dataclasses.replace(CONFIG, iterations=2), seed=0)
+    fresh.load_state_dict(state)
+    assert fresh.iteration == 1
+    shifted = Mdgps(problem, PolicyNet(PolicyConfig(num_vectors=1)),
+                    dataclasses.replace(CONFIG, dynamics_mean_residual=True), seed=0)
+    with pytest.raises(ValueError, match="another seed or config"):
+        shifted.load_state_dict(state)
