@@ -34,6 +34,9 @@ def main() -> None:
                         help="run held-out layouts K..K+positions-1 of the same draw")
     parser.add_argument("--clear_table", action="store_true",
                         help="track the cleared plan (GPS's nominal), not the demonstrations'")
+    parser.add_argument("--training_layouts", type=Path, default=None, metavar="POLICY",
+                        help="the GPS training layouts this policy file records, instead of "
+                             "held-out ones (the teacher where the policy was taught)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -43,7 +46,12 @@ def main() -> None:
     from drake_objattn.tasks.collect_demos import build_expert_rig
     from drake_objattn.tasks.evaluate_policy import wilson_interval
     from drake_objattn.tasks.planning import PlanningError
-    from drake_objattn.tasks.sweep.conditions import flat_pose, heldout_poses, sweep_scenario
+    from drake_objattn.tasks.sweep.conditions import (
+        flat_pose,
+        heldout_poses,
+        sweep_scenario,
+        training_poses,
+    )
     from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
     from drake_objattn.timing import EPISODE_S
 
@@ -53,8 +61,18 @@ def main() -> None:
     if args.positions < 1 or args.first_position < 0:
         parser.error(f"--positions must be >= 1 and --first_position >= 0, got "
                      f"{args.positions} and {args.first_position}")
-    draw = heldout_poses(scenario, args.first_position + args.positions)
-    for k, poses in enumerate(draw[args.first_position:], start=args.first_position):
+    if args.training_layouts is not None:
+        from drake_objattn.gps.policy_net import load_policy
+
+        draw = training_poses(load_policy(args.training_layouts), scenario)
+        if args.first_position + args.positions > len(draw):
+            parser.error(f"--training_layouts: {args.training_layouts} records {len(draw)} "
+                         f"training layouts; --first_position {args.first_position} "
+                         f"--positions {args.positions} asks for more")
+    else:
+        draw = heldout_poses(scenario, args.first_position + args.positions)
+    for k, poses in enumerate(draw[args.first_position:args.first_position + args.positions],
+                              start=args.first_position):
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
@@ -72,6 +90,8 @@ def main() -> None:
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
               "clear_table": bool(args.clear_table),
+              "layouts": ("held_out" if args.training_layouts is None
+                          else f"training layouts of {args.training_layouts}"),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},
               "wall_s": round(time.perf_counter() - start, 1), "rollouts": rows}
     print(json.dumps(result, indent=None if args.json else 2))

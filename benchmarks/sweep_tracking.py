@@ -139,6 +139,8 @@ def main() -> None:
                         help="held-out layouts 0 .. N-1 (as evaluate --positions)")
     parser.add_argument("--layouts", default=None,
                         help="comma-separated held-out layout indices instead of --positions")
+    parser.add_argument("--training_layouts", action="store_true",
+                        help="the policy's own GPS training layouts instead of held-out ones")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -148,7 +150,7 @@ def main() -> None:
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.evaluate_policy import _models, _policy_attention, wilson_interval
-    from drake_objattn.tasks.sweep.conditions import heldout_poses
+    from drake_objattn.tasks.sweep.conditions import heldout_poses, training_poses
 
     torch.set_num_threads(1)
     scenario = load_scenario(filename=args.scenario_file)
@@ -157,7 +159,13 @@ def main() -> None:
     policy = load_policy(args.policy)
     attention = _policy_attention(policy, args.policy, args.attention)
     models = _models(str(args.policy), attention, policy)
-    layouts = heldout_poses(scenario, max(indices) + 1)
+    if args.training_layouts:
+        layouts = training_poses(policy, scenario)
+        if max(indices) >= len(layouts):
+            parser.error(f"--training_layouts: {args.policy} records {len(layouts)} training "
+                         f"layouts; layout {max(indices)} asked for")
+    else:
+        layouts = heldout_poses(scenario, max(indices) + 1)
     rows = []
     for k in tqdm(indices, desc="sweep tracking", unit="layout", disable=args.json):
         rows.append({"position": k, **track_layout(scenario, layouts[k], models=models)})
@@ -172,6 +180,7 @@ def main() -> None:
         return round(float(np.median(values)), 1) if values else None
 
     result = {"benchmark": "sweep_tracking", "policy": str(args.policy),
+              "layouts": "training" if args.training_layouts else "held_out",
               "attention": attention, "scenario": str(args.scenario_file),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},
               "failure_causes": causes,

@@ -378,7 +378,8 @@ def cmd_evaluate(args) -> int:
                              replay_dir=replay_dir, overlay=args.overlay,
                              progress=not args.quiet, workers=args.workers,
                              redraw_layout=args.redraw_layout,
-                             first_position=args.first_position)
+                             first_position=args.first_position,
+                             training_layouts=args.training_layouts)
     if args.plot:
         from drake_objattn.plots import plot_success
 
@@ -662,6 +663,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--redraw_layout", action="store_true",
                    help="draw the other objects (distractor mugs, clutter) afresh at each "
                         "position, from the position's own seed (default: one layout)")
+    p.add_argument("--training_layouts", action="store_true",
+                   help="sweep: evaluate on the policy's own GPS training layouts (from "
+                        "--first_position on) instead of held-out ones")
     p.add_argument("--replay_dir", default="results/eval",
                    help="write a Meshcat replay of one rollout per mug here "
                         "(default results/eval; 'none' for no replays)")

@@ -26,6 +26,7 @@ POUR_FILE = str(ROOT / "diagrams" / "pour.yaml")
 SWEEP = str(ROOT / "diagrams" / "sweep.yaml")
 POLICY = str(ROOT / "policies" / "pour.pt")
 NOVISION = str(ROOT / "policies" / "pour_novision.pt")
+SWEEP_POLICY = str(ROOT / "policies" / "sweep.pt")
 ATT_POUR = str(ROOT / "attention" / "pour_brown.pt")
 RAWPIX = str(ROOT / "models" / "perception" / "rawpixels_brown.pt")
 RAWPOL = str(ROOT / "policies" / "pour_rawpixels.pt")
@@ -283,6 +284,14 @@ CASES = [
     Case("evaluate-sweep-mugs", ["evaluate", "--policy", NOVISION, "--scenario_file", SWEEP,
                                  "--mugs", "pink"],
          r"--mugs pink: a sweep scenario has no mug"),
+    Case("evaluate-training-layouts-pour", ["evaluate", "--policy", NOVISION,
+                                            "--training_layouts"],
+         r"--training_layouts: only the sweep evaluates on its training layouts"),
+    Case("evaluate-training-layouts-past-the-end",
+         ["evaluate", "--policy", SWEEP_POLICY, "--scenario_file", SWEEP, "--training_layouts",
+          "--first_position", "39", "--positions", "2"],
+         r"--training_layouts: .*sweep\.pt records 40 GPS training layout\(s\); "
+         r"--first_position 39 --positions 2 asks for up to layout 40"),
     Case("train-policy-task-scenario", ["train-policy", "--task", "pour", "--no_vision",
                                         "--scenario_file", SWEEP, "--out", "{tmp}/p.pt"],
          r"--task pour: the scenario is a sweep scenario"),

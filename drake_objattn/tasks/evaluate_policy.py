@@ -304,7 +304,8 @@ def layout_seed(scenario_seed: int, position: int) -> int:
 def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, attention=None,
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1, hold_below: float | None = None,
-                    redraw_layout: bool = False, first_position: int = 0) -> dict:
+                    redraw_layout: bool = False, first_position: int = 0,
+                    training_layouts: bool = False) -> dict:
     """Success per mug preset over `positions` held-out mug positions.
 
     `first_position`: evaluate positions first_position .. first_position +
@@ -323,7 +324,10 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     rows do not depend on it.
     `redraw_layout`: each position's scene also draws the other objects
     (distractor mugs, clutter) afresh, from its own seed (`layout_seed`,
-    recorded in the row); otherwise they keep the scenario's one layout."""
+    recorded in the row); otherwise they keep the scenario's one layout.
+    `training_layouts` (sweep only): the policy's own GPS training layouts
+    instead of held-out ones, to tell what the policy fails to learn from
+    what it fails to generalise."""
     from tqdm import tqdm
 
     from drake_objattn.tasks.pour.conditions import (
@@ -347,7 +351,10 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         return evaluate_sweep(policy_path, scenario, positions=positions, attention=attention,
                               replay_dir=replay_dir, overlay=overlay, progress=progress,
                               workers=workers, hold_below=hold_below,
-                              first_position=first_position)
+                              first_position=first_position, training_layouts=training_layouts)
+    if training_layouts:
+        raise ValueError("--training_layouts: only the sweep evaluates on its training layouts; "
+                         "leave it out for a pour scenario")
     check_pour_scenario(scenario)
     target = target_container(scenario)
     if not mugs and target.kind == "mug":
@@ -475,20 +482,28 @@ def _policy_attention(policy, policy_path, attention):
 
 def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None,
                    replay_dir=None, overlay=None, progress: bool = True, workers: int = 1,
-                   hold_below: float | None = None, first_position: int = 0) -> dict:
+                   hold_below: float | None = None, first_position: int = 0,
+                   training_layouts: bool = False) -> dict:
     """Sweep success of a policy at `positions` held-out layouts (orange and
     dustpan each uniform over its region from its own seed,
     tasks/sweep/conditions.heldout_poses), closed loop with the orange
     rolling under real contact; success = the orange's centre ends inside
     the dustpan, behind its lip (tasks/sweep/success.py). One cell, keyed by
     the fruit's variant. `hold_below`: the nu hold (None: the default the
-    policy was trained with; 0: none). `first_position`: as evaluate_policy's."""
+    policy was trained with; 0: none). `first_position`: as evaluate_policy's.
+    `training_layouts`: the layouts of the policy's GPS conditions (as its
+    file records them, first_position on) instead of held-out ones."""
     from tqdm import tqdm
 
     from drake_objattn import executor
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.tasks.pour.conditions import HELDOUT_STREAM
-    from drake_objattn.tasks.sweep.conditions import flat_pose, heldout_poses, sweep_scenario
+    from drake_objattn.tasks.sweep.conditions import (
+        flat_pose,
+        heldout_poses,
+        sweep_scenario,
+        training_poses,
+    )
     from drake_objattn.tasks.sweep.success import sweep_objects
 
     check_sweep_scenario(scenario)
@@ -506,9 +521,18 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
             raise ValueError(f"attention file {attention} has {model.config.num_vectors} "
                              f"vector(s); the policy {policy_path} was trained on "
                              f"{policy.config.num_vectors}")
-    layouts = heldout_poses(scenario, first_position + positions)[first_position:]
     trained = [c["layout"] for c in policy.extra.get("gps", {}).get("conditions", [])
                if "layout" in c]
+    if training_layouts:
+        layouts = training_poses(policy, scenario)
+        if first_position + positions > len(layouts):
+            raise ValueError(f"--training_layouts: {policy_path} records {len(layouts)} GPS "
+                             f"training layout(s); --first_position {first_position} "
+                             f"--positions {positions} asks for up to layout "
+                             f"{first_position + positions - 1}")
+        layouts = layouts[first_position:first_position + positions]
+    else:
+        layouts = heldout_poses(scenario, first_position + positions)[first_position:]
 
     def nearest(row):
         if not trained:
@@ -538,7 +562,9 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
         "no_vision": policy.config.num_vectors == 0,
         "attention": None if attention is None else str(attention),
         "hold_below": hold_below, "positions": len(layouts), "first_position": first_position,
-        "position_seed": [int(scenario.random_seed), HELDOUT_STREAM, "per object"],
+        "layouts": "training" if training_layouts else "held_out",
+        "position_seed": (None if training_layouts
+                          else [int(scenario.random_seed), HELDOUT_STREAM, "per object"]),
         "nearest_training_mm": _summary([j.nearest_training_mm for j in jobs
                                          if j.nearest_training_mm is not None]),
         "success": {label: round(cell["k"] / max(cell["n"], 1), 4)},

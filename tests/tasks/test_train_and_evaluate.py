@@ -308,3 +308,20 @@ def test_evaluate_with_a_distractor_counts_its_almonds_and_redraws_it(tmp_path):
     assert cell["correct_mug"]["n"] == 2 and sum(cell["received"].values()) == 2
     camera, target = camera_pose_in_html((tmp_path / "pour_brown.html").read_text())
     np.testing.assert_allclose(target[:2], rows[0]["mug_xy_yaw"][:2], atol=0.03)
+
+
+def test_evaluate_on_the_sweep_policys_own_training_layout(capsys):
+    """--training_layouts evaluates at the layouts the policy's file records
+    for its GPS conditions: layout 0 of the shipped sweep policy, which it
+    sweeps (measured: the orange's centre 13.7 cm behind the lip)."""
+    policy = DIAGRAMS.parent / "policies" / "sweep.pt"
+    recorded = load_policy(policy).extra["gps"]["conditions"][0]["layout"]
+    assert main(["evaluate", "--policy", str(policy), "--scenario_file",
+                 str(DIAGRAMS / "sweep.yaml"), "--training_layouts", "--positions", "1",
+                 "--replay_dir", "none", "--json", "--quiet"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["layouts"] == "training" and result["position_seed"] is None
+    row = result["rollouts"][0]
+    assert row["layout"] == pytest.approx(recorded, abs=1e-4)
+    assert row["nearest_training_mm"] == 0.0
+    assert row["success"] is True and row["behind_lip_m"] > 0.0

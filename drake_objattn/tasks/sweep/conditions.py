@@ -31,6 +31,14 @@ def heldout_poses(scenario, num: int) -> list[dict]:
     return [{fruit: p, pan: q} for p, q in zip(a, b)]
 
 
+def training_poses(policy, scenario) -> list[dict]:
+    """The GPS training layouts a sweep policy's file records (its
+    extra["gps"]["conditions"][i]["layout"], flat_pose rows), as poses."""
+    fruit, pan = sweep_objects(scenario)
+    return [{fruit: tuple(c["layout"][:3]), pan: tuple(c["layout"][3:6])}
+            for c in policy.extra.get("gps", {}).get("conditions", []) if "layout" in c]
+
+
 def sweep_scenario(scenario, poses: dict):
     """The scenario with the fruit and dustpan fixed at `poses`."""
     return fix_placements(scenario, poses)
