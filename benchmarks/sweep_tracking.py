@@ -16,7 +16,9 @@ the plan the GPS nominal of that layout is drawn through
   (> 0: higher; the orange's centre is 34 mm over the table);
 * the push (PUSH_START_S .. PUSH_END_S): the angle [deg] between p_b's
   displacement and the plan's push direction, and how far p_b travelled along
-  that direction [mm] against the plan's push length;
+  that direction [mm] against the plan's push length; the brush's heading
+  (tool x, the way its face looks) against the plan's posture at the same
+  time [deg], at the push's start and its largest over the push;
 * the orange: how far it moved before the push's start (> 10 mm: met early),
   how far it travelled along the push, and where it ended (behind the lip,
   tasks/sweep/success.py).
@@ -79,11 +81,15 @@ def track_layout(scenario, poses, *, models) -> dict:
     simulator.Initialize()
     context = plant.GetMyContextFromRoot(simulator.get_context())
     times = np.round(np.arange(0.0, EPISODE_S + 1e-9, LOG_DT), 3)
-    brush, orange = [], []
+    root = simulator.get_context().Clone()  # for the plan's arm posture at each logged time
+    planned = plant.GetMyMutableContextFromRoot(root)
+    brush, orange, heading = [], [], []
     start = time.perf_counter()
     for t in times:
         simulator.AdvanceTo(float(t))
-        brush.append(tool.CalcPoseInWorld(context).multiply(p_TB))
+        X_WT = tool.CalcPoseInWorld(context)
+        brush.append(X_WT.multiply(p_TB))
+        heading.append(X_WT.rotation().matrix()[:2, 0])
         X_WF = plant.EvalBodyPoseInWorld(context, world.objects[fruit].body)
         orange.append(X_WF.multiply(np.array([0.0, 0.0, lift])))
     brush, orange = np.array(brush), np.array(orange)
@@ -96,6 +102,14 @@ def track_layout(scenario, poses, *, models) -> dict:
     if plan is None:
         row.update(unplannable=unplannable, cause=None if outcome.success else "unplannable")
         return row
+    arm = world.pr2.arm_instance
+    plan_heading = []
+    for t in times:
+        plant.SetPositions(planned, arm, plan.trajectory.value(float(t)).ravel())
+        plan_heading.append(tool.CalcPoseInWorld(planned).rotation().matrix()[:2, 0])
+    heading, plan_heading = np.array(heading), np.array(plan_heading)
+    yaw_error = np.degrees(np.arctan2(np.cross(plan_heading, heading),
+                                      np.sum(plan_heading * heading, axis=1)))
     u = np.asarray(plan.targets["direction"], float)
     push_start = np.asarray(plan.targets["push_start"], float)
     push_end = np.asarray(plan.targets["push_end"], float)
@@ -112,6 +126,8 @@ def track_layout(scenario, poses, *, models) -> dict:
         "planned_push_mm": round(1000 * planned_length, 1),
         "brush_at_push_end_mm": round(1000 * float(np.linalg.norm(brush[i1, :2] - push_end)), 1),
         "orange_along_push_mm": round(1000 * float(u @ (orange[-1, :2] - orange[0, :2])), 1),
+        "heading_error_at_push_start_deg": round(float(yaw_error[i0]), 1),
+        "heading_error_max_in_push_deg": round(float(np.max(np.abs(yaw_error[i0:i1 + 1]))), 1),
     })
     if outcome.success:
         row["cause"] = None
@@ -186,7 +202,8 @@ def main() -> None:
               "failure_causes": causes,
               "median": {key: median(key) for key in (
                   "brush_at_push_start_mm", "brush_height_over_plan_mm", "push_angle_deg",
-                  "brush_at_push_end_mm")},
+                  "brush_at_push_end_mm", "heading_error_at_push_start_deg",
+                  "heading_error_max_in_push_deg")},
               "rollouts": rows}
     print(json.dumps(result, indent=None if args.json else 2))
 

@@ -480,6 +480,12 @@ def _arrays(value):
     return value
 
 
+def saved_controllers(state: dict) -> list[LinearGaussianPolicy]:
+    """The local controllers p_i(u|x) a `Mdgps.state_dict()` holds, per
+    condition: the last C-step's (the initial ones before the first)."""
+    return [_condition_from_dict(d).controller for d in _arrays(state["conditions"])]
+
+
 def _condition_from_dict(d: dict) -> ConditionState:
     def policy(p):
         return None if p is None else LinearGaussianPolicy(**p)

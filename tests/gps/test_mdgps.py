@@ -326,3 +326,15 @@ def test_a_state_saved_before_the_mean_residual_option_resumes_with_its_default(
                     dataclasses.replace(CONFIG, dynamics_mean_residual=True), seed=0)
     with pytest.raises(ValueError, match="another seed or config"):
         shifted.load_state_dict(state)
+
+
+def test_saved_controllers_are_the_states_last_c_step_controllers():
+    from drake_objattn.gps.mdgps import saved_controllers
+
+    _, _, gps, _ = _run(0, iterations=2)
+    saved = saved_controllers(gps.state_dict())
+    assert len(saved) == len(gps.conditions) == 2
+    for mine, theirs in zip(saved, gps.conditions):
+        np.testing.assert_array_equal(mine.K, theirs.controller.K)
+        np.testing.assert_array_equal(mine.k, theirs.controller.k)
+        np.testing.assert_array_equal(mine.chol_cov, theirs.controller.chol_cov)
