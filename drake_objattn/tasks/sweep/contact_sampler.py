@@ -41,10 +41,12 @@ class ContactWorld:
         from drake_objattn.diagram import AddObjAttnWorld
 
         builder = DiagramBuilder()
+        self.scenario = scenario
         parts = AddObjAttnWorld(builder, scenario)
         builder.ExportInput(parts.actuation_input, "pr2.actuation")
         self.diagram = builder.Build()
         self.plant, self.arm = parts.plant, parts.world.pr2.arm_instance
+        self.world = parts.world  # the objects, for tasks/sweep/success.sweep_outcome
         self.effort_limits = np.asarray(parts.world.pr2.effort_limits, float)
         self.dt = float(dt)
         self._simulator = Simulator(self.diagram)
@@ -66,6 +68,14 @@ class ContactWorld:
     def arm_state(self) -> np.ndarray:
         return self.plant.GetPositionsAndVelocities(
             self.plant.GetMyContextFromRoot(self._context), self.arm).copy()
+
+    def outcome(self):
+        """The sweep's SweepOutcome (tasks/sweep/success.py) in the world's state now."""
+        from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+
+        fruit, pan = sweep_objects(self.scenario)
+        return sweep_outcome(self.plant, self.plant.GetMyContextFromRoot(self._context),
+                             self.world, fruit=fruit, dustpan=pan)
 
     def step(self, x, u) -> np.ndarray:
         """The arm state one control period after applying u (held) from now."""

@@ -39,6 +39,18 @@ def test_controller_sample_pushes_the_real_orange_and_repeats_exactly(problem):
     assert np.all(np.abs(U) <= world.effort_limits + 1e-12)
 
 
+def test_contact_world_judges_the_sweep_where_its_orange_is(problem):
+    from drake_objattn.tasks.sweep.contact_sampler import contact_world
+
+    world, _ = contact_world(problem.sample_spec(0))
+    world.reset(problem.x0)
+    before = world.outcome()  # the orange where the layout put it: 14.7 cm before the lip
+    assert not before.success and before.behind_lip_m < -0.1
+    problem.sample(0, problem.initial_controller(0, init_var=0.1))
+    after = world.outcome()  # pushed past the lip (measured: swept, 12.7 cm behind it)
+    assert after.behind_lip_m > before.behind_lip_m + 0.05, (before, after)
+
+
 def test_contact_world_refuses_a_state_it_is_not_in(problem):
     from drake_objattn.tasks.sweep.contact_sampler import contact_world
 
