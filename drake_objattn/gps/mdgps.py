@@ -21,8 +21,10 @@ One iteration (Montgomery & Levine 2016; the reference code's
    times the optimal cost with the shift and 1.62-1.80 without
    (tests/gps/test_mdgps.py). On the sweep (7 cm start, 8 iterations) the
    sample cost fell to 191 and the brush edge to 12.7 mm at 5 s, against
-   364 and 16.0 mm after 4 iterations without it, and the held-out
-   success did not move (README, "Sweeping, measured");
+   364 and 16.0 mm after 4 iterations without it, and the last
+   controllers swept 36/40 of their layouts (28/40 with the shipped
+   recipe); the network's held-out success did not move (README,
+   "Sweeping, measured"). Off by default: the recipes are unchanged;
 3. linearise the global policy pi_theta(o(x)) at every sample with autograd
    (d pi/d o, times d o/d x), averaged over the samples per step:
    p_bar_i(u|x) = N(K_bar x + k_bar, Sigma_pi), with Sigma_pi = the inverse of
