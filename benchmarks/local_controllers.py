@@ -4,7 +4,7 @@
     python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json
     python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --no_clear_table --json
     python benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml \
-        --gps_state policies/sweep.pt.gps_state.pt --json
+        --gps_state out/sweep.pt.gps_state.pt --json   # after train-policy --out out/sweep.pt
 
 For each training condition (tasks/pour/gps.py): the TVLQR controller from
 the KinematicTrajectoryOptimization nominal runs as a LinearGaussianController

@@ -108,8 +108,8 @@ def track_layout(scenario, poses, *, models) -> dict:
         plant.SetPositions(planned, arm, plan.trajectory.value(float(t)).ravel())
         plan_heading.append(tool.CalcPoseInWorld(planned).rotation().matrix()[:2, 0])
     heading, plan_heading = np.array(heading), np.array(plan_heading)
-    yaw_error = np.degrees(np.arctan2(np.cross(plan_heading, heading),
-                                      np.sum(plan_heading * heading, axis=1)))
+    cross = plan_heading[:, 0] * heading[:, 1] - plan_heading[:, 1] * heading[:, 0]
+    yaw_error = np.degrees(np.arctan2(cross, np.sum(plan_heading * heading, axis=1)))
     u = np.asarray(plan.targets["direction"], float)
     push_start = np.asarray(plan.targets["push_start"], float)
     push_end = np.asarray(plan.targets["push_end"], float)
