@@ -521,16 +521,15 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
             raise ValueError(f"attention file {attention} has {model.config.num_vectors} "
                              f"vector(s); the policy {policy_path} was trained on "
                              f"{policy.config.num_vectors}")
-    trained = [c["layout"] for c in policy.extra.get("gps", {}).get("conditions", [])
-               if "layout" in c]
+    trained_poses = training_poses(policy, scenario)
+    trained = [flat_pose(poses, scenario) for poses in trained_poses]
     if training_layouts:
-        layouts = training_poses(policy, scenario)
-        if first_position + positions > len(layouts):
-            raise ValueError(f"--training_layouts: {policy_path} records {len(layouts)} GPS "
-                             f"training layout(s); --first_position {first_position} "
+        if first_position + positions > len(trained_poses):
+            raise ValueError(f"--training_layouts: {policy_path} records {len(trained_poses)} "
+                             f"GPS training layout(s); --first_position {first_position} "
                              f"--positions {positions} asks for up to layout "
                              f"{first_position + positions - 1}")
-        layouts = layouts[first_position:first_position + positions]
+        layouts = trained_poses[first_position:first_position + positions]
     else:
         layouts = heldout_poses(scenario, first_position + positions)[first_position:]
 
