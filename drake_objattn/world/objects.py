@@ -106,13 +106,12 @@ def add_procedural_body(
     obj: ProceduralObject,
     *,
     instance_name: str,
-    friction: CoulombFriction = DEFAULT_FRICTION,
 ) -> RigidBody:
     """A new model instance named `instance_name` with one body carrying the
     object's mesh (visual + perception) and collision primitives."""
     instance = plant.AddModelInstance(instance_name)
     body = plant.AddRigidBody(instance_name, instance, spatial_inertia_of(obj))
-    register_procedural_geometry(plant, body, obj, friction=friction)
+    register_procedural_geometry(plant, body, obj)
     return body
 
 
@@ -122,11 +121,12 @@ def register_procedural_geometry(
     obj: ProceduralObject,
     *,
     X_BO: RigidTransform | None = None,
-    friction: CoulombFriction = DEFAULT_FRICTION,
 ) -> None:
     """Registers `obj`'s visual mesh and collision primitives on `body`, the
-    object frame O at X_BO in the body frame (identity by default)."""
+    object frame O at X_BO in the body frame (identity by default), with the
+    object's own friction or DEFAULT_FRICTION."""
     X_BO = X_BO or RigidTransform()
+    friction = DEFAULT_FRICTION if obj.friction is None else CoulombFriction(*obj.friction)
     register_mesh_visual(plant, body, write_object_mesh(obj), name=f"{obj.name}_visual",
                          X_BG=X_BO)
     for i, primitive in enumerate(obj.collision):

@@ -158,6 +158,8 @@ class ProceduralObject:
             computes the inertia from them: world.objects.spatial_inertia_of).
         frames: named points in the object frame (e.g. ``"mouth"`` of a bottle).
         params: free-form metadata (kind, dimensions, ...).
+        friction: (static, dynamic) Coulomb friction of the collision
+            primitives; None: the scene's default (world.objects.DEFAULT_FRICTION).
     """
 
     name: str
@@ -169,10 +171,14 @@ class ProceduralObject:
     mass: float
     frames: dict[str, Vec3] = field(default_factory=dict)
     params: dict = field(default_factory=dict)
+    friction: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
             raise ValueError(f"family={self.family!r} must be one of {FAMILIES!r}")
+        if self.friction is not None and not 0 < self.friction[1] <= self.friction[0]:
+            raise ValueError(f"friction={self.friction!r} must be (static, dynamic) with "
+                             "static >= dynamic > 0")
         if self.mass <= 0:
             raise ValueError(f"mass={self.mass!r} must be positive")
         if self.texture is not None:
@@ -222,6 +228,7 @@ def build(
     *,
     frames: dict[str, Vec3] | None = None,
     params: dict | None = None,
+    friction: tuple[float, float] | None = None,
 ) -> ProceduralObject:
     return ProceduralObject(
         name=name,
@@ -233,6 +240,7 @@ def build(
         mass=float(mass),
         frames=dict(frames or {}),
         params=dict(params or {}),
+        friction=None if friction is None else (float(friction[0]), float(friction[1])),
     )
 
 

@@ -81,6 +81,17 @@ def make_dustpan(
     )
 
 
+#: The brush's Coulomb friction (static, dynamic) on whatever it touches:
+#: nylon bristles and a lacquered head on a waxed peel, about 0.2 (Drake
+#: combines it with the orange's 0.7 / 0.5 to 0.31 / 0.29). At the scene's
+#: default 0.7 / 0.5 the orange, rolling off the push, dragged the brush's
+#: face with it and the cleared expert swept 23/32 of held-out layouts
+#: 16..47 (benchmarks/expert_sweep.py --clear_table --first_position 16
+#: --positions 32); at 0.3: 26/32, 0.2: 28/32, 0.1: 28/32, 0.05: 29/32
+#: (session 16, each a scratch run with only this number changed).
+SWEEPER_FRICTION = (0.2, 0.2)
+
+
 def make_sweeper(
     name: str = "sweeper",
     *,
@@ -127,6 +138,6 @@ def make_sweeper(
     ]
     return build(
         name, "sweeper", visual, (0.62, 0.42, 0.22, 1.0), to_uint8(img), collision, mass,
-        params={"head_length": head_length, "head_width": head_width},
+        params={"head_length": head_length, "head_width": head_width}, friction=SWEEPER_FRICTION,
     )
 
