@@ -83,12 +83,14 @@ def make_dustpan(
 
 #: The brush's Coulomb friction (static, dynamic) on whatever it touches:
 #: nylon bristles and a lacquered head on a waxed peel, about 0.2 (Drake
-#: combines it with the orange's 0.7 / 0.5 to 0.31 / 0.29). At the scene's
-#: default 0.7 / 0.5 the orange, rolling off the push, dragged the brush's
-#: face with it and the cleared expert swept 23/32 of held-out layouts
-#: 16..47 (benchmarks/expert_sweep.py --clear_table --first_position 16
-#: --positions 32); at 0.3: 26/32, 0.2: 28/32, 0.1: 28/32, 0.05: 29/32
-#: (session 16, each a scratch run with only this number changed).
+#: combines it with the orange's 0.7 / 0.5 to 0.31 / 0.29). The cleared
+#: expert (benchmarks/expert_sweep.py --clear_table --first_position 16
+#: --positions 32) sweeps 23/32 of held-out layouts 16..47 at the scene's
+#: default 0.7 / 0.5, 26/32 at 0.3, 28/32 at 0.2 and at 0.1, 29/32 at 0.05
+#: (session 16; only this number changed). It does not remove the kick that
+#: makes the sweep chaotic: in held-out layout 25 the orange's push-back
+#: pitches the wrist 0.065-0.07 rad off the plan either way, and the brush's
+#: recovery sends the orange on at 0.43-0.44 m/s, three times the push.
 SWEEPER_FRICTION = (0.2, 0.2)
 
 
