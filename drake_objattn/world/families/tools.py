@@ -94,6 +94,19 @@ def make_dustpan(
 SWEEPER_FRICTION = (0.2, 0.2)
 
 
+#: The brush's face is a shallow V, concave ahead: each half of the head
+#: (bristles and wood) is turned this far [deg] about the vertical, its
+#: outer end 22 mm ahead of the middle. Chosen on what it measured, not on
+#: a mechanism (session 16, held-out layouts 16..47, README "Sweeping,
+#: measured"): the cleared expert sweeps 29/32 (flat 28/32; 12 and 30
+#: degrees 28/32 each), and sweep policies trained on it (SWEEP_RECIPE,
+#: seeds 3 and 5) 24-28/32 over iterations 1-4, where on the flat face
+#: 16-25/32. A heavy brush coasting into a free ball (no arm) does not
+#: centre the ball on the V: met 2 cm off the middle it ends 4 cm off on
+#: the other side.
+SWEEPER_FACE_ANGLE_DEG = 20.0
+
+
 def make_sweeper(
     name: str = "sweeper",
     *,
@@ -103,29 +116,44 @@ def make_sweeper(
     head_height: float = 0.018,
     handle_length: float = 0.12,
     handle_radius: float = 0.009,
+    face_angle_deg: float = SWEEPER_FACE_ANGLE_DEG,
     mass: float = 0.1,
     rng: np.random.Generator | None = None,
 ) -> ProceduralObject:
     """A small hand brush: bristles (down), wooden head, handle along -x.
 
-    The brush rests on its bristles; its long side is along y.
+    The brush rests on its bristles; its long side is along y. Its face (+x)
+    is a V, concave ahead, whose two halves are turned `face_angle_deg` (0:
+    flat); the middle of the head's face stays at x = head_width / 2, the
+    bristles' 15 % of the width behind it.
     """
     if min(head_length, head_width, bristle_height, head_height, handle_length, handle_radius) <= 0:
         raise ValueError("all sweeper dimensions must be positive")
+    if not 0.0 <= face_angle_deg < 45.0:
+        raise ValueError(f"face_angle_deg={face_angle_deg!r} must be in [0, 45)")
     rng = np.random.default_rng(0) if rng is None else rng
-    bristle_size = (head_width * 0.85, head_length * 0.95, bristle_height)
-    bristle_c = (0.0, 0.0, bristle_height / 2)
-    head_size = (head_width, head_length, head_height)
-    head_c = (0.0, 0.0, bristle_height + head_height / 2)
-    bristles = remap_uvs(P.box(bristle_size, center=bristle_c), (0.0, 1.0), (0.0, 0.5))
-    head = remap_uvs(P.box(head_size, center=head_c), (0.0, 1.0), (0.5, 1.0))
+    angle, half = np.deg2rad(face_angle_deg), head_length / 2
+    parts, collision = [], []
+    # (width, height, centre z, UV rows): bristles below, wood above.
+    for width, height, z, rows in ((head_width * 0.85, bristle_height, bristle_height / 2, (0.0, 0.5)),
+                                   (head_width, head_height, bristle_height + head_height / 2, (0.5, 1.0))):
+        for side in (1.0, -1.0):
+            # This half's face runs from the middle of the face (x = width / 2,
+            # y = 0) along (sin, side cos) of the angle; the box lies behind it.
+            along = np.array([np.sin(angle), side * np.cos(angle)])
+            normal = np.array([np.cos(angle), -side * np.sin(angle)])
+            xy = np.array([width / 2, 0.0]) + along * half / 2 - normal * width / 2
+            size, yaw = (width, half, height), -side * angle
+            box = remap_uvs(P.box(size, center=(0.0, 0.0, 0.0)), (0.0, 1.0), rows)
+            parts.append(M.transform(box, rpy=(0.0, 0.0, yaw), xyz=(xy[0], xy[1], z)))
+            collision.append(BoxPrimitive(size, (xy[0], xy[1], z), (0.0, 0.0, yaw)))
     pitch = -(np.pi / 2 - np.deg2rad(10.0))
     d = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
     start = np.array([-head_width / 2 + handle_radius, 0.0, bristle_height + head_height * 0.6])
     centre = start + d * handle_length / 2
     handle = M.transform(P.cylinder(handle_radius, handle_length, segments=16), rpy=(0.0, pitch, 0.0), xyz=centre)
-    handle = remap_uvs(handle, (0.0, 1.0), (0.55, 0.95))
-    visual = M.merge([bristles, head, handle])
+    parts.append(remap_uvs(handle, (0.0, 1.0), (0.55, 0.95)))
+    collision.append(CylinderPrimitive(handle_radius, handle_length, tuple(centre), (0.0, pitch, 0.0)))
     # Texture: bottom half = bristles (fine vertical lines), top half = wood grain.
     h, w = 128, 256
     img = np.zeros((h, w, 3))
@@ -133,13 +161,9 @@ def make_sweeper(
     img[: h // 2] = np.array([0.62, 0.42, 0.22]) * (0.8 + 0.2 * wood[..., None])
     lines = rng.uniform(0.6, 1.0, size=w)
     img[h // 2 :] = np.array([0.12, 0.1, 0.08])[None, None, :] * (0.6 + 0.6 * lines[None, :, None])
-    collision: list[Primitive] = [
-        BoxPrimitive(bristle_size, bristle_c),
-        BoxPrimitive(head_size, head_c),
-        CylinderPrimitive(handle_radius, handle_length, tuple(centre), (0.0, pitch, 0.0)),
-    ]
     return build(
-        name, "sweeper", visual, (0.62, 0.42, 0.22, 1.0), to_uint8(img), collision, mass,
-        params={"head_length": head_length, "head_width": head_width}, friction=SWEEPER_FRICTION,
+        name, "sweeper", M.merge(parts), (0.62, 0.42, 0.22, 1.0), to_uint8(img), collision, mass,
+        params={"head_length": head_length, "head_width": head_width,
+                "face_angle_deg": float(face_angle_deg)},
+        friction=SWEEPER_FRICTION,
     )
-
