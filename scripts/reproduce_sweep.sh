@@ -6,9 +6,9 @@
 # and prints the README's sweep figures: the scripted expert's own success
 # in full contact, the local controllers', the policies' success at 16
 # held-out layouts drawn uniformly over both regions (the orange rolling
-# under real contact), and what occlusion costs nu and the policy. About
-# 60 minutes on 2 cores (GPS samples the sweep in full contact: ~26 min for
-# the vision policy, ~18 for the blind one; session 13).
+# under real contact), and what occlusion costs nu and the policy. GPS
+# samples the sweep in full contact: the two trainings took 7.3 and 6.0 min
+# on session 18's 2 cores (26 and 18 min on session 13's slower machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

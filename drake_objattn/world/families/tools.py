@@ -99,11 +99,13 @@ SWEEPER_FRICTION = (0.2, 0.2)
 #: outer end 22 mm ahead of the middle. Chosen on what it measured, not on
 #: a mechanism (session 16, held-out layouts 16..47, README "Sweeping,
 #: measured"): the cleared expert sweeps 29/32 (flat 28/32; 12 and 30
-#: degrees 28/32 each), and sweep policies trained on it (SWEEP_RECIPE,
-#: seeds 3 and 5) 24-28/32 over iterations 1-4, where on the flat face
-#: 16-25/32. A heavy brush coasting into a free ball (no arm) does not
-#: centre the ball on the V: met 2 cm off the middle it ends 4 cm off on
-#: the other side.
+#: degrees 28/32 each). Sweep policies trained on it (SWEEP_RECIPE, seed
+#: 3) swept 18, 22, 25, 19 /32 after iterations 1-4 (the flat face, seeds
+#: 3-5: 16-25/32): no gain beyond the seeds' spread is shown for the
+#: policy. On the table's layouts 0..15 the cleared expert sweeps 11/16
+#: with it (14/16 flat at 0.7 / 0.5). A heavy brush coasting into a free
+#: ball (no arm) does not centre the ball on the V: met 2 cm off the middle
+#: it ends 4 cm off on the other side.
 SWEEPER_FACE_ANGLE_DEG = 20.0
 
 
