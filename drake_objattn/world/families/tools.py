@@ -94,19 +94,23 @@ def make_dustpan(
 SWEEPER_FRICTION = (0.2, 0.2)
 
 
-#: The brush's face is a shallow V, concave ahead: each half of the head
-#: (bristles and wood) is turned this far [deg] about the vertical, its
-#: outer end 22 mm ahead of the middle. Chosen on what it measured, not on
-#: a mechanism (session 16, held-out layouts 16..47, README "Sweeping,
-#: measured"): the cleared expert sweeps 29/32 (flat 28/32; 12 and 30
-#: degrees 28/32 each). Sweep policies trained on it (SWEEP_RECIPE, seed
-#: 3) swept 18, 22, 25, 19 /32 after iterations 1-4 (the flat face, seeds
-#: 3-5: 16-25/32): no gain beyond the seeds' spread is shown for the
-#: policy. On the table's layouts 0..15 the cleared expert sweeps 11/16
-#: with it (14/16 flat at 0.7 / 0.5). A heavy brush coasting into a free
-#: ball (no arm) does not centre the ball on the V: met 2 cm off the middle
-#: it ends 4 cm off on the other side.
-SWEEPER_FACE_ANGLE_DEG = 20.0
+#: The brush's face: flat (0), or a shallow V, concave ahead, each half of
+#: the head (bristles and wood) turned this far [deg] about the vertical.
+#: Flat, measured (sessions 16-18, held-out layouts, README "Sweeping,
+#: measured"): at 20 degrees the cleared expert swept 29/32 of layouts 16..47
+#: and 29/32 of 48..79, flat 28/32 and 27/32 (12 and 30 degrees: 28/32 on
+#: 16..47): 3 of 64, inside the 3-6 of 32 a 2 mm shift of the orange flips
+#: (benchmarks/expert_sweep.py --clear_table). And the camera sees the V's
+#: wings beside the orange during the push, and the box nu picks for the
+#: orange moves off the orange's visible pixels (0.03-0.09 normalised image
+#: units while the visible box stays within 0.02 of the true centre): along
+#: the expert's rollouts of held-out layouts 0..3 the orange's nu lay a
+#: median 0.010-0.033 from its true centre with the V, 0.007-0.015 flat. Sweep policies trained with the V (SWEEP_RECIPE,
+#: seed 3) swept 18, 22, 25, 19 /32 of 16..47 after iterations 1-4 (flat:
+#: 24, 16, 19, 17). A heavy brush coasting into a free ball (no arm) does
+#: not centre the ball on the V either: met 2 cm off the middle it ends 4 cm
+#: off on the other side.
+SWEEPER_FACE_ANGLE_DEG = 0.0
 
 
 def make_sweeper(
@@ -124,10 +128,12 @@ def make_sweeper(
 ) -> ProceduralObject:
     """A small hand brush: bristles (down), wooden head, handle along -x.
 
-    The brush rests on its bristles; its long side is along y. Its face (+x)
-    is a V, concave ahead, whose two halves are turned `face_angle_deg` (0:
-    flat); the middle of the head's face stays at x = head_width / 2, the
-    bristles' 15 % of the width behind it.
+    The brush rests on its bristles; its long side is along y; the head's
+    face (+x) lies at x = head_width / 2, the bristles' 15 % of the width
+    behind it. At `face_angle_deg` 0 the face is flat (the bristles 95 % of
+    the head's length); above, it is a V, concave ahead, whose two halves
+    (bristles and wood, each half the head's length) are turned by the
+    angle about the middle of the face.
     """
     if min(head_length, head_width, bristle_height, head_height, handle_length, handle_radius) <= 0:
         raise ValueError("all sweeper dimensions must be positive")
@@ -136,19 +142,26 @@ def make_sweeper(
     rng = np.random.default_rng(0) if rng is None else rng
     angle, half = np.deg2rad(face_angle_deg), head_length / 2
     parts, collision = [], []
-    # (width, height, centre z, UV rows): bristles below, wood above.
-    for width, height, z, rows in ((head_width * 0.85, bristle_height, bristle_height / 2, (0.0, 0.5)),
-                                   (head_width, head_height, bristle_height + head_height / 2, (0.5, 1.0))):
-        for side in (1.0, -1.0):
-            # This half's face runs from the middle of the face (x = width / 2,
-            # y = 0) along (sin, side cos) of the angle; the box lies behind it.
-            along = np.array([np.sin(angle), side * np.cos(angle)])
-            normal = np.array([np.cos(angle), -side * np.sin(angle)])
-            xy = np.array([width / 2, 0.0]) + along * half / 2 - normal * width / 2
-            size, yaw = (width, half, height), -side * angle
+    # (width, flat length, height, centre z, UV rows): bristles below, wood above.
+    for width, length, height, z, rows in (
+            (head_width * 0.85, head_length * 0.95, bristle_height, bristle_height / 2, (0.0, 0.5)),
+            (head_width, head_length, head_height, bristle_height + head_height / 2, (0.5, 1.0))):
+        if face_angle_deg == 0.0:
+            pieces = [((width, length, height), (0.0, 0.0), 0.0)]
+        else:
+            pieces = []
+            for side in (1.0, -1.0):
+                # This half's face runs from the middle of the face (x = width
+                # / 2, y = 0) along (sin, side cos) of the angle; the box lies
+                # behind it.
+                along = np.array([np.sin(angle), side * np.cos(angle)])
+                normal = np.array([np.cos(angle), -side * np.sin(angle)])
+                xy = np.array([width / 2, 0.0]) + along * half / 2 - normal * width / 2
+                pieces.append(((width, half, height), tuple(xy), -side * angle))
+        for size, (x, y), yaw in pieces:
             box = remap_uvs(P.box(size, center=(0.0, 0.0, 0.0)), (0.0, 1.0), rows)
-            parts.append(M.transform(box, rpy=(0.0, 0.0, yaw), xyz=(xy[0], xy[1], z)))
-            collision.append(BoxPrimitive(size, (xy[0], xy[1], z), (0.0, 0.0, yaw)))
+            parts.append(M.transform(box, rpy=(0.0, 0.0, yaw), xyz=(x, y, z)))
+            collision.append(BoxPrimitive(size, (x, y, z), (0.0, 0.0, yaw)))
     pitch = -(np.pi / 2 - np.deg2rad(10.0))
     d = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
     start = np.array([-head_width / 2 + handle_radius, 0.0, bristle_height + head_height * 0.6])
