@@ -7,6 +7,8 @@ sweep policy: its keyframes are the GPS nominal's).
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
+`--orange_error 0,0.01`: the plan is made for an orange 1 cm to the left of
+the push, the world's orange stays where it is (how much a plan may miss).
 
 Runs the demonstrator of tasks/sweep/expert.py (InverseDynamicsController
 tracking the keyframe spline; no perception) for the 5 s horizon in the full
@@ -37,8 +39,19 @@ def main() -> None:
     parser.add_argument("--training_layouts", type=Path, default=None, metavar="POLICY",
                         help="the GPS training layouts this policy file records, instead of "
                              "held-out ones (the teacher where the policy was taught)")
+    parser.add_argument("--orange_error", default="0,0", metavar="ALONG,ACROSS",
+                        help="plan for an orange this far [m] off along the push and to its "
+                             "left, the world's orange where it is (how far the teacher "
+                             "forgives a plan that misses)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    try:
+        orange_error = tuple(float(v) for v in args.orange_error.split(","))
+    except ValueError:
+        orange_error = ()
+    if len(orange_error) != 2 or not all(abs(v) < 0.2 for v in orange_error):
+        parser.error(f"--orange_error must be two numbers ALONG,ACROSS in metres, each "
+                     f"within 0.2, got {args.orange_error!r}")
 
     from pydrake.systems.analysis import Simulator
 
@@ -76,7 +89,8 @@ def main() -> None:
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
-            rig = build_expert_rig(episode, None, clear_table=args.clear_table)
+            rig = build_expert_rig(episode, None, clear_table=args.clear_table,
+                                   orange_error=orange_error)
         except PlanningError as e:  # out of the arm's reach: a failure of the expert
             rows.append({"position": k, "layout": layout, "success": False,
                          "unreachable": str(e)})
@@ -89,7 +103,7 @@ def main() -> None:
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
-              "clear_table": bool(args.clear_table),
+              "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),
               "layouts": ("held_out" if args.training_layouts is None
                           else f"training layouts of {args.training_layouts}"),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},

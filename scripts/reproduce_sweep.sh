@@ -7,7 +7,7 @@
 # in full contact, the local controllers', the policies' success at 16
 # held-out layouts drawn uniformly over both regions (the orange rolling
 # under real contact), and what occlusion costs nu and the policy. GPS
-# samples the sweep in full contact: the two trainings took 7.3 and 6.0 min
+# samples the sweep in full contact: the two trainings took 7.2 and 6.2 min
 # on session 18's 2 cores (26 and 18 min on session 13's slower machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -49,9 +49,11 @@ def _task_objects(world, task: str) -> dict:
     return targets
 
 
-def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False):
+def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False,
+             orange_error: tuple[float, float] = (0.0, 0.0)):
     """The expert's plan (pour: `pour_style`, default the demonstrations'
-    DEMO_POUR; sweep: `clear_table`, see tasks/sweep/expert.plan_sweep)."""
+    DEMO_POUR; sweep: `clear_table` and `orange_error`, see
+    tasks/sweep/expert.plan_sweep)."""
     from drake_objattn.tasks.pour.expert import DEMO_POUR, plan_pour
     from drake_objattn.tasks.sweep.expert import plan_sweep
     from drake_objattn.world import shapes
@@ -70,7 +72,8 @@ def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False):
         fruit = next(o for o in targets.values() if o.kind == "fruit")
         pan = next(o for o in targets.values() if o.kind == "dustpan")
         return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
-                          world.table_top_z, q0, clear_table=clear_table)
+                          world.table_top_z, q0, clear_table=clear_table,
+                          orange_error=orange_error)
     raise ValueError(f"no expert for task {scenario.task!r} (pour or sweep)")
 
 
@@ -86,8 +89,10 @@ class ExpertRig:
 
 
 def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
-                     clear_table: bool = False) -> ExpertRig:
-    """The expert tracking plan_for's plan (`pour_style`, `clear_table`)."""
+                     clear_table: bool = False,
+                     orange_error: tuple[float, float] = (0.0, 0.0)) -> ExpertRig:
+    """The expert tracking plan_for's plan (`pour_style`, `clear_table`,
+    `orange_error`)."""
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -99,7 +104,8 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
     parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
     export_world_ports(builder, parts, export_actuation=False)
     featurizer = None if perception is None else AddPerception(builder, parts, perception)[1]
-    plan = plan_for(scenario, parts.world, pour_style=pour_style, clear_table=clear_table)
+    plan = plan_for(scenario, parts.world, pour_style=pour_style, clear_table=clear_table,
+                    orange_error=orange_error)
     arm_model, _ = make_counterbalance_plant(scenario, payload=False)
     controller = builder.AddNamedSystem("expert_controller", InverseDynamicsController(
         arm_model, kp=np.full(7, KP), ki=np.zeros(7), kd=np.full(7, KD),

@@ -82,14 +82,17 @@ PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES = 2.7, 4.4, 4
 
 
 def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0, *,
-               push_end_before_lip: float | None = None, clear_table: bool = False
-               ) -> ExpertPlan:
+               push_end_before_lip: float | None = None, clear_table: bool = False,
+               orange_error: tuple[float, float] = (0.0, 0.0)) -> ExpertPlan:
     """Keyframes: start, brush raised behind the orange, brush down, push to
     the dustpan's opening, lift. With `clear_table` every keyframe, and the
     path a trajectory optimisation draws through them (the plan's
     path_constraints), keeps the arm ARM_TABLE_CLEARANCE off the table
     (tasks/table_clearance.py; GPS's nominal). Without it the plan is the
-    one the demonstrations were recorded with."""
+    one the demonstrations were recorded with. `orange_error` (along,
+    across) [m]: the plan is made for an orange this far off along the push
+    and to its left (benchmarks/expert_sweep.py --orange_error: how far the
+    teacher forgives a plan that misses)."""
     plant, pr2 = make_counterbalance_plant(scenario, payload=False)
     tool = pr2.frame(TOOL_FRAME)
     constraints, restarts = (), CLEARED_IK_RESTARTS if clear_table else 0
@@ -104,6 +107,10 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     orange = np.array([orange_xy[0], orange_xy[1]])
     u = entry[:2] - orange
     u /= max(np.linalg.norm(u), 1e-6)
+    if any(orange_error):
+        orange = orange + orange_error[0] * u + orange_error[1] * np.array([-u[1], u[0]])
+        u = entry[:2] - orange
+        u /= max(np.linalg.norm(u), 1e-6)
     # The brush starts square to the push and turns, along it, to face into
     # the dustpan (its -x) at the end: an oblique brush catches the pan's
     # side wall at the lip, and square to the pan from the start the arm

@@ -166,3 +166,27 @@ def test_expert_nu_in_workers_is_the_serial_nu(scenario):
     here = expert_nu(problem.conditions[1].scenario, perception, model)
     np.testing.assert_array_equal(problem.conditions[1].nu, here.nu)
     assert not np.array_equal(problem.conditions[0].nu, here.nu)
+
+
+def test_a_plan_for_a_misplaced_orange_starts_off_by_the_error(scenario):
+    """plan_sweep's orange_error (benchmarks/expert_sweep.py --orange_error):
+    the push starts behind an orange that far off, along the push and to its
+    left, where the world's orange is not; the zero error is the plan."""
+    from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.tasks.collect_demos import plan_for
+    from drake_objattn.tasks.sweep.expert import START_BEHIND
+
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 1)[0])
+    world = MakeObjAttnDiagram(cond).world
+    plans = {e: plan_for(cond, world, clear_table=True, orange_error=e)
+             for e in ((0.0, 0.0), (0.0, 0.02), (-0.01, 0.0))}
+    # The orange each plan pushes: START_BEHIND ahead of its push's start.
+    aimed = {e: p.targets["push_start"] + START_BEHIND * p.targets["direction"]
+             for e, p in plans.items()}
+    orange = world.objects["orange"].X_WO.translation()[:2]
+    u = plans[(0.0, 0.0)].targets["direction"]
+    left = np.array([-u[1], u[0]])
+    np.testing.assert_allclose(aimed[(0.0, 0.0)], orange, atol=1e-9)
+    np.testing.assert_allclose(aimed[(0.0, 0.02)], orange + 0.02 * left, atol=1e-9)
+    np.testing.assert_allclose(aimed[(-0.01, 0.0)], orange - 0.01 * u, atol=1e-9)
+    assert not np.allclose(plans[(0.0, 0.02)].q_knots, plans[(0.0, 0.0)].q_knots)
