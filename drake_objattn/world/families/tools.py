@@ -110,7 +110,8 @@ SWEEPER_FRICTION = (0.2, 0.2)
 #: seed 3) swept 18, 22, 25, 19 /32 of 16..47 after iterations 1-4 (flat:
 #: 24, 16, 19, 17). A heavy brush coasting into a free ball (no arm) does
 #: not centre the ball on the V either: met 2 cm off the middle it ends 4 cm
-#: off on the other side.
+#: off on the other side. A grey V (wood 0.30, 0.32, 0.34) moved nu as
+#: far (0.005-0.036, 8-41 %; session 20): the wings' shape, not their colour.
 SWEEPER_FACE_ANGLE_DEG = 0.0
 
 
