@@ -24,6 +24,8 @@ import json
 import time
 from pathlib import Path
 
+from drake_objattn.errors import float_tuple
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -39,19 +41,14 @@ def main() -> None:
     parser.add_argument("--training_layouts", type=Path, default=None, metavar="POLICY",
                         help="the GPS training layouts this policy file records, instead of "
                              "held-out ones (the teacher where the policy was taught)")
-    parser.add_argument("--orange_error", default="0,0", metavar="ALONG,ACROSS",
+    parser.add_argument("--orange_error", type=float_tuple(2, 0.2, "ALONG,ACROSS [m]"),
+                        default=(0.0, 0.0), metavar="ALONG,ACROSS",
                         help="plan for an orange this far [m] off along the push and to its "
                              "left, the world's orange where it is (how far the teacher "
                              "forgives a plan that misses)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    try:
-        orange_error = tuple(float(v) for v in args.orange_error.split(","))
-    except ValueError:
-        orange_error = ()
-    if len(orange_error) != 2 or not all(abs(v) < 0.2 for v in orange_error):
-        parser.error(f"--orange_error must be two numbers ALONG,ACROSS in metres, each "
-                     f"within 0.2, got {args.orange_error!r}")
+    orange_error = tuple(args.orange_error)
 
     from pydrake.systems.analysis import Simulator
 

@@ -57,6 +57,26 @@ def layer_widths(text: str) -> tuple:
     return tuple(values)
 
 
+def float_tuple(count: int, bound: float, what: str):
+    """argparse type: `count` comma-separated finite numbers, each of
+    magnitude below `bound`; `what` names them in the error."""
+
+    def parse(text: str) -> tuple:
+        items = text.split(",")
+        if len(items) != count:
+            raise argparse.ArgumentTypeError(f"{text!r} must be {count} comma-separated "
+                                             f"numbers {what}")
+        values = tuple(finite_float(item.strip()) for item in items)
+        for value in values:
+            if not abs(value) < bound:
+                raise argparse.ArgumentTypeError(f"{value:g} in {text!r} must lie within "
+                                                 f"{bound:g} ({what})")
+        return values
+
+    parse.__name__ = "numbers"
+    return parse
+
+
 def float_in(low: float, high: float):
     """argparse type: a finite number in [low, high]."""
 

@@ -105,13 +105,14 @@ SWEEPER_FRICTION = (0.2, 0.2)
 #: orange moves off the orange's visible pixels (0.03-0.09 normalised image
 #: units while the visible box stays within 0.02 of the true centre): along
 #: the expert's rollouts of held-out layouts 16..19 the orange's nu lay a
-#: median 0.006-0.044 from its true centre with the V (12-37 % of frames
-#: more than 0.05 off), 0.004-0.031 flat (1-18 %). Sweep policies trained with the V (SWEEP_RECIPE,
-#: seed 3) swept 18, 22, 25, 19 /32 of 16..47 after iterations 1-4 (flat:
-#: 24, 16, 19, 17). A heavy brush coasting into a free ball (no arm) does
-#: not centre the ball on the V either: met 2 cm off the middle it ends 4 cm
-#: off on the other side. A grey V (wood 0.30, 0.32, 0.34) moved nu as
-#: far (0.005-0.036, 8-41 %; session 20): the wings' shape, not their colour.
+#: median 0.006-0.044 from its true centre with the V (12-37 % of frames more
+#: than 0.05 off), 0.004-0.031 flat (1-18 %). Sweep policies trained with the
+#: V (SWEEP_RECIPE, seed 3) swept 18, 22, 25, 19 /32 of 16..47 after
+#: iterations 1-4 (flat: 24, 16, 19, 17). A heavy brush coasting into a free
+#: ball (no arm) does not centre the ball on the V either: met 2 cm off the
+#: middle it ends 4 cm off on the other side. A grey V (wood 0.30, 0.32,
+#: 0.34) moved nu as far (0.005-0.036, 8-41 %; session 20): the wings' shape,
+#: not their colour.
 SWEEPER_FACE_ANGLE_DEG = 0.0
 
 

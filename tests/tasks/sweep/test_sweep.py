@@ -190,3 +190,18 @@ def test_a_plan_for_a_misplaced_orange_starts_off_by_the_error(scenario):
     np.testing.assert_allclose(aimed[(0.0, 0.02)], orange + 0.02 * left, atol=1e-9)
     np.testing.assert_allclose(aimed[(-0.01, 0.0)], orange - 0.01 * u, atol=1e-9)
     assert not np.allclose(plans[(0.0, 0.02)].q_knots, plans[(0.0, 0.0)].q_knots)
+
+
+def test_the_orange_error_flag_takes_two_bounded_numbers():
+    """expert_sweep.py --orange_error's type (errors.float_tuple): two finite
+    numbers under 0.2 m each; anything else is a one-line argparse error."""
+    import argparse
+
+    from drake_objattn.errors import float_tuple
+
+    parse = float_tuple(2, 0.2, "ALONG,ACROSS [m]")
+    assert parse("0, 0.01") == (0.0, 0.01)
+    for text, message in (("1", "2 comma-separated"), ("0,0.2", "within 0.2"),
+                          ("0,nan", "not a finite"), ("a,b", "not a number")):
+        with pytest.raises(argparse.ArgumentTypeError, match=message):
+            parse(text)
