@@ -85,14 +85,15 @@ def drops(variants, count: int, seed: int) -> dict:
 
 
 def policy(variants, policy_path: str, positions: int, workers: int,
-           mesh_only: bool = False) -> dict:
+           mesh_only: bool = False, split: str = "heldout") -> dict:
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.evaluate_policy import evaluate_policy
 
     base = load_scenario(filename=ROOT / "diagrams" / "pour.yaml")
     out = {}
     for variant in variants:
-        kw = dict(positions=positions, replay_dir=None, progress=False, workers=workers)
+        kw = dict(positions=positions, replay_dir=None, progress=False, workers=workers,
+                  split=split)
         try:
             mesh = evaluate_policy(policy_path, mesh_target_scenario(base, variant), **kw)
         except RuntimeError as e:  # e.g. the simulation of one rollout went non-finite
@@ -101,7 +102,8 @@ def policy(variants, policy_path: str, positions: int, workers: int,
             continue
         if mesh_only:
             out[variant] = {"mesh": next(iter(mesh["cells"].values())),
-                            "in_mug": [m["in_mug"] for m in mesh["rollouts"]]}
+                            "in_mug": [m["in_mug"] for m in mesh["rollouts"]],
+                            "failed_jobs": mesh["failed_jobs"]}
             continue
         preset = evaluate_policy(policy_path, base, mugs=[variant], **kw)
         pairs = [(p["in_mug"], m["in_mug"]) for p, m in zip(preset["rollouts"], mesh["rollouts"])]
@@ -120,6 +122,9 @@ def main() -> int:
     parser.add_argument("--policy", default=None, help="a policy file: evaluate both targets")
     parser.add_argument("--positions", type=int, default=8, help="held-out positions per mug")
     parser.add_argument("--workers", type=int, default=1, help="rollout processes")
+    parser.add_argument("--split", choices=("heldout", "test"), default="heldout",
+                        help="the placements (objattn evaluate --split): test is the paper "
+                             "table's")
     parser.add_argument("--mesh_only", action="store_true",
                         help="with --policy: only the mesh targets (the presets are evaluated "
                              "by objattn evaluate)")
@@ -132,8 +137,9 @@ def main() -> int:
         result["drops"] = drops(variants, args.drops, args.seed)
     if args.policy:
         result["policy"] = policy(variants, args.policy, args.positions, args.workers,
-                                  mesh_only=args.mesh_only)
+                                  mesh_only=args.mesh_only, split=args.split)
         result["positions"] = args.positions
+        result["split"] = args.split
     print(json.dumps(result))
     return 0
 

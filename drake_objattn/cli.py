@@ -379,7 +379,7 @@ def cmd_evaluate(args) -> int:
                              progress=not args.quiet, workers=args.workers,
                              redraw_layout=args.redraw_layout,
                              first_position=args.first_position,
-                             training_layouts=args.training_layouts)
+                             training_layouts=args.training_layouts, split=args.split)
     if args.plot:
         from drake_objattn.plots import plot_success
 
@@ -663,6 +663,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--redraw_layout", action="store_true",
                    help="draw the other objects (distractor mugs, clutter) afresh at each "
                         "position, from the position's own seed (default: one layout)")
+    p.add_argument("--split", choices=("heldout", "test"), default="heldout",
+                   help="which placements: heldout (default; for design, tuning and "
+                        "checkpoints) or test (the paper table's own, drawn from a seed no "
+                        "other command uses; keep it untouched)")
     p.add_argument("--training_layouts", action="store_true",
                    help="sweep: evaluate on the policy's own GPS training layouts (from "
                         "--first_position on) instead of held-out ones")

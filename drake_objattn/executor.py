@@ -226,7 +226,12 @@ def _spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False):
 
     def start_worker():
         parent, child = ctx.Pipe()
-        process = ctx.Process(target=_worker_loop, args=(child,), daemon=True)
+        # Not daemonic: a job may start processes of its own (the convex
+        # decomposition runs CoACD in an isolated child, world/
+        # convex_decomposition.run_in_child), which a daemonic process may
+        # not. The workers still end with this process: shutdown_workers at
+        # exit, _kill_workers on an error or Ctrl-C.
+        process = ctx.Process(target=_worker_loop, args=(child,), daemon=False)
         # One thread per worker for OpenMP/BLAS (as Ray gives its workers):
         # `workers` processes with a thread pool each would oversubscribe the
         # cores (the user's own settings are kept).

@@ -15,9 +15,19 @@ the code arrives the same command fills it in. A row that runs and fails
 table goes on; neither is cached.
 
 Resume: each measured row's result is cached in `docs/results/rows/<row>.json`
-with its command, the commit that produced it and its wall time; a cached row
-whose command is unchanged is not run again (`--force` reruns, `--rows`
-picks rows). `docs/results/paper_table.md` and `.json` are written from the
+with its command, the commit that produced it, its wall time, the SHA-256 of
+every input file it reads (`row_inputs`: the policy, the attention file the
+policy names, the scenario YAML and every mesh or texture folder it names)
+and the code version (`code_version`). A cached row is reused only while its
+command, every input hash and the code version are unchanged (`--force`
+reruns, `--rows` picks rows). A row fails loudly (status "failed", not
+cached) when any rollout job failed or a cell holds fewer rollouts than the
+row asked for.
+
+The pour and sweep rows run on the TEST split (`objattn evaluate --split
+test`, tasks/pour/conditions.TEST_STREAM): placements drawn from a seed
+stream that no other command uses by default, so nothing in the design was
+chosen on them; 32 per cell. `docs/results/paper_table.md` and `.json` are written from the
 cache after every row, and `docs/results/pouring.png` (bars per mug for ours,
 raw pixels and no vision with Wilson whiskers, the paper's pouring figure).
 """
@@ -34,7 +44,9 @@ from pathlib import Path
 
 #: The mug presets of the pouring figure, training mug first.
 MUGS = ("brown", "pink", "white", "blue", "black_and_white", "tall_green", "short_red")
-POSITIONS = 16
+#: Placements per cell, on the test split (SPLIT).
+POSITIONS = 32
+SPLIT = "test"
 ROWS_DIR = Path("docs/results/rows")
 OUT_DIR = Path("docs/results")
 
@@ -43,7 +55,9 @@ OUT_DIR = Path("docs/results")
 class Row:
     """One experiment: `command` (argv after the interpreter: ["-m",
     "drake_objattn.cli", ...] or ["benchmarks/x.py", ...]) prints JSON that
-    `parse` turns into cells; `needs`: files that must exist first (see MAKE)."""
+    `parse` turns into cells; `needs`: files that must exist first (see MAKE);
+    `inputs`: files it reads that its command does not name (row_inputs finds
+    the rest)."""
 
     key: str
     what: str
@@ -51,6 +65,7 @@ class Row:
     parse: Callable[[dict], list]
     needs: tuple = ()
     group: str = ""
+    inputs: tuple = ()
 
 
 def objattn(*args) -> tuple:
@@ -109,6 +124,15 @@ MAKE = {
         objattn("train-policy", "--task", "sweep", "--attention",
                 "attention/sweep_orange_dustpan.pt", "--out", "policies/sweep.pt", "--workers",
                 "2", "--quiet", "--json")],
+    "models/perception/rawpixels_clutter.pt": [
+        objattn("pretrain-rawpixels", "--scenario_file", "diagrams/pour_clutter_demos.yaml",
+                "--redraw_clutter_every", "50", "--out", "models/perception/rawpixels_clutter.pt",
+                "--epochs", "2", "--threads", "2", "--quiet", "--json")],
+    "policies/pour_rawpixels_clutter.pt": [
+        objattn("train-policy", "--task", "pour", "--rawpixels",
+                "models/perception/rawpixels_clutter.pt", "--scenario_file",
+                "diagrams/pour_clutter_demos.yaml", "--conditions", "16", "--out",
+                "policies/pour_rawpixels_clutter.pt", "--workers", "2", "--quiet", "--json")],
     "policies/sweep_novision.pt": [
         objattn("train-policy", "--task", "sweep", "--no_vision", "--out",
                 "policies/sweep_novision.pt", "--workers", "2", "--quiet", "--json")],
@@ -118,6 +142,7 @@ MAKE_NEEDS = {
     "attention/pour_brown_distractor.pt": ("attention/pour_brown.pt",),
     "policies/pour.pt": ("attention/pour_brown.pt",),
     "policies/pour_rawpixels.pt": ("models/perception/rawpixels_brown.pt",),
+    "policies/pour_rawpixels_clutter.pt": ("models/perception/rawpixels_clutter.pt",),
 }
 
 
@@ -220,70 +245,113 @@ def sweep_cells(label: str, paper: str, goal: str) -> Callable[[dict], list]:
 
 
 def _sweep_evaluate(policy: str) -> tuple:
-    """evaluate of a sweep policy at the table's 16 held-out layouts."""
+    """evaluate of a sweep policy at the table's layouts (the test split)."""
     return objattn("evaluate", "--policy", policy, "--scenario_file", "diagrams/sweep.yaml",
-                   "--positions", str(POSITIONS), "--workers", "2", "--replay_dir", "none",
-                   "--quiet", "--json")
+                   "--split", SPLIT, "--positions", str(POSITIONS), "--workers", "2",
+                   "--replay_dir", "none", "--quiet", "--json")
 
 
 def _evaluate(*args, replay_dir: str = "none") -> tuple:
-    return objattn("evaluate", *args, "--positions", str(POSITIONS), "--workers", "2",
-                   "--replay_dir", replay_dir, "--quiet", "--json")
+    return objattn("evaluate", *args, "--split", SPLIT, "--positions", str(POSITIONS),
+                   "--workers", "2", "--replay_dir", replay_dir, "--quiet", "--json")
+
+
+#: The pour's methods: (row key suffix, label, policy file, figure series).
+METHODS = (
+    ("ours", "ours", "policies/pour.pt", "ours"),
+    ("rawpixels", "raw pixels", "policies/pour_rawpixels.pt", "raw pixels"),
+    ("rawpixels_clutter", "raw pixels, clutter-trained", "policies/pour_rawpixels_clutter.pt",
+     "raw pixels, clutter-trained"),
+    ("novision", "no vision", "policies/pour_novision.pt", "no vision"),
+)
+#: The pour's scenes where every method is measured per mug: (key prefix,
+#: label, scenario arguments). Clutter is drawn afresh at every placement.
+SCENES = (
+    ("pour", "plain table", ()),
+    ("clutter", "own clutter", ("--scenario_file", "diagrams/pour_clutter.yaml",
+                                "--redraw_layout")),
+    ("foreign", "foreign clutter", ("--scenario_file", "diagrams/pour_foreign_clutter.yaml",
+                                    "--redraw_layout")),
+)
+#: The paper's figures per method (the plain table's; in clutter the paper
+#: reports ours only).
+PAPER = {"ours": {"brown": "high (training mug)", "*": "high"},
+         "rawpixels": {"brown": "works (training mug)", "*": "~0"},
+         "rawpixels_clutter": {"*": ""}, "novision": {"*": "low"}}
+GOAL = {"ours": {"brown": ">= 0.95", "*": ">= 0.9"}, "rawpixels": {"*": "measured"},
+        "rawpixels_clutter": {"*": "measured"}, "novision": {"*": "measured"}}
+
+
+def _per_mug_rows() -> tuple:
+    rows = []
+    for scene, scene_label, scene_args in SCENES:
+        for method, label, policy, series in METHODS:
+            replays = "results/paper/replays" if (scene, method) == ("pour", "ours") else "none"
+            rows.append(Row(
+                f"{scene}_{method}", f"pour, {label}, {scene_label}",
+                _evaluate("--policy", policy, *scene_args, "--mugs", ",".join(MUGS),
+                          replay_dir=replays),
+                per_mug(f"{scene_label}, {label}: ", PAPER[method], GOAL[method], series),
+                needs=(policy,), group=scene_label))
+    return tuple(rows)
+
+
+def _distractor_rows(scene: str, label: str, scenario: str) -> tuple:
+    """Ours with the shipped and the finetuned attention, and the baselines,
+    with one distractor mug."""
+    args = ("--scenario_file", scenario, "--redraw_layout")
+    rows = [Row(f"distractor_{scene}_before", f"distractor {label}, shipped attention",
+                _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
+                          *args),
+                distractor(f"distractor {label}, ours, not finetuned",
+                           "50%" if scene == "pink" else "(50%, pink)", "measured"),
+                needs=("policies/pour.pt", "attention/pour_brown.pt"), group="distractor"),
+            Row(f"distractor_{scene}_finetuned", f"distractor {label}, finetuned attention",
+                _evaluate("--policy", "policies/pour.pt", "--attention",
+                          "attention/pour_brown_distractor.pt", *args),
+                distractor(f"distractor {label}, ours, finetuned", "100%", ">= 0.95"),
+                needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"),
+                group="distractor")]
+    if scene == "pink":
+        for method, mlabel, policy, _ in METHODS[1:]:
+            rows.append(Row(f"distractor_{scene}_{method}", f"distractor {label}, {mlabel}",
+                            _evaluate("--policy", policy, *args),
+                            distractor(f"distractor {label}, {mlabel}", "", "measured"),
+                            needs=(policy,), group="distractor"))
+    return tuple(rows)
+
+
+def _four_mug_rows() -> tuple:
+    args = ("--scenario_file", "diagrams/pour_four_mugs.yaml", "--redraw_layout")
+    rows = [Row("four_mugs", "all four mugs at once, shipped attention",
+                _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
+                          *args),
+                four_mugs("four mugs, ours, not finetuned"),
+                needs=("policies/pour.pt", "attention/pour_brown.pt"), group="four mugs"),
+            Row("four_mugs_finetuned", "all four mugs at once, finetuned attention",
+                _evaluate("--policy", "policies/pour.pt", "--attention",
+                          "attention/pour_brown_distractor.pt", *args),
+                four_mugs("four mugs, ours, finetuned"),
+                needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"),
+                group="four mugs")]
+    for method, label, policy, _ in METHODS[1:]:
+        rows.append(Row(f"four_mugs_{method}", f"all four mugs at once, {label}",
+                        _evaluate("--policy", policy, *args), four_mugs(f"four mugs, {label}"),
+                        needs=(policy,), group="four mugs"))
+    return tuple(rows)
 
 
 ROWS = (
-    Row("pour_ours", "pour, ours (attention), plain table",
-        _evaluate("--policy", "policies/pour.pt", "--mugs", ",".join(MUGS),
-                  replay_dir="results/paper/replays"),
-        per_mug("pour, ours: ", {"brown": "high (training mug)", "*": "high"},
-                {"brown": ">= 0.95", "*": ">= 0.9"}, "ours"),
-        needs=("policies/pour.pt",), group="pour"),
+    *_per_mug_rows(),
     Row("pour_mesh_mugs", "pour, ours, our mugs loaded as container meshes",
-        ("benchmarks/mesh_vs_preset_mug.py", "--policy", "policies/pour.pt", "--positions",
-         str(POSITIONS), "--mugs", ",".join(MUGS), "--mesh_only", "--workers", "2"),
-        mesh_mugs, needs=("policies/pour.pt",), group="pour"),
-    Row("pour_rawpixels", "pour, raw pixels (Levine et al. 2016)",
-        _evaluate("--policy", "policies/pour_rawpixels.pt", "--mugs", ",".join(MUGS)),
-        per_mug("raw pixels: ", {"brown": "works (training mug)", "*": "~0"},
-                {"*": "measured, gap shown"}, "raw pixels"),
-        needs=("policies/pour_rawpixels.pt",), group="pour"),
-    Row("pour_novision", "pour, no vision",
-        _evaluate("--policy", "policies/pour_novision.pt", "--mugs", ",".join(MUGS)),
-        per_mug("no vision: ", {"*": "low"}, {"*": "measured"}, "no vision"),
-        needs=("policies/pour_novision.pt",), group="pour"),
-    Row("distractor_pink_before", "distractor pink, shipped attention",
-        _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
-                  "--scenario_file", "diagrams/pour_distractor.yaml", "--redraw_layout"),
-        distractor("distractor pink, not finetuned", "50%", "measured"),
-        needs=("policies/pour.pt", "attention/pour_brown.pt"), group="distractor"),
-    Row("distractor_pink_finetuned", "distractor pink, finetuned attention",
-        _evaluate("--policy", "policies/pour.pt", "--attention",
-                  "attention/pour_brown_distractor.pt", "--scenario_file",
-                  "diagrams/pour_distractor.yaml", "--redraw_layout"),
-        distractor("distractor pink, finetuned", "100%", ">= 0.95"),
-        needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"), group="distractor"),
-    Row("distractor_bw_before", "distractor black-and-white, shipped attention",
-        _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
-                  "--scenario_file", "diagrams/pour_distractor_bw.yaml", "--redraw_layout"),
-        distractor("distractor black-and-white, not finetuned", "(50%, pink)", "measured"),
-        needs=("policies/pour.pt", "attention/pour_brown.pt"), group="distractor"),
-    Row("distractor_bw_finetuned", "distractor black-and-white, finetuned attention",
-        _evaluate("--policy", "policies/pour.pt", "--attention",
-                  "attention/pour_brown_distractor.pt", "--scenario_file",
-                  "diagrams/pour_distractor_bw.yaml", "--redraw_layout"),
-        distractor("distractor black-and-white, finetuned", "100%", ">= 0.95"),
-        needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"), group="distractor"),
-    Row("four_mugs", "all four mugs at once, shipped attention",
-        _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
-                  "--scenario_file", "diagrams/pour_four_mugs.yaml", "--redraw_layout"),
-        four_mugs("four mugs, not finetuned"),
-        needs=("policies/pour.pt", "attention/pour_brown.pt"), group="four mugs"),
-    Row("four_mugs_finetuned", "all four mugs at once, finetuned attention",
-        _evaluate("--policy", "policies/pour.pt", "--attention",
-                  "attention/pour_brown_distractor.pt", "--scenario_file",
-                  "diagrams/pour_four_mugs.yaml", "--redraw_layout"),
-        four_mugs("four mugs, finetuned"),
-        needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"), group="four mugs"),
+        ("benchmarks/mesh_vs_preset_mug.py", "--policy", "policies/pour.pt", "--split", SPLIT,
+         "--positions", str(POSITIONS), "--mugs", ",".join(MUGS), "--mesh_only", "--workers",
+         "2"),
+        mesh_mugs, needs=("policies/pour.pt",), inputs=("diagrams/pour.yaml",),
+        group="plain table"),
+    *_distractor_rows("pink", "pink", "diagrams/pour_distractor.yaml"),
+    *_distractor_rows("bw", "black-and-white", "diagrams/pour_distractor_bw.yaml"),
+    *_four_mug_rows(),
     Row("sweep_ours", "sweep, ours",
         _sweep_evaluate("policies/sweep.pt"),
         sweep_cells("sweep, ours", "77%", ">= 0.85"), needs=("policies/sweep.pt",),
@@ -304,6 +372,171 @@ ROWS = (
 
 
 # ---------------------------------------------------------------- running
+
+
+#: Options whose value is an input file of a row's command.
+FILE_OPTIONS = ("--policy", "--attention", "--scenario_file", "--rawpixels", "--init", "--demos",
+                "--weights")
+#: The scenario `objattn evaluate` reads without --scenario_file.
+DEFAULT_SCENARIO = "diagrams/pour.yaml"
+#: Suffixes of the files a scenario YAML or a model's metadata may name.
+_NAMED_SUFFIXES = (".pt", ".yaml", ".obj", ".glb", ".gltf", ".ply", ".stl", ".vtk", ".png",
+                   ".jpg", ".sdf", ".urdf")
+
+
+def code_version() -> dict:
+    """The code a row was measured with: the package's version (bumped by a
+    change that alters outcomes; a pure refactor keeps it) and the versions
+    of the simulator and the network library."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import drake_objattn
+
+    out = {"drake_objattn": drake_objattn.__version__}
+    for dist in ("drake", "torch"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def _strings(value):
+    if isinstance(value, str):
+        yield value
+    elif isinstance(value, dict):
+        for v in value.values():
+            yield from _strings(v)
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _strings(v)
+
+
+def _named_files(path: Path, root: Path) -> list[Path]:
+    """Files that the YAML or model file `path` names: a scenario's meshes
+    (the whole folder of each, its textures and materials with it), the
+    attention file a policy's metadata names."""
+    from drake_objattn.cache_paths import resolve_cache_path
+
+    if path.suffix == ".yaml":
+        import yaml
+
+        try:
+            data = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError):
+            return []
+    elif path.suffix == ".pt":
+        import torch
+
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception:  # noqa: BLE001 - an unreadable file hashes as it is
+            return []
+        data = {k: v for k, v in data.items() if not hasattr(v, "shape")} \
+            if isinstance(data, dict) else {}
+    else:
+        return []
+    out = []
+    for text in _strings(data):
+        if not text.lower().endswith(_NAMED_SUFFIXES) or "\n" in text:
+            continue
+        cached = resolve_cache_path(text)
+        candidates = [cached] if cached is not None else [root / text, path.parent / text]
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
+            continue
+        if found.suffix in (".pt", ".yaml"):
+            out.append(found)
+        else:  # a mesh: its folder's materials and textures with it
+            out.extend(sorted(p for p in found.parent.iterdir() if p.is_file()))
+    return out
+
+
+_FACTS: dict = {}  # (path, size, mtime) -> (sha256, named files): one read per file and run
+
+
+def _file_facts(path: Path, root: Path) -> tuple:
+    import hashlib
+
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+    if key not in _FACTS:
+        _FACTS[key] = (hashlib.sha256(path.read_bytes()).hexdigest(), _named_files(path, root))
+    return _FACTS[key]
+
+
+def row_inputs(row: Row, root: Path) -> dict:
+    """{file: SHA-256} of every file `row` reads: those its command's
+    FILE_OPTIONS name (the default scenario of `evaluate` when none is
+    named), its `needs` and `inputs`, and what those name in turn
+    (_named_files). A missing file hashes as "missing"."""
+    argv = list(row.command)
+    todo = [*row.needs, *row.inputs]
+    todo += [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in FILE_OPTIONS]
+    if "evaluate" in argv and "--scenario_file" not in argv:
+        todo.append(DEFAULT_SCENARIO)
+    seen: dict = {}
+    queue = [Path(t) if Path(t).is_absolute() else root / t for t in todo]
+    while queue:
+        path = queue.pop()
+        try:
+            key = str(path.resolve().relative_to(root.resolve()))
+        except ValueError:  # outside the checkout (the mesh cache): by its place there
+            from drake_objattn.cache_paths import cache_root, foreign_dir
+
+            key = str(path)
+            for base, name in ((foreign_dir(), "cache:foreign"), (cache_root(), "cache:")):
+                try:
+                    key = f"{name}/{path.resolve().relative_to(base.resolve())}"
+                    break
+                except ValueError:
+                    continue
+        if key in seen:
+            continue
+        if not path.is_file():
+            seen[key] = "missing"
+            continue
+        digest, named = _file_facts(path, root)
+        seen[key] = digest
+        queue.extend(named)
+    return dict(sorted(seen.items()))
+
+
+def incomplete(result: dict) -> str | None:
+    """Why a row's JSON is short of what it asked for (a failed job, a cell
+    with fewer rollouts than its positions), or None."""
+    failed = [f for f in _find(result, "failed_jobs") if f]
+    if failed:
+        return f"{sum(len(f) for f in failed)} rollout job(s) failed: {failed[0][0]}"
+    for part in _dicts(result):
+        if "cells" in part and isinstance(part.get("positions"), int):
+            for name, cell in part["cells"].items():
+                if isinstance(cell, dict) and cell.get("n") != part["positions"]:
+                    return (f"cell {name!r} holds {cell.get('n')} rollouts, the row asked for "
+                            f"{part['positions']}")
+    if isinstance(result.get("positions"), int):
+        for name, entry in (result.get("policy") or {}).items():
+            cell = entry.get("mesh") if isinstance(entry, dict) else None
+            if cell is not None and cell.get("n") != result["positions"]:
+                return (f"mesh mug {name!r} holds {cell.get('n')} rollouts, the row asked for "
+                        f"{result['positions']}")
+    return None
+
+
+def _dicts(value):
+    if isinstance(value, dict):
+        yield value
+        for v in value.values():
+            yield from _dicts(v)
+    elif isinstance(value, list):
+        for v in value:
+            yield from _dicts(v)
+
+
+def _find(value, key: str):
+    for part in _dicts(value):
+        if key in part:
+            yield part[key]
 
 
 def git_commit(root: Path) -> str:
@@ -371,12 +604,21 @@ def make_file(path: str, root: Path, run, log, made: list, seen=()) -> None:
         raise RuntimeError(f"the commands that make {path} ran but did not write it")
 
 
-def cached(root: Path, row: Row) -> dict | None:
+def cached(root: Path, row: Row, inputs: dict | None = None) -> dict | None:
+    """The row's cache entry while its command, input hashes (`inputs`, else
+    row_inputs) and code version are those of today; else None."""
     path = root / ROWS_DIR / f"{row.key}.json"
     if not path.is_file():
         return None
-    entry = json.loads(path.read_text())
-    return entry if entry.get("command") == list(row.command) else None
+    try:
+        entry = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    if entry.get("command") != list(row.command):
+        return None
+    if entry.get("code_version") != code_version():
+        return None
+    return entry if entry.get("inputs") == (inputs or row_inputs(row, root)) else None
 
 
 def run_row(row: Row, root: Path, *, run=run_command, log=print) -> dict:
@@ -396,8 +638,13 @@ def run_row(row: Row, root: Path, *, run=run_command, log=print) -> dict:
         return {"row": row.key, "status": "failed", "reason": " ".join(str(e).split())[:500],
                 "command": list(row.command)}
     result = json.loads(outcome.stdout.strip().splitlines()[-1])
+    short = incomplete(result)
+    if short is not None:  # fewer rollouts than asked: shown, not cached
+        return {"row": row.key, "status": "failed", "reason": short,
+                "command": list(row.command)}
     return {"row": row.key, "status": "measured", "what": row.what,
             "command": list(row.command), "commit": git_commit(root),
+            "inputs": row_inputs(row, root), "code_version": code_version(),
             "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "wall_s": round(time.perf_counter() - start, 1), "made": made,
             "cells": row.parse(result), "seeds": _seeds(result), "result": result}

@@ -163,3 +163,32 @@ def test_isolated_jobs_run_in_processes_of_their_own_that_end_with_the_call():
     assert {process.pid for process, _ in executor._POOL.values()} == pool
     again = map_jobs(square_and_pid, [5, 6], workers=2, executor="spawn")
     assert {pid for _, pid in again} <= pool
+
+
+def decompose_in_a_worker(job):
+    """A spawned worker decomposes a concave mesh with an empty mesh cache:
+    CoACD then runs in a child of the worker (convex_decomposition.run_in_child)."""
+    import trimesh
+
+    from drake_objattn.world.objects import inspect_user_mesh
+
+    cache, name = job
+    os.environ["DRAKE_OBJATTN_CACHE"] = str(cache)
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    path = Path(cache) / f"{name}.stl"
+    trimesh.creation.annulus(0.03, 0.05, 0.04).export(str(path))
+    mesh = inspect_user_mesh(path, 1.0)
+    return mesh.collision_method, len(mesh.collision), os.getpid()
+
+
+def test_workers_may_start_processes_of_their_own(tmp_path):
+    """On an empty mesh cache the first rollouts decompose their meshes inside
+    the rollout workers; a daemonic worker could not start CoACD's isolated
+    child ('daemonic processes are not allowed to have children')."""
+    executor.shutdown_workers()  # fresh workers, started by this call
+    rows = map_jobs(decompose_in_a_worker, [(tmp_path / "a", "ring"), (tmp_path / "b", "ring")],
+                    workers=2, executor="spawn")
+    assert [r[:1] for r in rows] == [("coacd",), ("coacd",)]
+    assert all(r[1] >= 3 for r in rows), rows  # a ring is cut into several convex parts
+    assert len({r[2] for r in rows}) == 2  # in both workers, not in this process
+    assert all(any((tmp_path / d).rglob("parts.json")) for d in ("a", "b"))

@@ -130,3 +130,59 @@ def test_a_failing_row_is_shown_failed_and_the_table_goes_on(rows, tmp_path, mon
     assert not (tmp_path / pt.ROWS_DIR / "boom.json").exists()
     assert "| pour, broken | | | **failed** |" in (tmp_path / "docs/results/paper_table.md"
                                                    ).read_text()
+
+
+def test_a_changed_input_file_re_measures_the_row(tmp_path):
+    """The cache is keyed by the hashes of the files a row reads: the policy
+    its command names, the attention file the policy's metadata names, the
+    scenario and the mesh folder the scenario names."""
+    import torch
+
+    (tmp_path / "diagrams").mkdir()
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "box.obj").write_text("v 0 0 0\n")
+    (tmp_path / "meshes" / "box.png").write_bytes(b"png")
+    (tmp_path / "diagrams" / "s.yaml").write_text(
+        "objects:\n  - {name: box, kind: mesh, mesh: {path: ../meshes/box.obj}}\n")
+    torch.save({"state": torch.zeros(2), "extra": {"gps": {"attention": "att.pt"}}},
+               tmp_path / "policy.pt")
+    torch.save({"w": torch.ones(2)}, tmp_path / "att.pt")
+    command = ("-c", "import json; print(json.dumps({'positions': 2, 'cells': {'brown': "
+                     "{'k': 1, 'n': 2, 'ci95': [0.1, 0.9]}}}))",
+               "evaluate", "--policy", "policy.pt", "--scenario_file", "diagrams/s.yaml")
+    row = pt.Row("r", "a row", command, pt.per_mug("", {}, {}, "ours"))
+    inputs = pt.row_inputs(row, tmp_path)
+    assert set(inputs) == {"policy.pt", "att.pt", "diagrams/s.yaml", "meshes/box.obj",
+                           "meshes/box.png"}
+    entry = pt.run_row(row, tmp_path, log=lambda m: None)
+    assert entry["status"] == "measured" and entry["inputs"] == inputs
+    (tmp_path / pt.ROWS_DIR).mkdir(parents=True)
+    (tmp_path / pt.ROWS_DIR / "r.json").write_text(json.dumps(entry))
+    assert pt.cached(tmp_path, row) is not None
+    for changed in ("att.pt", "meshes/box.png", "diagrams/s.yaml", "policy.pt"):
+        before = (tmp_path / changed).read_bytes()
+        (tmp_path / changed).write_bytes(before + b" ")
+        assert pt.cached(tmp_path, row) is None, changed  # any input changed: re-measured
+        (tmp_path / changed).write_bytes(before)
+        assert pt.cached(tmp_path, row) is not None
+    # another code version: re-measured too
+    stale = {**entry, "code_version": {**entry["code_version"], "drake_objattn": "0.0.0"}}
+    (tmp_path / pt.ROWS_DIR / "r.json").write_text(json.dumps(stale))
+    assert pt.cached(tmp_path, row) is None
+
+
+def test_a_row_short_of_rollouts_or_with_a_failed_job_fails_loudly(tmp_path):
+    short = {"positions": 4, "cells": {"brown": {"k": 1, "n": 3, "ci95": [0.0, 1.0]}},
+             "failed_jobs": []}
+    assert "holds 3 rollouts, the row asked for 4" in pt.incomplete(short)
+    failed = {"positions": 4, "cells": {"brown": {"k": 1, "n": 4, "ci95": [0.0, 1.0]}},
+              "failed_jobs": [{"index": 2, "reason": "worker process died"}]}
+    assert "1 rollout job(s) failed" in pt.incomplete(failed)
+    whole = {**failed, "failed_jobs": []}
+    assert pt.incomplete(whole) is None
+    mesh = {"positions": 4, "policy": {"pink": {"mesh": {"k": 2, "n": 2}, "failed_jobs": []}}}
+    assert "mesh mug 'pink' holds 2 rollouts" in pt.incomplete(mesh)
+    text = json.dumps(short)
+    row = pt.Row("s", "short", ("-c", f"print({text!r})"), pt.per_mug("", {}, {}, "ours"))
+    entry = pt.run_row(row, tmp_path, log=lambda m: None)
+    assert entry["status"] == "failed" and "asked for 4" in entry["reason"]

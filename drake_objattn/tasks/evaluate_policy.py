@@ -289,15 +289,20 @@ def check_task_scenario(scenario) -> None:
         check_pour_scenario(scenario)
 
 
-#: Second entry of the per-position layout seeds (evaluate --redraw_layout).
+#: Second entry of the per-position layout seeds (evaluate --redraw_layout),
+#: per evaluation split (tasks/pour/conditions.SPLITS): the test split's
+#: scenes are drawn from a stream no other command uses.
 LAYOUT_STREAM = 23
+LAYOUT_STREAMS = {"heldout": LAYOUT_STREAM, "test": 31}
 
 
-def layout_seed(scenario_seed: int, position: int) -> int:
-    """The random_seed of held-out position `position`'s scene with
+def layout_seed(scenario_seed: int, position: int, split: str = "heldout") -> int:
+    """The random_seed of evaluation position `position`'s scene with
     --redraw_layout: the other objects (distractors, clutter) drawn afresh for
-    each position, from (scenario seed, LAYOUT_STREAM, position)."""
-    state = np.random.SeedSequence([int(scenario_seed), LAYOUT_STREAM, int(position)])
+    each position, from (scenario seed, the split's LAYOUT_STREAMS, position)."""
+    if split not in LAYOUT_STREAMS:
+        raise ValueError(f"--split {split!r} must be one of {', '.join(LAYOUT_STREAMS)}")
+    state = np.random.SeedSequence([int(scenario_seed), LAYOUT_STREAMS[split], int(position)])
     return int(state.generate_state(1)[0] % (2**31 - 1))
 
 
@@ -305,8 +310,12 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1, hold_below: float | None = None,
                     redraw_layout: bool = False, first_position: int = 0,
-                    training_layouts: bool = False) -> dict:
+                    training_layouts: bool = False, split: str = "heldout") -> dict:
     """Success per mug preset over `positions` held-out mug positions.
+
+    `split`: "heldout" (the default, for design, tuning and checkpoints) or
+    "test" (the paper table's own placements, drawn from a seed stream no
+    other command uses: tasks/pour/conditions.TEST_STREAM).
 
     `first_position`: evaluate positions first_position .. first_position +
     positions - 1 of the same held-out draw (the draw's first n positions do
@@ -331,14 +340,15 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     from tqdm import tqdm
 
     from drake_objattn.tasks.pour.conditions import (
-        HELDOUT_STREAM,
         condition_scenario,
         heldout_positions,
         nearest_distance_m,
+        split_stream,
         target_container,
     )
     from drake_objattn.world import shapes
 
+    stream = split_stream(split)  # a bad --split fails first
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
     if int(first_position) != first_position or first_position < 0:
@@ -351,7 +361,8 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         return evaluate_sweep(policy_path, scenario, positions=positions, attention=attention,
                               replay_dir=replay_dir, overlay=overlay, progress=progress,
                               workers=workers, hold_below=hold_below,
-                              first_position=first_position, training_layouts=training_layouts)
+                              first_position=first_position, training_layouts=training_layouts,
+                              split=split)
     if training_layouts:
         raise ValueError("--training_layouts: only the sweep evaluates on its training layouts; "
                          "leave it out for a pour scenario")
@@ -402,14 +413,15 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         if vectors != policy.config.num_vectors:
             raise ValueError(f"attention file {attention} has {vectors} vector(s); the policy "
                              f"{policy_path} was trained on {policy.config.num_vectors}")
-    spots = heldout_positions(scenario, first_position + positions)[first_position:]
+    spots = heldout_positions(scenario, first_position + positions,
+                              split=split)[first_position:]
     trained_at = [c["mug_xy_yaw"] for c in policy.extra.get("gps", {}).get("conditions", [])]
     nearest = [nearest_distance_m(spot, trained_at) for spot in spots]
 
     def episode(spot, k, mug):
         out = condition_scenario(scenario, spot, mug_variant=labels[mug])
         if redraw_layout:
-            out.random_seed = layout_seed(scenario.random_seed, first_position + k)
+            out.random_seed = layout_seed(scenario.random_seed, first_position + k, split)
         return out
 
     jobs = [RolloutJob(
@@ -437,10 +449,10 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "no_vision": policy.config.num_vectors == 0 and not policy.config.raw_pixels,
         "raw_pixels": policy.config.raw_pixels, "attention": None if attention is None
         else str(attention), "positions": len(spots), "first_position": first_position,
-        "position_seed": [int(scenario.random_seed), HELDOUT_STREAM],
+        "split": split, "position_seed": [int(scenario.random_seed), stream],
         "redraw_layout": bool(redraw_layout),
-        "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAM, "position"] if redraw_layout
-                        else int(scenario.random_seed)),
+        "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAMS[split], "position"]
+                        if redraw_layout else int(scenario.random_seed)),
         "nearest_training_mm": _summary([n for n in nearest if n is not None], 1000.0),
         "success": per_mug,
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),
@@ -483,7 +495,7 @@ def _policy_attention(policy, policy_path, attention):
 def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None,
                    replay_dir=None, overlay=None, progress: bool = True, workers: int = 1,
                    hold_below: float | None = None, first_position: int = 0,
-                   training_layouts: bool = False) -> dict:
+                   training_layouts: bool = False, split: str = "heldout") -> dict:
     """Sweep success of a policy at `positions` held-out layouts (orange and
     dustpan each uniform over its region from its own seed,
     tasks/sweep/conditions.heldout_poses), closed loop with the orange
@@ -492,12 +504,13 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     the fruit's variant. `hold_below`: the nu hold (None: the default the
     policy was trained with; 0: none). `first_position`: as evaluate_policy's.
     `training_layouts`: the layouts of the policy's GPS conditions (as its
-    file records them, first_position on) instead of held-out ones."""
+    file records them, first_position on) instead of held-out ones. `split`:
+    as evaluate_policy's."""
     from tqdm import tqdm
 
     from drake_objattn import executor
     from drake_objattn.gps.policy_net import load_policy
-    from drake_objattn.tasks.pour.conditions import HELDOUT_STREAM
+    from drake_objattn.tasks.pour.conditions import split_stream
     from drake_objattn.tasks.sweep.conditions import (
         flat_pose,
         heldout_poses,
@@ -506,6 +519,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     )
     from drake_objattn.tasks.sweep.success import sweep_objects
 
+    stream = split_stream(split)
     check_sweep_scenario(scenario)
     fruit, _ = sweep_objects(scenario)
     label = next(p.variant for p in scenario.objects if p.name == fruit)
@@ -531,7 +545,8 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
                              f"{first_position + positions - 1}")
         layouts = trained_poses[first_position:first_position + positions]
     else:
-        layouts = heldout_poses(scenario, first_position + positions)[first_position:]
+        layouts = heldout_poses(scenario, first_position + positions,
+                                split=split)[first_position:]
 
     def nearest(row):
         if not trained:
@@ -562,8 +577,9 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
         "attention": None if attention is None else str(attention),
         "hold_below": hold_below, "positions": len(layouts), "first_position": first_position,
         "layouts": "training" if training_layouts else "held_out",
+        "split": None if training_layouts else split,
         "position_seed": (None if training_layouts
-                          else [int(scenario.random_seed), HELDOUT_STREAM, "per object"]),
+                          else [int(scenario.random_seed), stream, "per object"]),
         "nearest_training_mm": _summary([j.nearest_training_mm for j in jobs
                                          if j.nearest_training_mm is not None]),
         "success": {label: round(cell["k"] / max(cell["n"], 1), 4)},

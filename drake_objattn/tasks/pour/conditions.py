@@ -94,19 +94,34 @@ def condition_positions(scenario, num: int, *, seed_offset: int = 0, name: str |
 
 #: Third entry of the held-out positions' seed (the training grid uses 5).
 HELDOUT_STREAM = 17
+#: Third entry of the TEST split's positions' seed. The paper table alone
+#: evaluates on it (`objattn evaluate --split test`); every design choice and
+#: every tuning run uses the held-out split (HELDOUT_STREAM) or the training
+#: grid, so the table reports placements nothing was chosen on.
+TEST_STREAM = 29
+#: The evaluation splits: name -> the third entry of the positions' seed.
+SPLITS = {"heldout": HELDOUT_STREAM, "test": TEST_STREAM}
 
 
-def heldout_positions(scenario, num: int, *, name: str | None = None) -> list[tuple]:
+def split_stream(split: str) -> int:
+    """The seed stream of evaluation split `split` (ValueError naming it)."""
+    if split not in SPLITS:
+        raise ValueError(f"--split {split!r} must be one of {', '.join(SPLITS)}")
+    return SPLITS[split]
+
+
+def heldout_positions(scenario, num: int, *, name: str | None = None,
+                      split: str = "heldout") -> list[tuple]:
     """`num` evaluation placements (x, y, yaw_deg) of the placement `name`
     (None: the pour target), each drawn independently and uniformly over its
     whole region (x, y and yaw) from their own seed (scenario.random_seed,
-    HELDOUT_STREAM[, name's stream]). Unlike the training grid, nothing ties
+    the split's stream (SPLITS)[, name's stream]). Unlike the training grid, nothing ties
     them to its cells: some fall near a training position, some between or
     beyond them (evaluate reports the distance to the nearest one)."""
     fixed, low, high = _target_region(scenario, num, name)
     if fixed is not None:
         return fixed
-    rng = np.random.default_rng([int(scenario.random_seed), HELDOUT_STREAM, *_stream(name)])
+    rng = np.random.default_rng([int(scenario.random_seed), split_stream(split), *_stream(name)])
     draws = low + rng.uniform(size=(int(num), 3)) * (high - low)
     return [tuple(float(v) for v in row) for row in draws]
 

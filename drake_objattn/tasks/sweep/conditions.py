@@ -23,11 +23,12 @@ def condition_poses(scenario, num: int, *, seed_offset: int = 0) -> list[dict]:
     return [{fruit: p, pan: q} for p, q in zip(a, b)]
 
 
-def heldout_poses(scenario, num: int) -> list[dict]:
-    """`num` evaluation layouts, uniform over both regions from their own seeds."""
+def heldout_poses(scenario, num: int, *, split: str = "heldout") -> list[dict]:
+    """`num` evaluation layouts of `split` (heldout, or the paper table's
+    test), uniform over both regions from their own seeds."""
     fruit, pan = sweep_objects(scenario)
-    a = heldout_positions(scenario, num, name=fruit)
-    b = heldout_positions(scenario, num, name=pan)
+    a = heldout_positions(scenario, num, name=fruit, split=split)
+    b = heldout_positions(scenario, num, name=pan, split=split)
     return [{fruit: p, pan: q} for p, q in zip(a, b)]
 
 
