@@ -265,13 +265,27 @@ def _init_features(args, vectors: int):
     return features or None
 
 
+def _vector_names(args) -> list[str] | None:
+    """--names; else each vector --init_object initialises is named after its
+    object (the --init_crop vector and the rest vectorN); else None (a
+    finetuned file keeps its --init's names, a new one gets vectorN)."""
+    if args.names:
+        return args.names.split(",")
+    if not args.init_object:
+        return None
+    names = [f"vector{j}" for j in range(args.vectors)]
+    for j, name in enumerate(args.init_object, start=int(args.init_crop is not None)):
+        names[j] = name
+    return names
+
+
 def cmd_train_attention(args) -> int:
     from drake_objattn.attention.pipeline import train_attention_from_demos
 
     summary = train_attention_from_demos(
         args.demos, out=args.out, vectors=args.vectors, seed=args.seed, steps=args.steps,
         init=args.init, init_features=_init_features(args, args.vectors),
-        vector_names=args.names.split(",") if args.names else None, progress=not args.quiet,
+        vector_names=_vector_names(args), progress=not args.quiet,
         objectness_prior=args.objectness_prior,
         depth_occlusion=None if args.depth_occlusion is None else bool(args.depth_occlusion))
     print(json.dumps(summary, indent=None if args.json else 2))

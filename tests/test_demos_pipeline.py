@@ -79,3 +79,31 @@ def test_bad_demo_file_is_a_clear_cli_error(tmp_path, capsys):
                  "--quiet"]) == 2
     assert "bad.hdf5" in capsys.readouterr().err
 
+
+
+def test_the_readme_attention_pair_runs_end_to_end(pour_demo, tmp_path, capsys):
+    """train-attention --init_object mug without --names, then eval-attention
+    on eval_mugs.yaml: the vector is named after its object and accepted."""
+    out = tmp_path / "A.pt"
+    assert main(["train-attention", "--scenario_file", str(DIAGRAMS / "pour.yaml"),
+                 "--init_object", "mug", "--demos", str(pour_demo), "--vectors", "1",
+                 "--steps", "20", "--out", str(out), "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["vector_names"] == ["mug"]
+    assert main(["eval-attention", "--attention", str(out), "--scenario_file",
+                 str(DIAGRAMS / "eval_mugs.yaml"), "--episodes", "1", "--quiet", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "warning" not in captured.err
+    assert json.loads(captured.out.strip().splitlines()[-1])["episodes"] == 1
+
+
+def test_a_generic_vector_name_is_paired_by_position_with_a_warning():
+    from drake_objattn.attention.evaluate import pair_targets
+
+    scenario = load_scenario(filename=DIAGRAMS / "eval_mugs.yaml")
+    warnings = []
+    assert pair_targets("A.pt", ["vector0"], scenario, None, 1, warn=warnings.append) == ["mug"]
+    assert len(warnings) == 1 and "generic name 'vector0'" in warnings[0]
+    # A name that is neither generic nor the target's is still refused.
+    with pytest.raises(ValueError, match="vector 0 is named 'vectorless'"):
+        pair_targets("A.pt", ["vectorless"], scenario, None, 1, warn=warnings.append)

@@ -12,12 +12,15 @@ Seeds start at EVAL_SEED_OFFSET so they never coincide with demonstrations.
 
 from __future__ import annotations
 
+import re
 from collections import defaultdict
 
 import numpy as np
 
 EVAL_SEED_OFFSET = 10_000
 IOU = 0.5
+#: the name train-attention gives a vector nothing named: paired by position
+GENERIC_NAME = re.compile(r"vector\d+")
 
 
 def _iou(a, b) -> float:
@@ -43,8 +46,9 @@ def pair_targets(attention_path, names, scenario, targets, m: int, *, warn=None)
     """The scenario object each of the m vectors is scored on: --targets, or
     the scenario's role-target objects in order (as many as there are
     vectors). A vector named after another target (swapped order) is an
-    error; a name that matches neither its target's name, kind nor variants
-    is an error unless --targets pairs them explicitly (then a warning)."""
+    error; a generic name (vectorN) is paired by position with a warning; any
+    other name that matches neither its target's name, kind nor variants is
+    an error unless --targets pairs them explicitly (then a warning)."""
     objects = {o.name: o for o in scenario.objects}
     given = targets is not None
     if targets is None:
@@ -67,6 +71,12 @@ def pair_targets(attention_path, names, scenario, targets, m: int, *, warn=None)
                 raise ValueError(f"{attention_path}: vector {j} is named {name!r} but would be "
                                  f"scored on {target!r}; give --targets in the vectors' order "
                                  f"{list(names)}")
+            if GENERIC_NAME.fullmatch(name):
+                if warn is not None:
+                    warn(f"vector {j} of {attention_path} has the generic name {name!r}: scored on "
+                         f"{target!r}, target {j} of the scenario (train-attention --names "
+                         "names the vectors)")
+                continue
             what = f"{target!r} ({obj.kind} {obj.variant or ', '.join(obj.variant_choices)})"
             if not given:
                 raise ValueError(f"{attention_path}: vector {j} is named {name!r}, the scenario's "
