@@ -10,6 +10,7 @@ from drake_objattn.attention.demos import read_demos
 from drake_objattn.scenario import load_scenario
 from drake_objattn.tasks.planning import PlanningError
 from drake_objattn.tasks.pour.expert import plan_pour
+from drake_objattn.world.counterbalance import make_counterbalance_plant
 
 from conftest import DIAGRAMS
 
@@ -63,13 +64,22 @@ def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
     assert png.stat().st_size > 1000
 
 
-def test_unreachable_mug_is_a_planning_error():
+def test_a_mug_just_beyond_the_reach_is_a_planning_error():
+    """At y = -0.2 the pour's approach (the bottle's mouth over the rim)
+    reaches a mug up to x = 0.935-0.94 m: 2 cm inside it plans, 2 cm
+    beyond it is the approach's IK error, not a plan into the air."""
     from pydrake.math import RigidTransform
 
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
-    with pytest.raises(PlanningError, match="pour"):
-        plan_pour(scenario, RigidTransform([3.0, -2.0, 0.66]), 0.095,
-                  np.asarray(scenario.pr2.right_arm_q0))
+    q0 = np.asarray(scenario.pr2.right_arm_q0)
+    plan = plan_pour(scenario, RigidTransform([0.92, -0.2, 0.66]), 0.095, q0)
+    plant, _ = make_counterbalance_plant(scenario, payload=False)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, plan.q_knots[1])
+    mouth = plant.GetFrameByName("bottle_mouth").CalcPoseInWorld(context).translation()
+    np.testing.assert_allclose(mouth, plan.targets["mouth_above"], atol=0.01)  # reached
+    with pytest.raises(PlanningError, match="inverse kinematics failed for pour approach"):
+        plan_pour(scenario, RigidTransform([0.96, -0.2, 0.66]), 0.095, q0)
 
 
 def test_bad_demo_file_is_a_clear_cli_error(tmp_path, capsys):

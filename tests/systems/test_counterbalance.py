@@ -55,7 +55,21 @@ def test_compensation_mode_carries_the_whole_arm(pour):
     context = system.CreateDefaultContext()
     system.get_arm_state_input_port().FixValue(context, np.zeros(14))
     tau = system.get_torque_output_port().Eval(context)
-    assert tau[1] < -30.0  # more than the 30 N m shoulder-lift motor could give
+    # The straight arm's ~49 N m on the shoulder lift (the facts' 49.33 less
+    # the dropped placeholders' share): more than its 30 N m motor could
+    # give, and not more than the arm and the almonds weigh.
+    assert -49.33 - 1.5 < tau[1] < -30.0
+    # Componentwise: the arm alone plus gravity_off's payload of almonds.
+    arm, _ = make_counterbalance_plant(scenario, payload=False)
+    arm_context = arm.CreateDefaultContext()
+    arm.SetPositions(arm_context, np.zeros(7))
+    payload = load_scenario(filename=DIAGRAMS / "pour.yaml")
+    payload_system = _system(payload)
+    payload_context = payload_system.CreateDefaultContext()
+    payload_system.get_arm_state_input_port().FixValue(payload_context, np.zeros(14))
+    np.testing.assert_allclose(
+        tau, -arm.CalcGravityGeneralizedForces(arm_context)
+        + payload_system.get_torque_output_port().Eval(payload_context), atol=1e-9)
 
 
 def test_no_payload_without_bottle():

@@ -150,6 +150,14 @@ def test_gravity_would_exceed_shoulder_limit_without_counterbalance():
     np.testing.assert_allclose(abs(tau_g[1]), 49.33, atol=1.5)
 
 
-def test_missing_facts_file_is_named(tmp_path):
-    with pytest.raises(FileNotFoundError, match="nope.yaml"):
-        load_pr2_facts(tmp_path / "nope.yaml")
+def test_missing_facts_file_is_one_line_naming_it(tmp_path, capsys):
+    from drake_objattn.cli import main
+
+    missing = tmp_path / "nope.yaml"
+    with pytest.raises(FileNotFoundError) as error:
+        load_pr2_facts(missing)
+    assert str(error.value) == f"PR2 facts file not found: {missing.resolve()}"
+    assert main(["robot-info", "--scenario_text", f"pr2: {{facts_file: {missing}}}", "--json"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"objattn robot-info: error: PR2 facts file not found: {missing.resolve()}\n"
