@@ -10,6 +10,7 @@ from drake_objattn.attention.demos import read_demos
 from drake_objattn.scenario import load_scenario
 from drake_objattn.tasks.planning import PlanningError
 from drake_objattn.tasks.pour.expert import plan_pour
+from drake_objattn.world.counterbalance import make_counterbalance_plant
 
 from conftest import DIAGRAMS
 
@@ -63,13 +64,22 @@ def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):
     assert png.stat().st_size > 1000
 
 
-def test_unreachable_mug_is_a_planning_error():
+def test_a_mug_just_beyond_the_reach_is_a_planning_error():
+    """At y = -0.2 the pour's approach (the bottle's mouth over the rim)
+    reaches a mug up to x = 0.935-0.94 m: 2 cm inside it plans, 2 cm
+    beyond it is the approach's IK error, not a plan into the air."""
     from pydrake.math import RigidTransform
 
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")
-    with pytest.raises(PlanningError, match="pour"):
-        plan_pour(scenario, RigidTransform([3.0, -2.0, 0.66]), 0.095,
-                  np.asarray(scenario.pr2.right_arm_q0))
+    q0 = np.asarray(scenario.pr2.right_arm_q0)
+    plan = plan_pour(scenario, RigidTransform([0.92, -0.2, 0.66]), 0.095, q0)
+    plant, _ = make_counterbalance_plant(scenario, payload=False)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, plan.q_knots[1])
+    mouth = plant.GetFrameByName("bottle_mouth").CalcPoseInWorld(context).translation()
+    np.testing.assert_allclose(mouth, plan.targets["mouth_above"], atol=0.01)  # reached
+    with pytest.raises(PlanningError, match="inverse kinematics failed for pour approach"):
+        plan_pour(scenario, RigidTransform([0.96, -0.2, 0.66]), 0.095, q0)
 
 
 def test_bad_demo_file_is_a_clear_cli_error(tmp_path, capsys):
@@ -79,3 +89,31 @@ def test_bad_demo_file_is_a_clear_cli_error(tmp_path, capsys):
                  "--quiet"]) == 2
     assert "bad.hdf5" in capsys.readouterr().err
 
+
+
+def test_the_readme_attention_pair_runs_end_to_end(pour_demo, tmp_path, capsys):
+    """train-attention --init_object mug without --names, then eval-attention
+    on eval_mugs.yaml: the vector is named after its object and accepted."""
+    out = tmp_path / "A.pt"
+    assert main(["train-attention", "--scenario_file", str(DIAGRAMS / "pour.yaml"),
+                 "--init_object", "mug", "--demos", str(pour_demo), "--vectors", "1",
+                 "--steps", "20", "--out", str(out), "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["vector_names"] == ["mug"]
+    assert main(["eval-attention", "--attention", str(out), "--scenario_file",
+                 str(DIAGRAMS / "eval_mugs.yaml"), "--episodes", "1", "--quiet", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "warning" not in captured.err
+    assert json.loads(captured.out.strip().splitlines()[-1])["episodes"] == 1
+
+
+def test_a_generic_vector_name_is_paired_by_position_with_a_warning():
+    from drake_objattn.attention.evaluate import pair_targets
+
+    scenario = load_scenario(filename=DIAGRAMS / "eval_mugs.yaml")
+    warnings = []
+    assert pair_targets("A.pt", ["vector0"], scenario, None, 1, warn=warnings.append) == ["mug"]
+    assert len(warnings) == 1 and "generic name 'vector0'" in warnings[0]
+    # A name that is neither generic nor the target's is still refused.
+    with pytest.raises(ValueError, match="vector 0 is named 'vectorless'"):
+        pair_targets("A.pt", ["vectorless"], scenario, None, 1, warn=warnings.append)
