@@ -847,6 +847,9 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     args = build_parser().parse_args(argv)
+    from drake_objattn.provenance import record_command
+
+    record_command(argv)  # the made_by of every artifact this run saves
     if debug:  # tracebacks shown: nothing is caught
         precheck(args)
         return args.func(args)

@@ -456,13 +456,37 @@ _FACTS: dict = {}  # (path, size, mtime) -> (sha256, named files): one read per 
 
 
 def _file_facts(path: Path, root: Path) -> tuple:
-    import hashlib
-
     stat = path.stat()
     key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     if key not in _FACTS:
-        _FACTS[key] = (hashlib.sha256(path.read_bytes()).hexdigest(), _named_files(path, root))
+        _FACTS[key] = (content_digest(path), _named_files(path, root))
     return _FACTS[key]
+
+
+def content_digest(path: Path) -> str:
+    """SHA-256 of the file; of a model file (.pt), of its content without its
+    provenance (extra["made_by"]), so that stamping where a file came from
+    does not count as a new model (torch.save of the same content gives the
+    same bytes)."""
+    import hashlib
+
+    data = Path(path).read_bytes()
+    if Path(path).suffix == ".pt":
+        import io
+
+        import torch
+
+        try:
+            payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
+        except Exception:  # noqa: BLE001 - an unreadable file hashes as it is
+            payload = None
+        if isinstance(payload, dict) and isinstance(payload.get("extra"), dict) \
+                and "made_by" in payload["extra"]:
+            payload["extra"] = {k: v for k, v in payload["extra"].items() if k != "made_by"}
+            buf = io.BytesIO()
+            torch.save(payload, buf)
+            data = buf.getvalue()
+    return hashlib.sha256(data).hexdigest()
 
 
 def row_inputs(row: Row, root: Path) -> dict:

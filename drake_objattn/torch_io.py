@@ -34,7 +34,14 @@ def check_plain(value: Any, where: str = "extra") -> None:
 
 
 def save_payload(payload: dict, path) -> Any:
-    """``torch.save`` of `payload` written atomically (temp file + rename)."""
+    """``torch.save`` of `payload` written atomically (temp file + rename).
+    A payload with an ``extra`` dict gets ``extra["made_by"]``, the command
+    of this run (provenance.made_by), replacing one it carried over."""
+    from drake_objattn.provenance import made_by
+
+    extra = payload.get("extra")
+    if isinstance(extra, dict) and made_by() is not None:
+        payload = {**payload, "extra": {**extra, "made_by": made_by()}}
     check_plain(payload.get("extra", {}), "extra")
     buf = io.BytesIO()
     torch.save(payload, buf)
