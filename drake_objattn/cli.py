@@ -698,7 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("paper-table",
                        help="run the paper's experiments (training what is missing) and write "
-                            "docs/results/paper_table.md/.json and pouring.png")
+                            "docs/results/paper_table.md/.json and paper_figure.png")
     p.add_argument("--rows", default=None, help="comma-separated row keys (default: all; "
                                                 "see --list)")
     p.add_argument("--force", action="store_true", help="rerun rows that are cached")

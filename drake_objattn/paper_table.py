@@ -28,8 +28,13 @@ The pour and sweep rows run on the TEST split (`objattn evaluate --split
 test`, tasks/pour/conditions.TEST_STREAM): placements drawn from a seed
 stream that no other command uses by default, so nothing in the design was
 chosen on them; 32 per cell. `docs/results/paper_table.md` and `.json` are written from the
-cache after every row, and `docs/results/pouring.png` (bars per mug for ours,
-raw pixels and no vision with Wilson whiskers, the paper's pouring figure).
+cache after every row, and `docs/results/paper_figure.png` (one panel per scene:
+bars per mug and method with Wilson whiskers; plots.plot_paper_figure).
+
+Summaries never add k/n over cells (the cells of one scene share their
+placements, so their rollouts are not independent): each scene and method
+is summarised by its worst cell and the number of cells that meet the goal
+(`summaries`).
 """
 
 from __future__ import annotations
@@ -186,7 +191,8 @@ def mesh_mugs(result: dict) -> list:
     return out
 
 
-def distractor(label: str, paper: str, goal: str) -> Callable[[dict], list]:
+def distractor(label: str, paper: str, goal: str, *, series: str = "",
+               scene: str = "") -> Callable[[dict], list]:
     """The distractor rows: k/n = the pour succeeded into the target (more
     almonds in it than anywhere else outside the bottle, the distractor's
     counted as spilled, so it implies the target beat the distractor);
@@ -195,13 +201,14 @@ def distractor(label: str, paper: str, goal: str) -> Callable[[dict], list]:
     def parse(result: dict) -> list:
         (c,) = result["cells"].values()
         cm = c["correct_mug"]
+        tags = {"series": series, "scene": scene} if series else {}
         return [_cell(label, paper, goal, c["k"], c["n"], c["ci95"],
                       correct_mug=f"{cm['k']}/{cm['n']}", correct_mug_ci95=cm["ci95"],
-                      received=c["received"], **_almonds(c))]
+                      received=c["received"], **tags, **_almonds(c))]
     return parse
 
 
-def four_mugs(label: str) -> Callable[[dict], list]:
+def four_mugs(label: str, *, series: str = "") -> Callable[[dict], list]:
     """Which mug received the most almonds: one cell per mug, k = rollouts in
     which it got strictly the most (ties and no almonds: 'none')."""
     def parse(result: dict) -> list:
@@ -217,6 +224,8 @@ def four_mugs(label: str) -> Callable[[dict], list]:
             k = int(c["received"].get(name, 0))
             shown = "brown_mug" if name == "mug" else name
             extra = {"almonds_mean": means[name]} if name in means else {}
+            if name == "mug" and series:  # the pour into the target: the figure's bar
+                extra.update(series=series, scene="four mugs: into brown")
             out.append(_cell(f"{label}: received by {shown}",
                              "pink chosen" if name == "pink_mug" else "",
                              "measured", k, n, wilson_interval(k, n), **extra))
@@ -235,11 +244,14 @@ def attention_cells(variants: dict) -> Callable[[dict], list]:
     return parse
 
 
-def sweep_cells(label: str, paper: str, goal: str) -> Callable[[dict], list]:
+def sweep_cells(label: str, paper: str, goal: str, series: str = "") -> Callable[[dict], list]:
     """The sweep's evaluate JSON: every cell it reports."""
     def parse(result: dict) -> list:
         return [_cell(f"{label}" + ("" if len(result["cells"]) == 1 else f" ({name})"),
-                      paper, goal, c["k"], c["n"], c["ci95"])
+                      paper, goal, c["k"], c["n"], c["ci95"],
+                      **({"series": series} if series else {}),
+                      **({"attention_frames": c["attention_frames"]}
+                         if c.get("attention_frames") else {}))
                 for name, c in result["cells"].items()]
     return parse
 
@@ -304,7 +316,9 @@ def _distractor_rows(scene: str, label: str, scenario: str) -> tuple:
                 _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
                           *args),
                 distractor(f"distractor {label}, ours, not finetuned",
-                           "50%" if scene == "pink" else "(50%, pink)", "measured"),
+                           "50%" if scene == "pink" else "(50%, pink)", "measured",
+                           series="ours" if scene == "pink" else "",
+                           scene=f"distractor {label}"),
                 needs=("policies/pour.pt", "attention/pour_brown.pt"), group="distractor"),
             Row(f"distractor_{scene}_finetuned", f"distractor {label}, finetuned attention",
                 _evaluate("--policy", "policies/pour.pt", "--attention",
@@ -313,10 +327,11 @@ def _distractor_rows(scene: str, label: str, scenario: str) -> tuple:
                 needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"),
                 group="distractor")]
     if scene == "pink":
-        for method, mlabel, policy, _ in METHODS[1:]:
+        for method, mlabel, policy, series in METHODS[1:]:
             rows.append(Row(f"distractor_{scene}_{method}", f"distractor {label}, {mlabel}",
                             _evaluate("--policy", policy, *args),
-                            distractor(f"distractor {label}, {mlabel}", "", "measured"),
+                            distractor(f"distractor {label}, {mlabel}", "", "measured",
+                                       series=series, scene=f"distractor {label}"),
                             needs=(policy,), group="distractor"))
     return tuple(rows)
 
@@ -326,7 +341,7 @@ def _four_mug_rows() -> tuple:
     rows = [Row("four_mugs", "all four mugs at once, shipped attention",
                 _evaluate("--policy", "policies/pour.pt", "--attention", "attention/pour_brown.pt",
                           *args),
-                four_mugs("four mugs, ours, not finetuned"),
+                four_mugs("four mugs, ours, not finetuned", series="ours"),
                 needs=("policies/pour.pt", "attention/pour_brown.pt"), group="four mugs"),
             Row("four_mugs_finetuned", "all four mugs at once, finetuned attention",
                 _evaluate("--policy", "policies/pour.pt", "--attention",
@@ -334,9 +349,10 @@ def _four_mug_rows() -> tuple:
                 four_mugs("four mugs, ours, finetuned"),
                 needs=("policies/pour.pt", "attention/pour_brown_distractor.pt"),
                 group="four mugs")]
-    for method, label, policy, _ in METHODS[1:]:
+    for method, label, policy, series in METHODS[1:]:
         rows.append(Row(f"four_mugs_{method}", f"all four mugs at once, {label}",
-                        _evaluate("--policy", policy, *args), four_mugs(f"four mugs, {label}"),
+                        _evaluate("--policy", policy, *args),
+                        four_mugs(f"four mugs, {label}", series=series),
                         needs=(policy,), group="four mugs"))
     return tuple(rows)
 
@@ -354,11 +370,12 @@ ROWS = (
     *_four_mug_rows(),
     Row("sweep_ours", "sweep, ours",
         _sweep_evaluate("policies/sweep.pt"),
-        sweep_cells("sweep, ours", "77%", ">= 0.85"), needs=("policies/sweep.pt",),
+        sweep_cells("sweep, ours", "77%", ">= 0.85", "ours"), needs=("policies/sweep.pt",),
         group="sweep"),
     Row("sweep_novision", "sweep, no vision",
         _sweep_evaluate("policies/sweep_novision.pt"),
-        sweep_cells("sweep, no vision", "11%", "measured"), needs=("policies/sweep_novision.pt",),
+        sweep_cells("sweep, no vision", "11%", "measured", "no vision"),
+        needs=("policies/sweep_novision.pt",),
         group="sweep"),
     Row("citrus", "citrus attention (argmax on the fruit), after broadening",
         objattn("eval-attention", "--attention", "attention/sweep_citrus_dustpan.pt",
@@ -682,7 +699,7 @@ def _seeds(result: dict) -> dict:
 def paper_table(root: Path = Path("."), *, rows=None, force: bool = False, run=run_command,
                 log=print, progress: bool = True) -> dict:
     """Runs the table's rows (cached ones skipped unless `force`), then
-    writes docs/results/paper_table.{md,json} and pouring.png."""
+    writes docs/results/paper_table.{md,json} and paper_figure.png."""
     from tqdm import tqdm
 
     from drake_objattn.atomic_io import atomic_write
@@ -722,7 +739,7 @@ def _all_entries(root: Path, fresh: dict) -> dict:
 
 
 def write_outputs(root: Path, entries: dict) -> dict:
-    """paper_table.json, paper_table.md and pouring.png from the entries."""
+    """paper_table.json, paper_table.md and paper_figure.png from the entries."""
     from drake_objattn.atomic_io import atomic_write
 
     rows = []
@@ -736,16 +753,50 @@ def write_outputs(root: Path, entries: dict) -> dict:
                      "commit": e.get("commit"), "wall_s": e.get("wall_s"),
                      "seeds": e.get("seeds"), "cells": e.get("cells", [])})
     measured = [r for r in rows if r["status"] == "measured"]
-    table = {"benchmark": "paper_table", "rows": rows,
+    table = {"benchmark": "paper_table", "split": SPLIT, "rows": rows,
              "rows_measured": len(measured), "rows_total": len(rows),
              "wall_s_sum_of_rows": round(sum(r["wall_s"] or 0 for r in measured), 1)}
+    table["summaries"] = summaries(table)
     out = root / OUT_DIR
     atomic_write(out / "paper_table.json", json.dumps(table, indent=1))
     atomic_write(out / "paper_table.md", render_markdown(table))
-    from drake_objattn.plots import plot_pouring
+    from drake_objattn.plots import plot_paper_figure
 
-    table["figure"] = str(plot_pouring(table, out / "pouring.png"))
+    table["figure"] = str(plot_paper_figure(table, out / "paper_figure.png"))
     return table
+
+
+def _meets(goal: str, rate: float) -> bool | None:
+    """Does `rate` meet a goal written ">= x"? None for other goals."""
+    goal = (goal or "").strip()
+    if not goal.startswith(">="):
+        return None
+    try:
+        return rate >= float(goal[2:])
+    except ValueError:
+        return None
+
+
+def summaries(table: dict) -> list[dict]:
+    """Per (row group, method series): the worst cell and how many cells
+    meet their goal (no k/n summed over cells)."""
+    groups: dict = {}
+    for row in table["rows"]:
+        if row["status"] != "measured":
+            continue
+        for c in row["cells"]:
+            if c.get("series") and c.get("mug") and c.get("k") is not None and c.get("n"):
+                groups.setdefault((row["group"], c["series"]), []).append(c)
+    out = []
+    for (scene, series), cells in groups.items():
+        worst = min(cells, key=lambda c: (c["k"] / c["n"], c["ci95"][1]))
+        met = [_meets(c["goal"], c["k"] / c["n"]) for c in cells]
+        out.append({"scene": scene, "series": series, "cells": len(cells),
+                    "worst_label": worst["label"], "worst_k": worst["k"], "worst_n": worst["n"],
+                    "worst_rate": worst["k"] / worst["n"], "worst_ci95": worst["ci95"],
+                    "at_goal": None if all(m is None for m in met)
+                    else f"{sum(bool(m) for m in met)}/{len(cells)}"})
+    return out
 
 
 def _fmt_cell(c: dict) -> str:
@@ -765,6 +816,11 @@ def _extras(c: dict) -> str:
     if "correct_mug" in c:
         lo, hi = c["correct_mug_ci95"]
         parts.append(f"correct mug {c['correct_mug']} [{lo:.2f}, {hi:.2f}]")
+    for name, f in (c.get("attention_frames") or {}).items():
+        if f.get("share") is not None:
+            parts.append(f"attention on the {name} in {f['share']:.0%} of {f['seen']} seen frames "
+                         f"(lowest rollout {f['lowest_rollout_share']:.0%}; hidden in "
+                         f"{f['hidden']})")
     if "almonds_mean" in c:
         parts.append(f"{c['almonds_mean']:g} almonds on average")
     if c.get("diverged"):
@@ -782,8 +838,12 @@ def render_markdown(table: dict) -> str:
         f"Measured rows: {table['rows_measured']} of {table['rows_total']}; "
         f"their wall time summed: {table['wall_s_sum_of_rows'] / 60:.1f} min. k/n with the "
         "Wilson 95 % interval; pour success = more almonds in the target mug than spilled "
-        "(almonds in another mug count as spilled); held-out positions uniform over the "
-        "region from their own seed.",
+        "(almonds in another mug count as spilled). Pour and sweep rows run on the test split "
+        f"(`objattn evaluate --split {table.get('split', SPLIT)}`): placements uniform over "
+        "each region from a seed stream that no other command uses by default and on which "
+        "nothing was designed or tuned; clutter, distractors and the other mugs are drawn "
+        "afresh at every placement (`--redraw_layout`). A cached row is reused only while "
+        "its command, the hashes of every file it reads and the code version are unchanged.",
         "",
         "| row | paper | goal | measured: k/n = rate [95 % CI] | details | commit |",
         "|---|---|---|---|---|---|",
@@ -795,6 +855,20 @@ def render_markdown(table: dict) -> str:
         for c in r["cells"]:
             lines.append(f"| {c['label']} | {c['paper']} | {c['goal']} | {_fmt_cell(c)} | "
                          f"{_extras(c)} | `{(r['commit'] or '')[:10]}` |")
+    summary = table.get("summaries") or summaries(table)
+    if summary:
+        lines += ["", "## Per scene and method: the worst cell", "",
+                  "Cells of one scene share their placements, so their rollouts are not "
+                  "independent and are never added up; a scene is summarised by its worst "
+                  "cell (with its own interval) and the cells that reach the goal.", "",
+                  "| scene | method | cells | worst cell | rate [95 % CI] | cells at the goal |",
+                  "|---|---|---|---|---|---|"]
+        for s_ in summary:
+            lo, hi = s_["worst_ci95"]
+            lines.append(f"| {s_['scene']} | {s_['series']} | {s_['cells']} | "
+                         f"{s_['worst_label']} | {s_['worst_k']}/{s_['worst_n']} = "
+                         f"{s_['worst_rate']:.2f} [{lo:.2f}, {hi:.2f}] | "
+                         f"{s_['at_goal'] if s_['at_goal'] is not None else '-'} |")
     lines += ["", "## Commands", ""]
     for r in table["rows"]:
         took = f" ({r['wall_s'] / 60:.1f} min)" if r.get("wall_s") else ""

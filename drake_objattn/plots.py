@@ -60,53 +60,82 @@ def plot_success(result: dict, path) -> Path:
     return _save(fig, path)
 
 
-#: The pouring figure's bar groups, in order, and their colours.
-POURING_SERIES = (("ours", "#b5523b"), ("raw pixels", "#4a7ab5"), ("no vision", "#8c8c8c"))
+#: The paper figure's methods, in bar order, and their colours.
+POURING_SERIES = (("ours", "#b5523b"), ("raw pixels", "#4a7ab5"),
+                  ("raw pixels, clutter-trained", "#86b4e0"), ("no vision", "#8c8c8c"))
+#: The per-mug panels: the paper table's row groups (paper_table.SCENES).
+MUG_PANELS = ("plain table", "own clutter", "foreign clutter")
 
 
-def plot_pouring(table: dict, path) -> Path:
-    """The paper's pouring figure from a paper_table.json: success per mug,
-    one bar per series (ours, raw pixels, no vision), Wilson 95 % whiskers;
-    a series that is not measured is marked "n/a" at its place."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _bars(ax, cells: dict, groups: list, *, xlabels=None) -> None:
+    """One bar per (method, group) of `cells` {(series, group): cell}, Wilson
+    whiskers; a method not measured there is marked n/a."""
     import numpy as np
 
-    cells = {}
-    for row in table["rows"]:
-        for c in row.get("cells") or []:
-            if c.get("series") and c.get("mug"):
-                cells[(c["series"], c["mug"])] = c
-    mugs = list(dict.fromkeys(m for _, m in cells)) or ["brown"]
-    fig, ax = plt.subplots(figsize=(1.3 * len(mugs) + 2.5, 3.6))
     width = 0.8 / len(POURING_SERIES)
-    x = np.arange(len(mugs))
+    x = np.arange(len(groups))
     for s, (series, colour) in enumerate(POURING_SERIES):
         xs = x - 0.4 + width * (s + 0.5)
-        have = [(xi, cells[(series, m)]) for xi, m in zip(xs, mugs) if (series, m) in cells]
-        label = series if have else f"{series} (not available)"
+        have = [(xi, cells[(series, g)]) for xi, g in zip(xs, groups) if (series, g) in cells]
         if have:
             rates = [c["k"] / c["n"] for _, c in have]
             lo = [r - c["ci95"][0] for r, (_, c) in zip(rates, have)]
             hi = [c["ci95"][1] - r for r, (_, c) in zip(rates, have)]
-            ax.bar([xi for xi, _ in have], rates, width, color=colour, label=label,
-                   yerr=[lo, hi], capsize=2, error_kw={"elinewidth": 0.8})
+            ax.bar([xi for xi, _ in have], rates, width, color=colour, label=series,
+                   yerr=[lo, hi], capsize=1.5, error_kw={"elinewidth": 0.7})
         else:
-            ax.bar([], [], width, color=colour, label=label)
-        for xi, m in zip(xs, mugs):
-            if (series, m) not in cells:
-                ax.text(xi, 0.02, "n/a", ha="center", va="bottom", fontsize=6, rotation=90,
+            ax.bar([], [], width, color=colour, label=f"{series} (not measured)")
+        for xi, g in zip(xs, groups):
+            if (series, g) not in cells:
+                ax.text(xi, 0.02, "n/a", ha="center", va="bottom", fontsize=5, rotation=90,
                         color=colour)
-    n = sorted({c["n"] for c in cells.values()})
-    ax.set_xticks(x, [m.replace("_", " ") for m in mugs], rotation=20)
-    ax.set_ylim(0, 1.25)
+    ax.set_xticks(x, xlabels or [g.replace("_", " ") for g in groups], rotation=25,
+                  fontsize=7)
+    ax.set_ylim(0, 1.1)
     ax.set_yticks(np.linspace(0, 1, 6))
-    ax.set_ylabel("pour success")
-    ax.set_title("pouring into unseen mugs (only brown seen in training); "
-                 f"{'/'.join(map(str, n)) or '?'} held-out positions per bar, Wilson 95 %",
-                 fontsize=9)
-    ax.legend(fontsize=8, loc="upper center", ncol=3, frameon=False)
     ax.grid(axis="y", alpha=0.3)
+
+
+def plot_paper_figure(table: dict, path) -> Path:
+    """The paper's comparison from a paper_table.json, one panel per scene:
+    pour success per mug on the plain table, in our own clutter and in
+    foreign clutter; the distractor and four-mug scenes (the pour into the
+    target); the sweep. Bars per method (ours, raw pixels, raw pixels
+    trained in clutter, no vision) with Wilson 95 % whiskers; a method not
+    measured in a panel is marked n/a."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    per_mug: dict = {g: {} for g in MUG_PANELS}
+    scenes: dict = {}
+    sweep: dict = {}
+    for row in table["rows"]:
+        for c in row.get("cells") or []:
+            series = c.get("series")
+            if not series or c.get("k") is None:
+                continue
+            if row.get("group") in per_mug and c.get("mug"):
+                per_mug[row["group"]][(series, c["mug"])] = c
+            elif c.get("scene"):
+                scenes[(series, c["scene"])] = c
+            elif row.get("group") == "sweep":
+                sweep[(series, "sweep")] = c
+    mugs = list(dict.fromkeys(m for cells in per_mug.values() for _, m in cells)) or ["brown"]
+    fig, axes = plt.subplots(1, 5, figsize=(22, 3.8),
+                             gridspec_kw={"width_ratios": [len(mugs)] * 3 + [3, 1.2]})
+    for ax, group in zip(axes, MUG_PANELS):
+        _bars(ax, per_mug[group], mugs)
+        ns = sorted({c["n"] for c in per_mug[group].values()})
+        ax.set_title(f"pour, {group} (n={'/'.join(map(str, ns)) or '-'} per bar)", fontsize=9)
+    axes[0].set_ylabel("success (only brown seen in training)")
+    scene_names = list(dict.fromkeys(g for _, g in scenes)) or ["distractor"]
+    _bars(axes[3], scenes, scene_names)
+    axes[3].set_title("pour with other mugs present", fontsize=9)
+    _bars(axes[4], sweep, ["sweep"])
+    axes[4].set_title("sweep (orange into dustpan)", fontsize=9)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(POURING_SERIES), frameon=False,
+               fontsize=9, bbox_to_anchor=(0.5, 1.06))
     return _save(fig, path)

@@ -87,7 +87,7 @@ def test_markdown_json_and_figure(rows, tmp_path):
     assert "| sweep, ours | | | **not available** |" in md
     data = json.loads((tmp_path / "docs/results/paper_table.json").read_text())
     assert data["rows_measured"] == 1 and data["rows_total"] == 3
-    image = cv2.imread(str(tmp_path / "docs/results/pouring.png"))
+    image = cv2.imread(str(tmp_path / "docs/results/paper_figure.png"))
     assert image is not None and image.shape[0] > 100 and image.shape[1] > 200
     assert image.std() > 10  # bars drawn, not a blank canvas
 

@@ -21,10 +21,13 @@ import numpy as np
 
 
 def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
-            duration: float | None = None, hold_below: float | None = None) -> dict:
+            duration: float | None = None, hold_below: float | None = None,
+            judge_attention: bool = True) -> dict:
     """One closed-loop episode; returns the outcome (pour: almond counts;
     sweep: where the orange ended, tasks/sweep/success.py), timing and nu.
-    `hold_below`: the sweep's nu hold (closed_loop.MakeClosedLoopDiagram)."""
+    `hold_below`: the sweep's nu hold (closed_loop.MakeClosedLoopDiagram).
+    `judge_attention` (a sweep with attention): the attention judged at every
+    control step along the rollout (`attention_along_rollout`)."""
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
@@ -45,6 +48,10 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
         station.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
     simulator.Initialize()
     start = time.perf_counter()
+    judged = None
+    if judge_attention and scenario.task == "sweep" and loop.attention is not None:
+        judged = attention_along_rollout(simulator, station, scenario, attention_model,
+                                         duration)
     simulator.AdvanceTo(duration)
     wall = time.perf_counter() - start
     context = simulator.get_context()
@@ -67,9 +74,67 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     if loop.attention is not None:
         nu = station.diagram.GetOutputPort("attention.nu").Eval(context)
         out["nu"] = np.round(np.asarray(nu), 3).tolist()
+    if judged is not None:
+        out["attention_frames"] = judged
     if meshcat is not None:
         station.meshcat_visualizer.StopRecording()
         station.meshcat_visualizer.PublishRecording()
+    return out
+
+
+def attention_along_rollout(simulator, station, scenario, attention_model, duration: float
+                            ) -> dict:
+    """Advances `simulator` to `duration` one control period at a time and
+    judges the attention at every step, as the sweep's policy reads it
+    (TaskAttention's held nu): {object: {"on": frames whose attended box
+    centre lies inside the object's visible-pixel box, "seen": frames with
+    the object visible (>= 20 pixels in the label image), "hidden": frames
+    without}} per vector's object (tasks/sweep/success.vector_targets).
+    Stepping changes nothing in the simulation (every event is periodic)."""
+    from drake_objattn.systems.task_attention import nu_from_vector
+    from drake_objattn.tasks.collect_demos import gt_boxes_from_label
+    from drake_objattn.tasks.sweep.success import sweep_objects, vector_targets
+    from drake_objattn.timing import CONTROL_DT
+
+    fruit, pan = sweep_objects(scenario)
+    m = attention_model.config.num_vectors
+    targets = vector_targets(attention_model.extra.get("vector_names"), fruit, pan, m)
+    objects = {n: station.world.objects[n] for n in set(targets)}
+    nu_port = station.diagram.GetOutputPort("attention.nu")
+    label_port = station.diagram.GetOutputPort("camera.label_image")
+    context = simulator.get_context()
+    counts = {n: {"on": 0, "seen": 0, "hidden": 0} for n in objects}
+    W, H = station.camera_info.width(), station.camera_info.height()
+    steps = int(round(duration / CONTROL_DT))
+    for k in range(steps):
+        simulator.AdvanceTo(min(k * CONTROL_DT + 4e-3, duration))  # after the attention's update
+        nu = nu_from_vector(nu_port.Eval(context), m)
+        boxes = gt_boxes_from_label(np.asarray(label_port.Eval(context).data[..., 0]), objects)
+        for j, name in enumerate(targets):
+            box = boxes[name]
+            if np.isnan(box[0]):
+                counts[name]["hidden"] += 1
+                continue
+            counts[name]["seen"] += 1
+            cx, cy = 0.5 * (nu[j, 0] + nu[j, 2]) * W, 0.5 * (nu[j, 1] + nu[j, 3]) * H
+            counts[name]["on"] += int(box[0] <= cx <= box[2] and box[1] <= cy <= box[3])
+    return counts
+
+
+def attention_frames_cell(rows) -> dict | None:
+    """The share of seen frames, pooled over the rollouts, whose attended box
+    is on each object, and the lowest share of any one rollout."""
+    judged = [r["attention_frames"] for r in rows if "attention_frames" in r]
+    if not judged:
+        return None
+    out = {}
+    for name in judged[0]:
+        on = sum(j[name]["on"] for j in judged)
+        seen = sum(j[name]["seen"] for j in judged)
+        per = [j[name]["on"] / j[name]["seen"] for j in judged if j[name]["seen"]]
+        out[name] = {"on": on, "seen": seen, "hidden": sum(j[name]["hidden"] for j in judged),
+                     "share": round(on / seen, 4) if seen else None,
+                     "lowest_rollout_share": round(min(per), 4) if per else None}
     return out
 
 
@@ -571,6 +636,9 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     failed = executor.failures(rows)
     rows = [r for r in rows if not isinstance(r, executor.JobFailure)]
     cell = success_cell(rows)
+    frames = attention_frames_cell(rows)
+    if frames is not None:
+        cell["attention_frames"] = frames
     return {
         "benchmark": "evaluate_policy", "task": "sweep", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0,

@@ -164,6 +164,7 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
         fruit_centre_offset,
         sweep_objects,
         sweep_outcome,
+        vector_targets,
     )
 
     rig = build_expert_rig(scenario, perception, clear_table=clear_table)
@@ -171,11 +172,9 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
     W, H = info.width(), info.height()
     attention = TaskAttention(model=attention_model, width=W, height=H, period=dt)
     M = attention.num_vectors
-    names = list(getattr(attention_model, "extra", {}).get("vector_names") or [])
     fruit, pan = sweep_objects(scenario)
-    targets = [fruit if n in ("orange", "citrus", "fruit", fruit) else pan for n in names]
-    if len(targets) != M:
-        targets = [fruit, pan][:M]
+    targets = vector_targets(getattr(attention_model, "extra", {}).get("vector_names"), fruit,
+                             pan, M)
     objects = {n: rig.parts.world.objects[n] for n in set(targets)}
     simulator = Simulator(rig.diagram)
     context = simulator.get_mutable_context()

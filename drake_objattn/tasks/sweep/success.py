@@ -87,3 +87,12 @@ def sweep_objects(scenario) -> tuple[str, str]:
         raise ValueError(f"a sweep scenario needs exactly one fruit and one dustpan with role "
                          f"target, found fruits {fruits} and dustpans {pans}")
     return fruits[0], pans[0]
+
+
+def vector_targets(vector_names, fruit: str, pan: str, num_vectors: int) -> list[str]:
+    """The object each attention vector follows: a vector named for a fruit
+    ("orange", "citrus", "fruit" or the fruit's own name) follows the fruit,
+    any other the dustpan; unnamed vectors follow (fruit, dustpan) in order."""
+    names = list(vector_names or [])
+    targets = [fruit if n in ("orange", "citrus", "fruit", fruit) else pan for n in names]
+    return targets if len(targets) == num_vectors else [fruit, pan][:num_vectors]
