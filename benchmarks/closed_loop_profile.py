@@ -153,7 +153,7 @@ def main() -> None:
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.evaluate_policy import _beside_policy, _models
+    from drake_objattn.tasks.loaded_policy import load_policy_for
     from drake_objattn.tasks.pour.conditions import condition_scenario, heldout_positions
 
     torch.set_num_threads(1)
@@ -164,13 +164,8 @@ def main() -> None:
     scenario = load_scenario(text=text)
     spot = heldout_positions(scenario, args.position + 1)[args.position]
     episode = condition_scenario(scenario, spot)
-    from drake_objattn.gps.policy_net import load_policy
-
-    policy_obj = load_policy(args.policy)
-    attention_path = policy_obj.extra.get("gps", {}).get("attention")
-    attention_path = None if attention_path is None else str(_beside_policy(attention_path,
-                                                                            args.policy))
-    policy, attention, perception = _models(str(args.policy), attention_path, policy_obj)
+    loaded = load_policy_for(args.policy, episode)
+    policy, attention, perception = loaded.policy, loaded.attention_model, loaded.perception
 
     build_c0 = time.process_time()
     loop = MakeClosedLoopDiagram(episode, perception=perception, attention_model=attention,
@@ -224,7 +219,7 @@ def main() -> None:
         "scenario": str(Path(args.scenario_file).name),
         "scenario_text": args.scenario_text,
         "plant_time_step": episode.plant_time_step,
-        "policy": str(args.policy.name), "attention": attention_path,
+        "policy": str(args.policy.name), "attention": loaded.attention_path,
         "lazy_perception": not args.baseline,
         "mug_xy_yaw": [round(v, 4) for v in spot],
         "simulated_s": args.duration,

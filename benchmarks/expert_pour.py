@@ -43,9 +43,9 @@ def main() -> None:
 
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.collect_demos import build_expert_rig
-    from drake_objattn.tasks.evaluate_policy import success_cell
     from drake_objattn.tasks.pour.conditions import condition_scenario, heldout_positions
     from drake_objattn.tasks.pour.success import count_almonds
+    from drake_objattn.tasks.success_cells import success_cell
     from drake_objattn.timing import EPISODE_S
 
     scenario = load_scenario(filename=args.scenario_file)

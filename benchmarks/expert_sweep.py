@@ -54,8 +54,8 @@ def main() -> None:
 
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.collect_demos import build_expert_rig
-    from drake_objattn.tasks.evaluate_policy import wilson_interval
     from drake_objattn.tasks.planning import PlanningError
+    from drake_objattn.tasks.success_cells import wilson_interval
     from drake_objattn.tasks.sweep.conditions import (
         flat_pose,
         heldout_poses,

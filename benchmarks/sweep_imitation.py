@@ -55,8 +55,9 @@ def main() -> None:
     from drake_objattn.gps.mdgps import saved_controllers
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.evaluate_policy import _policy_attention, wilson_interval
+    from drake_objattn.tasks.loaded_policy import policy_attention_path
     from drake_objattn.tasks.pour.gps import policy_rollout
+    from drake_objattn.tasks.success_cells import wilson_interval
     from drake_objattn.tasks.sweep.conditions import flat_pose, sweep_scenario, training_poses
     from drake_objattn.tasks.sweep.contact_sampler import (
         ContactSpec,
@@ -82,7 +83,7 @@ def main() -> None:
         if len(controllers) != len(poses):
             parser.error(f"--gps_state: {len(controllers)} controllers, but {args.policy} "
                          f"records {len(poses)} layouts")
-    attention_path = _policy_attention(policy, args.policy, None)
+    attention_path = policy_attention_path(policy, args.policy, None)
     attention = perception = None
     if attention_path is not None:
         attention = load_attention(attention_path)

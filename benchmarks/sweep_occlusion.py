@@ -16,7 +16,7 @@ label image says whether at least 20 pixels are visible), with the hold
 
 Part 2 (`--policy P`): the policy's closed-loop success at the evaluation's
 held-out layouts with the hold and without it (hold_below=0), k/n with the
-Wilson interval (tasks/evaluate_policy.evaluate_sweep).
+Wilson interval (tasks/evaluate_sweep.evaluate_sweep).
 """
 
 import argparse
@@ -107,7 +107,7 @@ def main() -> None:
         result["expert_nu"] = {"layouts": len(traces), "unreachable": skipped,
                                "image": list(size), **nu_errors(traces, size, [float(t) for t in args.thresholds.split(",") if t])}
     if args.policy is not None:
-        from drake_objattn.tasks.evaluate_policy import evaluate_sweep
+        from drake_objattn.tasks.evaluate_sweep import evaluate_sweep
 
         result["closed_loop"] = {}
         for label, hold in (("hold", None), ("no_hold", 0.0)):

@@ -163,18 +163,18 @@ def main() -> None:
     import torch
     from tqdm import tqdm
 
-    from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.evaluate_policy import _models, _policy_attention, wilson_interval
+    from drake_objattn.tasks.loaded_policy import load_policy_for
+    from drake_objattn.tasks.success_cells import wilson_interval
     from drake_objattn.tasks.sweep.conditions import heldout_poses, training_poses
 
     torch.set_num_threads(1)
     scenario = load_scenario(filename=args.scenario_file)
     indices = ([int(k) for k in args.layouts.split(",") if k] if args.layouts
                else list(range(args.positions)))
-    policy = load_policy(args.policy)
-    attention = _policy_attention(policy, args.policy, args.attention)
-    models = _models(str(args.policy), attention, policy)
+    loaded = load_policy_for(args.policy, scenario, args.attention)
+    policy, attention = loaded.policy, loaded.attention_path
+    models = (loaded.policy, loaded.attention_model, loaded.perception)
     if args.training_layouts:
         layouts = training_poses(policy, scenario)
         if max(indices) >= len(layouts):

@@ -81,7 +81,7 @@ def run_job(job: dict) -> dict:
         row = count_almonds(rig.parts.plant, context, rig.parts.world, mug_name=mug,
                             almond_radius=episode.held.almond_radius).as_dict()
     else:
-        from drake_objattn.tasks.evaluate_policy import RolloutJob, run_rollout_job
+        from drake_objattn.tasks.rollout import RolloutJob, run_rollout_job
 
         row = run_rollout_job(RolloutJob(policy=job["policy"], attention=job["attention"],
                                          scenario=episode, mug="brown", position=job["position"],
@@ -108,8 +108,9 @@ def main() -> None:
 
     from drake_objattn.executor import map_jobs
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.evaluate_policy import _beside_policy, success_cell, wilson_interval
+    from drake_objattn.tasks.loaded_policy import beside_policy
     from drake_objattn.tasks.pour.conditions import heldout_positions
+    from drake_objattn.tasks.success_cells import success_cell, wilson_interval
 
     base = yaml.safe_load(args.scenario_file.read_text())
     steps = sorted(float(s) for s in args.steps.split(","))
@@ -120,7 +121,7 @@ def main() -> None:
 
         extra = load_policy(args.policy).extra.get("gps", {})
         if extra.get("attention"):
-            attention = str(_beside_policy(extra["attention"], args.policy))
+            attention = str(beside_policy(extra["attention"], args.policy))
     jobs = [{"mode": args.mode, "time_step": h, "position": k, "spot": list(spot),
              "scenario_text": yaml.safe_dump({**base, "plant_time_step": h}),
              "policy": str(args.policy), "attention": attention}

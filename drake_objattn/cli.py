@@ -153,7 +153,7 @@ def cmd_pretrain_proposals(args) -> int:
 
 def cmd_pretrain_rawpixels(args) -> int:
     from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig, pretrain_raw_pixels
-    from drake_objattn.tasks.evaluate_policy import check_pour_scenario
+    from drake_objattn.tasks.scenario_checks import check_pour_scenario
 
     scenario = _load(args)
     check_pour_scenario(scenario)
@@ -351,7 +351,7 @@ def cmd_train_policy(args) -> int:
     if tuple(args.mug_scales) != (1.0,) and args.task != "pour":
         raise UserError(f"--mug_scales: the scaled training mugs are for --task pour, not "
                         f"{args.task}")
-    from drake_objattn.tasks.evaluate_policy import check_task_scenario
+    from drake_objattn.tasks.scenario_checks import check_task_scenario
 
     scenario = _load(_task_scenario_default(args))
     if scenario.task != args.task:

@@ -17,7 +17,7 @@ The default (``auto``) is what the package always did: in-process for one
 worker, spawned processes for more. A job's result depends on the job alone
 (its seeds travel with it), so every engine gives the same rows. Worker
 processes live for the whole call (spawn) or the whole run (Ray), so a
-per-process cache (e.g. tasks.evaluate_policy._MODELS) loads a model once
+per-process cache (e.g. tasks.loaded_policy.loaded_policy) loads a model once
 per worker, not once per job.
 
 Spawned workers are kept for the next call of the same process (ended at

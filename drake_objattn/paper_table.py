@@ -212,7 +212,7 @@ def four_mugs(label: str, *, series: str = "") -> Callable[[dict], list]:
     """Which mug received the most almonds: one cell per mug, k = rollouts in
     which it got strictly the most (ties and no almonds: 'none')."""
     def parse(result: dict) -> list:
-        from drake_objattn.tasks.evaluate_policy import wilson_interval
+        from drake_objattn.tasks.success_cells import wilson_interval
 
         (c,) = result["cells"].values()
         rows = result["rollouts"]

@@ -38,7 +38,7 @@ _LOADED: dict = {}  # what a worker process has "loaded" (a model, in real jobs)
 
 
 def uses_a_cached_model(job):
-    """Loads its 'model' once per process (as evaluate_policy._models does)
+    """Loads its 'model' once per process (as tasks.loaded_policy.loaded_policy does)
     and says how many loads its process has made."""
     if "model" not in _LOADED:
         _LOADED["model"] = object()

@@ -68,7 +68,8 @@ def test_a_sweep_evaluation_replay_opens_on_the_orange(tmp_path):
     the replay looked for a pour target) framed on the orange."""
     from drake_objattn.diagram import MakeObjAttnDiagram
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.evaluate_policy import _models, replay_focus, rollout
+    from drake_objattn.tasks.loaded_policy import loaded_policy
+    from drake_objattn.tasks.rollout import replay_focus, rollout
     from drake_objattn.tasks.sweep.conditions import condition_poses, sweep_scenario
 
     scenario = load_scenario(filename=DIAGRAMS / "sweep.yaml")
@@ -76,10 +77,10 @@ def test_a_sweep_evaluation_replay_opens_on_the_orange(tmp_path):
     assert replay_focus(world_scenario) == "orange"
     meshcat = Meshcat()
     root = DIAGRAMS.parent
-    policy, attention, perception = _models(str(root / "policies" / "sweep.pt"),
-                                            str(root / "attention" / "sweep_orange_dustpan.pt"))
-    out = rollout(world_scenario, policy=policy, attention_model=attention,
-                  perception=perception, meshcat=meshcat, duration=0.1)
+    loaded = loaded_policy(str(root / "policies" / "sweep.pt"),
+                           str(root / "attention" / "sweep_orange_dustpan.pt"))
+    out = rollout(world_scenario, policy=loaded.policy, attention_model=loaded.attention_model,
+                  perception=loaded.perception, meshcat=meshcat, duration=0.1)
     assert "success" in out
     camera, target = camera_pose_in_html(meshcat.StaticHtml())
     orange = MakeObjAttnDiagram(world_scenario).world.objects["orange"].X_WO.translation()

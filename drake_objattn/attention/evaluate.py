@@ -174,7 +174,7 @@ def evaluate_attention(attention_path, scenario, *, episodes: int = 50, targets=
                          f"frame of any of the {episodes} episode(s): nothing to score (is the "
                          "target on the part of the table the camera sees?)")
     per_variant = {k: round(correct[k] / total[k], 4) for k in sorted(total)}
-    from drake_objattn.tasks.evaluate_policy import wilson_interval
+    from drake_objattn.tasks.success_cells import wilson_interval
 
     cells = {k: {"k": int(correct[k]), "n": int(total[k]),
                  "ci95": wilson_interval(int(correct[k]), int(total[k]))} for k in sorted(total)}

@@ -209,7 +209,7 @@ def test_shipped_raw_pixel_policy_file():
     from conftest import ROOT
 
     from drake_objattn.perception.raw_pixels import load_rawpixels
-    from drake_objattn.tasks.evaluate_policy import raw_pixel_perception
+    from drake_objattn.tasks.loaded_policy import raw_pixel_perception
 
     path = ROOT / "policies" / "pour_rawpixels.pt"
     policy = load_policy(path)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_objattn.tasks.evaluate_policy import success_cell, wilson_interval
+from drake_objattn.tasks.success_cells import success_cell, wilson_interval
 
 
 def test_wilson_interval_matches_published_values():
@@ -26,7 +26,7 @@ def test_success_cell_counts_and_means():
 
 
 def test_a_diverged_rollout_is_a_failure_left_out_of_the_means():
-    from drake_objattn.tasks.evaluate_policy import diverged_outcome
+    from drake_objattn.tasks.success_cells import diverged_outcome
 
     nan = RuntimeError("SceneGraph encountered a non-finite value (e.g., NaN or infinity) on a "
                        "pose input port.")
@@ -45,7 +45,7 @@ def test_a_diverged_rollout_is_a_failure_left_out_of_the_means():
 def test_run_rollout_job_turns_a_non_finite_simulation_into_a_diverged_row(monkeypatch):
     """Only the non-finite error becomes a row; any other error still raises."""
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks import evaluate_policy as ep
+    from drake_objattn.tasks import rollout as ep
 
     from conftest import DIAGRAMS, ROOT
 

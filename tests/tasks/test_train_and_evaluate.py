@@ -290,7 +290,8 @@ def test_evaluate_with_a_distractor_counts_its_almonds_and_redraws_it(tmp_path):
     import numpy as np
 
     from drake_objattn.replay_view import camera_pose_in_html
-    from drake_objattn.tasks.evaluate_policy import evaluate_policy, layout_seed
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy
+    from drake_objattn.tasks.pour.conditions import layout_seed
 
     scenario = load_scenario(filename=DIAGRAMS / "pour_distractor_bw.yaml")
     result = evaluate_policy(DIAGRAMS.parent / "policies" / "pour_novision.pt", scenario,

@@ -110,6 +110,23 @@ def split_stream(split: str) -> int:
     return SPLITS[split]
 
 
+#: Second entry of the per-position layout seeds (evaluate --redraw_layout),
+#: per evaluation split (tasks/pour/conditions.SPLITS): the test split's
+#: scenes are drawn from a stream no other command uses.
+LAYOUT_STREAM = 23
+LAYOUT_STREAMS = {"heldout": LAYOUT_STREAM, "test": 31}
+
+
+def layout_seed(scenario_seed: int, position: int, split: str = "heldout") -> int:
+    """The random_seed of evaluation position `position`'s scene with
+    --redraw_layout: the other objects (distractors, clutter) drawn afresh for
+    each position, from (scenario seed, the split's LAYOUT_STREAMS, position)."""
+    if split not in LAYOUT_STREAMS:
+        raise ValueError(f"--split {split!r} must be one of {', '.join(LAYOUT_STREAMS)}")
+    state = np.random.SeedSequence([int(scenario_seed), LAYOUT_STREAMS[split], int(position)])
+    return int(state.generate_state(1)[0] % (2**31 - 1))
+
+
 def heldout_positions(scenario, num: int, *, name: str | None = None,
                       split: str = "heldout") -> list[tuple]:
     """`num` evaluation placements (x, y, yaw_deg) of the placement `name`

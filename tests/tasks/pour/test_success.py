@@ -88,7 +88,7 @@ def test_almonds_in_the_distractor_mug_are_counted_and_spilled():
 
 
 def test_success_cell_with_a_distractor():
-    from drake_objattn.tasks.evaluate_policy import success_cell, wilson_interval
+    from drake_objattn.tasks.success_cells import success_cell, wilson_interval
 
     rows = [dict(success=True, in_mug=6, spilled=1, in_bottle=1, in_others={"d": 0},
                  in_distractor=0, correct_mug=True, received="mug"),

@@ -4,7 +4,8 @@ policy's own closed-loop rollout; judging it changes nothing in the rollout."""
 import numpy as np
 
 from drake_objattn.scenario import load_scenario
-from drake_objattn.tasks.evaluate_policy import _models, attention_frames_cell, rollout
+from drake_objattn.tasks.loaded_policy import loaded_policy
+from drake_objattn.tasks.rollout import attention_frames_cell, rollout
 from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
 from drake_objattn.tasks.sweep.success import vector_targets
 
@@ -29,8 +30,9 @@ def test_the_frames_cell_pools_seen_frames_and_keeps_the_worst_rollout():
 def test_attention_is_judged_at_every_step_without_changing_the_rollout():
     base = load_scenario(filename="diagrams/sweep.yaml")
     scenario = sweep_scenario(base, heldout_poses(base, 1)[0])
-    policy, attention, perception = _models("policies/sweep.pt", "attention/sweep_orange_dustpan.pt")
-    kw = dict(policy=policy, attention_model=attention, perception=perception, duration=1.5)
+    loaded = loaded_policy("policies/sweep.pt", "attention/sweep_orange_dustpan.pt")
+    kw = dict(policy=loaded.policy, attention_model=loaded.attention_model,
+              perception=loaded.perception, duration=1.5)
     judged = rollout(scenario, **kw)
     plain = rollout(scenario, judge_attention=False, **kw)
     assert "attention_frames" not in plain
