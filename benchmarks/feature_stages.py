@@ -1,6 +1,6 @@
 """Which EfficientNet-Lite0 stage(s) keep mug apart from cup and orange apart from lemon?
 
-    DRAKE_OBJATTN_CACHE=/tmp/objattn_cache python benchmarks/feature_stages.py --json
+    python benchmarks/feature_stages.py --json
 
 Renders single-object scenes (320x240 head camera): every mug variant x 3
 poses, every cup variant x 3, orange x 6, lemon x 6, lime x 3, apple x 3
@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -134,7 +133,6 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
-    os.environ.setdefault("DRAKE_OBJATTN_CACHE", "/tmp/objattn_cache")
 
     from drake_objattn.perception.backbone import load_efficientnet_lite0
     from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig

@@ -16,7 +16,7 @@ interval contains 0; `chosen` is the largest step that agrees (and every
 finer step agrees too). CPU seconds per rollout are recorded (robust to the
 load of a shared machine), with `os.getloadavg()`.
 
-Measured (16 held-out positions, diagrams/pour.yaml, issue 11):
+Measured (16 held-out positions, diagrams/pour.yaml):
 
   expert (the physics):  1 ms 16/16 [0.81, 1.00], in mug 7.62
                          2 ms 16/16, in mug 7.81 (diff +0.19 [-0.34, 0.71]) agrees

@@ -49,8 +49,8 @@ $O train-attention --scenario_file diagrams/sweep_demos.yaml --init_object orang
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/sweep.yaml --episodes 50 --quiet --json
 # 3. orange attention on lemons/limes (with an apple and a cup about), before and after citrus demos
 $O eval-attention --attention attention/sweep_orange_dustpan.pt --scenario_file diagrams/eval_citrus.yaml --episodes 60 --quiet --json
-#    The stride-16 orange attention above loses the lime to the apple (issue 12:
-#    lemon 0.94, lime 0.46). With the context-crop f(o) the orange-only
+#    The stride-16 orange attention above loses the lime to the apple
+#    (lemon 0.94, lime 0.46). With the context-crop f(o) the orange-only
 #    attention already takes lemons and limes; finetuning on the citrus demos
 #    among decoys gives attention/sweep_citrus_dustpan.pt (the sweep policy
 #    keeps attention/sweep_orange_dustpan.pt).

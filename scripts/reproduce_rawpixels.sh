@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the raw-pixel baseline (Levine et al. 2016) of issue 12 and
+# Reproduces the raw-pixel baseline (Levine et al. 2016) and
 # prints its figures: the conv layers pretrained to regress the brown mug's
 # position from 2000 rendered head-camera frames (held-out error in mm in the
 # JSON), the policy trained by the same MDGPS as ours (16 conditions, 20

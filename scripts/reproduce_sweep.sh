@@ -3,12 +3,12 @@
 # dustpan; the sweep's recipe tasks/sweep/gps.SWEEP_RECIPE: 40 training
 # layouts, 2 samples each, 4 MDGPS iterations, a 4x160 network; the vision
 # policy sees the two-vector attention attention/sweep_orange_dustpan.pt)
-# and prints the README's sweep figures: the scripted expert's own success
+# and prints the sweep figures of docs/sweeping.md: the scripted expert's own success
 # in full contact, the local controllers', the policies' success at 16
 # held-out layouts drawn uniformly over both regions (the orange rolling
 # under real contact), and what occlusion costs nu and the policy. GPS
 # samples the sweep in full contact: the two trainings took 7.2 and 6.2 min
-# on session 18's 2 cores (26 and 18 min on session 13's slower machine).
+# on 2 cores (26 and 18 min on a slower machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

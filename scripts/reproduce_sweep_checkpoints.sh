@@ -1,12 +1,10 @@
 #!/usr/bin/env bash
-# The sweep's checkpoint curves (README "Sweeping, measured"): both sweep
+# The sweep's checkpoint curves (docs/sweeping.md): both sweep
 # policies trained for 8 MDGPS iterations with the policy kept after each
 # (--keep_iterations), every checkpoint evaluated at held-out layouts 16..31
 # (the paper table's 16 are 0..15), and the no-vision checkpoints also at
-# 16..47. Session 10 measured these curves on the nominals before
-# SWEEP_POSTURE; session 11 measured the first 4 checkpoints of the shipped
-# 4-iteration runs the same way (the first 4 of an 8-iteration run are the
-# same files). About 3.5 hours on 2 cores (GPS about 60 and 30 min, the
+# 16..47 (the first 4 checkpoints of an 8-iteration run are the files of
+# the shipped 4-iteration recipe). About 3.5 hours on 2 cores (GPS about 60 and 30 min, the
 # vision checkpoints' evaluations about 5-8 min each).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,4 +1,4 @@
-"""Bad input, as a new user gives it (issue 13): every case runs `objattn` as a
+"""Bad input, as a new user gives it: every case runs `objattn` as a
 subprocess and must end with a one-line error naming the key or file (exit
 code 2, argparse's convention), or with the documented safe result, and never
 with a Python traceback. The cases run in parallel (a few at a time): most

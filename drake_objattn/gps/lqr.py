@@ -551,7 +551,7 @@ def kl_constrained_lqr(F, f, dyn_cov, C, c, p_bar: LinearGaussianPolicy, mu0, Si
     policy prior's linearisation is unstable under F: the state covariance of
     the forward pass grows without bound, the KL stays above epsilon however
     large eta gets, and at eta near 1e15 round-off makes Q_uu indefinite
-    (session 14, the sweep's no-vision run, condition 34: KL 4800 at eta 1,
+    (a sweep no-vision run, condition 34: KL 4800 at eta 1,
     143 at 1e14, epsilon 116; trace Sigma_x at the last step 1.8e12).
 
     The search also stops when the bracket is narrower than

@@ -17,8 +17,8 @@ vectors are concatenated and the result L2-normalised again.
 
 Stage study (default ``stages=(16,)``, ``mode="shared"``)
 --------------------------------------------------------
-Measured with ``DRAKE_OBJATTN_CACHE=/tmp/objattn_cache python
-benchmarks/feature_stages.py --json`` (seed 0, 1 thread): 48 single-object
+Measured with ``python benchmarks/feature_stages.py --json`` (seed 0, 1
+thread): 48 single-object
 Drake renders, 320x240 (7 mug variants x 3 poses, 3 cups x 3, orange x 6,
 lemon x 6, lime x 3, apple x 3; random x, y, yaw on the table), features of
 the tight label box (box side 18-59 px, median 44).  Nearest-centroid

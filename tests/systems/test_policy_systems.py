@@ -219,7 +219,7 @@ def test_shipped_raw_pixel_policy_file():
     for key, value in shipped.items():
         torch.testing.assert_close(carried[key], value)
     assert policy.extra["gps"]["iterations"] == 20
-    # trained on the same 16 mug positions as ours (issue 12: same conditions)
+    # trained on the same 16 mug positions as ours (the paper's comparison: same conditions)
     ours = load_policy(ROOT / "policies" / "pour.pt").extra["gps"]["conditions"]
     assert len(policy.extra["gps"]["conditions"]) == len(ours) == 16
     assert [c["mug_xy_yaw"] for c in policy.extra["gps"]["conditions"]] == [

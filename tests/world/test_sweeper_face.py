@@ -11,7 +11,7 @@ from drake_objattn.world import shapes
 from drake_objattn.world.families.base import BoxPrimitive
 from drake_objattn.world.families.tools import SWEEPER_FACE_ANGLE_DEG
 
-V_DEG = 20.0  # the V measured in sessions 16-18
+V_DEG = 20.0  # the V measured in docs/sweeping.md
 
 
 def test_the_shipped_face_is_flat_at_the_plans_front():

@@ -36,7 +36,7 @@ BRUSH_CLEARANCE = 0.012
 #: over the table at 3.0 s, the plan 9 mm; 49 mm at 3.25 s, and the orange
 #: left behind). Cleared expert, held-out layouts 16..63
 #: (benchmarks/expert_sweep.py --clear_table --first_position 16
-#: --positions 48, session 14): 34/48 swept at 5.5 cm, 42/48 at 7 cm, 41/48
+#: --positions 48): 34/48 swept at 5.5 cm, 42/48 at 7 cm, 41/48
 #: at 8.5 cm. 7 cm for the cleared plan alone was tried and not kept: the
 #: vision policy trained on its nominals (SWEEP_RECIPE) swept 18/32 of
 #: layouts 16..47, the shipped one 19/32; the no-vision one 8/32, the
@@ -71,7 +71,7 @@ CLEARED_IK_RESTARTS = 8
 #: forearm roll 1.1-1.7, 2.1-2.9 or 4.2-4.5) and the rolls of some layouts
 #: were a turn or more apart (their spread over the keyframes of the push:
 #: 2.64 and 4.09 rad); with the posture 21, 6, 4, 3 and 0.40 and 0.59 rad
-#: (5 and 6 layouts unplannable; scratch family scan, session 11). This is
+#: (5 and 6 layouts unplannable; a family scan of the plans). This is
 #: the median push start of the most common family.
 SWEEP_POSTURE = (-0.9, -0.19, -2.65, -1.55, 1.25, -1.2, 0.35)
 POSTURE_BOX = np.array([np.inf, np.inf, np.inf, np.inf, np.pi, np.inf, np.pi])

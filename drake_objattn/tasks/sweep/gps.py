@@ -76,7 +76,7 @@ HOLD_BELOW = 0.9
 #: with the pour's 3000 / 1000 steps on the arm-clearing nominal (8 layouts,
 #: 4x80), the brush edge ended a median 47 mm off at 5 s (arm-only plant,
 #: the training layouts) and 0/16 held-out layouts were swept; with 20000 /
-#: 5000, 7.2 mm and 5/16 [0.14, 0.56] (session 8's policy; 1506 s of GPS on
+#: 5000, 7.2 mm and 5/16 [0.14, 0.56] (an 8-layout policy; 1506 s of GPS on
 #: 2 cores shared with one other job).
 SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 
@@ -91,11 +91,11 @@ SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 #: 1-13 degrees, 8/16 swept (9/16 after 2 and after 3 iterations), for 320
 #: rollouts where the 8-layout recipe sampled 800. The 4x80 network fit 16
 #: layouts worse than 8 (brush edge 13.6 mm against 7.2 mm at 5 s); 4x160
-#: fits 40 to 12.7 mm. 4 iterations was the time budget of one session; the
+#: fits 40 to 12.7 mm. 4 iterations was a time budget, not an optimum; the
 #: checkpoints of an 8-iteration run (--keep_iterations) sweep 5-8 of held-out
-#: layouts 16..31 after 1..8 iterations, so no count stands out (README,
-#: "Sweeping, measured"). On the nominals pulled toward one arm posture
-#: (expert.SWEEP_POSTURE, session 11) the network fits the 40 to 14.4 mm
+#: layouts 16..31 after 1..8 iterations, so no count stands out
+#: (docs/sweeping.md). On the nominals pulled toward one arm posture
+#: (expert.SWEEP_POSTURE) the network fits the 40 to 14.4 mm
 #: (23.4 mm without it) and sweeps 10/16 of the table's layouts.
 SWEEP_RECIPE = {"conditions": 40, "samples": 2, "iterations": 4,
                 "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS}

@@ -87,7 +87,7 @@ def make_dustpan(
 #: expert (benchmarks/expert_sweep.py --clear_table --first_position 16
 #: --positions 32) sweeps 23/32 of held-out layouts 16..47 at the scene's
 #: default 0.7 / 0.5, 26/32 at 0.3, 28/32 at 0.2 and at 0.1, 29/32 at 0.05
-#: (session 16; only this number changed). It does not remove the kick that
+#: (only this number changed). It does not remove the kick that
 #: makes the sweep chaotic: in held-out layout 25 the orange's push-back
 #: pitches the wrist 0.065-0.07 rad off the plan either way, and the brush's
 #: recovery sends the orange on at 0.43-0.44 m/s, three times the push.
@@ -96,8 +96,7 @@ SWEEPER_FRICTION = (0.2, 0.2)
 
 #: The brush's face: flat (0), or a shallow V, concave ahead, each half of
 #: the head (bristles and wood) turned this far [deg] about the vertical.
-#: Flat, measured (sessions 16-18, held-out layouts, README "Sweeping,
-#: measured"): at 20 degrees the cleared expert swept 29/32 of layouts 16..47
+#: Flat, measured (held-out layouts, docs/sweeping.md): at 20 degrees the cleared expert swept 29/32 of layouts 16..47
 #: and 29/32 of 48..79, flat 28/32 and 27/32 (12 and 30 degrees: 28/32 on
 #: 16..47): 3 of 64, inside the 3-6 of 32 a 2 mm shift of the orange flips
 #: (benchmarks/expert_sweep.py --clear_table). And the camera sees the V's
@@ -111,7 +110,7 @@ SWEEPER_FRICTION = (0.2, 0.2)
 #: iterations 1-4 (flat: 24, 16, 19, 17). A heavy brush coasting into a free
 #: ball (no arm) does not centre the ball on the V either: met 2 cm off the
 #: middle it ends 4 cm off on the other side. A grey V (wood 0.30, 0.32,
-#: 0.34) moved nu as far (0.005-0.036, 8-41 %; session 20): the wings' shape,
+#: 0.34) moved nu as far (0.005-0.036, 8-41 %): the wings' shape,
 #: not their colour.
 SWEEPER_FACE_ANGLE_DEG = 0.0
 
