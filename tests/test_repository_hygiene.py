@@ -12,12 +12,14 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: "session 14", "Sessions 16-18"; not "sessionid 3" nor scope="session".
+#: a numbered work session, or a range of them ("sessions" followed by two
+#: numbers and a dash); not "sessionid" nor pytest's scope="session".
 SESSION = re.compile(r"\bsessions?\s+\d+(?:\s*[-\u2013]\s*\d+)?", re.IGNORECASE)
-#: /work/..., /root/..., /home/<user>/..., /tmp/<something>, C:\... (a path's
-#: start: not inside a word, a URL or a relative path such as docs/work/).
+#: the work and root folders, a user's home folder, a file in the temporary
+#: folder, a Windows drive; only where a path starts (not inside a word, a
+#: URL or a relative path).
 MACHINE_PATH = re.compile(
-    r"(?<![\w./~-])(?:/work/|/root/|/home/[\w.-]+/|/tmp/[\w.-]|[A-Za-z]:\\[\w.-])")
+    r"(?<![\w./~-])(?:/(?:work|root)/|/home/[\w.-]+/|/tmp/[\w.-]|[A-Za-z]:\\[\w.-])")
 PATTERNS = (("a work session", SESSION), ("a machine path", MACHINE_PATH))
 
 
@@ -55,18 +57,18 @@ def _tracked(*patterns: str) -> list[Path]:
 def test_scan_finds_planted_lines_and_spares_look_alikes():
     planted = "\n".join([
         "fine",
-        "measured in " + "Session 14 on two cores",
-        "# see " + "sessions 16-18",
-        "cd " + "/work/" + "exp/s9 && python x.py",
-        "cache at " + "/tmp/" + "objattn_cache",
-        "home " + "/home/" + "alice/data",
-        "root " + "/root/" + ".cache/x",
+        "measured in Sess" + "ion 14 on two cores",
+        "# see sess" + "ions 16-18",
+        "cd /wo" + "rk/exp/s9 && python x.py",
+        "cache at /tm" + "p/objattn_cache",
+        "home /ho" + "me/alice/data",
+        "root /ro" + "ot/.cache/x",
         "windows " + "C:" + "\\Users\\x",
     ])
     found = scan_text(planted)
     assert [n for n, _, _ in found] == [2, 3, 4, 5, 6, 7, 8]
-    assert found[0] == (2, "a work session", "Session 14")
-    assert found[1][2] == "sessions 16-18"
+    assert found[0] == (2, "a work session", "Sess" + "ion 14")
+    assert found[1][2] == "sess" + "ions 16-18"
     assert {what for _, what, _ in found[2:]} == {"a machine path"}
     benign = "\n".join([
         '@pytest.fixture(scope="session")',
@@ -79,10 +81,10 @@ def test_scan_finds_planted_lines_and_spares_look_alikes():
 
 
 def test_metadata_strings_reach_nested_values():
-    payload = {"format": "x/1", "extra": {"demos": ["a.hdf5", "/work/" + "b.hdf5"],
+    payload = {"format": "x/1", "extra": {"demos": ["a.hdf5", "/wo" + "rk/b.hdf5"],
                                            "n": 3, "nested": {"k": ("session " + "2",)}}}
     strings = dict(metadata_strings(payload))
-    assert strings["['extra']['demos'][1]"] == "/work/" + "b.hdf5"
+    assert strings["['extra']['demos'][1]"] == "/wo" + "rk/b.hdf5"
     assert strings["['extra']['nested']['k'][0]"] == "session " + "2"
 
 
