@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the shipped policies with guided policy search (brown mug, plain
-# table, 8 positions, 20 MDGPS iterations) and prints the generalisation
-# figures of the README: success per mug over 16 held-out positions drawn
+# table, 16 positions, 20 MDGPS iterations) and prints the generalisation
+# figures of docs/generalisation.md: success per mug over 16 held-out positions drawn
 # uniformly over the region, on the plain table (7 presets), in our clutter,
 # among the foreign meshes, and with our mugs loaded as container meshes;
 # the no-vision baseline; the GPS wall time (in each train-policy JSON) and

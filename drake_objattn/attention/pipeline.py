@@ -147,7 +147,7 @@ DEFAULT_OBJECTNESS_PRIOR = 1.0
 
 #: AttentionConfig.depth_occlusion of a newly trained file: the run-time
 #: perception reads depth (systems.perception.DEPTH_OCCLUSION); the
-#: measurements are in the README's "where it breaks".
+#: measurements are in docs/generalisation.md ("A mug behind a cereal box").
 DEFAULT_DEPTH_OCCLUSION = True
 
 

@@ -67,7 +67,8 @@ class PerceptionConfig:
 #: the gap one-sided in NMS and the margin, 4 with the gap symmetric (this);
 #: 3 with NMS at 0.5, which on the plain table (7 mugs x 16) let a box on
 #: the tall mug's upper half win (2 pours lost). Plain table 3 -> 1, our
-#: clutter 0 -> 0. Validated on the attention cells and the pours (README).
+#: clutter 0 -> 0. Validated on the attention cells and the pours
+#: (docs/generalisation.md).
 DEPTH_OCCLUSION = {"nms_iou": 0.3, "depth_gap": 0.05, "occluder_margin": 0.05}
 
 
