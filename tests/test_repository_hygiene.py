@@ -1,6 +1,7 @@
-"""The repository speaks only of itself: no numbered work sessions and no
-absolute paths of the machine a file was made on, neither in a tracked text
-file nor in the metadata of a tracked weights file (.pt)."""
+"""The repository speaks only of itself: no numbered work sessions, no
+absolute paths of the machine a file was made on, no issue numbers and no
+folders beside the checkout, neither in a tracked text file nor in the
+metadata of a tracked weights file (.pt)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,13 @@ SESSION = re.compile(r"\bsessions?\s+\d+(?:\s*[-\u2013]\s*\d+)?", re.IGNORECASE)
 #: URL or a relative path).
 MACHINE_PATH = re.compile(
     r"(?<![\w./~-])(?:/(?:work|root)/|/home/[\w.-]+/|/tmp/[\w.-]|[A-Za-z]:\\[\w.-])")
-PATTERNS = (("a work session", SESSION), ("a machine path", MACHINE_PATH))
+#: a numbered issue of a tracker, one or several: the repository speaks of
+#: itself, not of how it was planned.
+ISSUE = re.compile(r"\bissues?\s+#?\d+", re.IGNORECASE)
+#: a folder beside the checkout, which a user of the repository does not have
+OUTSIDE = re.compile(r"(?<![\w.])(?:\.\./)+(?:shared|paper)/")
+PATTERNS = (("a work session", SESSION), ("a machine path", MACHINE_PATH),
+            ("an issue number", ISSUE), ("a path outside the repository", OUTSIDE))
 
 
 def scan_text(text: str) -> list[tuple[int, str, str]]:
@@ -64,18 +71,23 @@ def test_scan_finds_planted_lines_and_spares_look_alikes():
         "home /ho" + "me/alice/data",
         "root /ro" + "ot/.cache/x",
         "windows " + "C:" + "\\Users\\x",
+        "as iss" + "ue 12 reports",
+        "see ../sha" + "red/design/ARCHITECTURE.md",
     ])
     found = scan_text(planted)
-    assert [n for n, _, _ in found] == [2, 3, 4, 5, 6, 7, 8]
+    assert [n for n, _, _ in found] == [2, 3, 4, 5, 6, 7, 8, 9, 10]
+    assert found[7][1:] == ("an issue number", "iss" + "ue 12")
+    assert found[8][1] == "a path outside the repository"
     assert found[0] == (2, "a work session", "Sess" + "ion 14")
     assert found[1][2] == "sess" + "ions 16-18"
-    assert {what for _, what, _ in found[2:]} == {"a machine path"}
+    assert {what for _, what, _ in found[2:7]} == {"a machine path"}
     benign = "\n".join([
         '@pytest.fixture(scope="session")',
         "sessionid 3, a session-scoped fixture, session_4",
         "https://example.org/work/x and docs/work/ and ~/tmp/x",
         "a bare /tmp/ is not a path; /tmpfile neither",
         "objattn --x 1e-3",
+        "tissue 3, an issue of 2 lines, [up](../README.md)",
     ])
     assert scan_text(benign) == []
 
@@ -88,7 +100,7 @@ def test_metadata_strings_reach_nested_values():
     assert strings["['extra']['nested']['k'][0]"] == "session " + "2"
 
 
-def test_tracked_text_files_name_no_session_and_no_machine_path():
+def test_tracked_text_files_speak_only_of_the_repository():
     problems = []
     for path in _tracked():
         if path.suffix == ".pt" or not path.is_file():
@@ -101,7 +113,7 @@ def test_tracked_text_files_name_no_session_and_no_machine_path():
     assert not problems, "\n".join(problems)
 
 
-def test_tracked_weight_files_metadata_names_no_session_and_no_machine_path():
+def test_tracked_weight_files_metadata_speaks_only_of_the_repository():
     import torch
 
     problems = []
