@@ -136,3 +136,50 @@ def test_every_relative_link_resolves(path):
 def test_the_readme_stays_short():
     lines = len(README.read_text().splitlines())
     assert lines <= README_MAX_LINES, f"README.md has {lines} lines (at most {README_MAX_LINES})"
+
+
+#: `path/to/file.py`, `script.sh`, `tests/x.py::test_name` named in prose
+SOURCE = re.compile(r"`([\w./-]+\.(?:py|sh))(?:::(\w+))?`")
+
+
+def named_sources(text: str) -> list[tuple[int, str, str | None]]:
+    """(line number, path, test name or None) of every source file named in
+    inline code outside code blocks."""
+    found, inside = [], False
+    for number, line in enumerate(text.splitlines(), start=1):
+        if FENCE.match(line):
+            inside = not inside
+            continue
+        if not inside:
+            found += [(number, path, name or None) for path, name in SOURCE.findall(line)]
+    return found
+
+
+def _resolve(path: str, tracked: set[str]) -> Path | None:
+    """A path with a folder from the repository's root or the package's; a
+    bare file name anywhere in the repository."""
+    if "/" in path:
+        for base in (ROOT, ROOT / "drake_objattn"):
+            if (base / path).is_file():
+                return base / path
+        return None
+    matches = sorted(p for p in tracked if Path(p).name == path)
+    return ROOT / matches[0] if matches else None
+
+
+def test_named_source_files_and_tests_exist():
+    tracked = {str(p.relative_to(ROOT)) for folder in ("drake_objattn", "tests", "benchmarks",
+                                                         "scripts")
+               for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".sh")}
+    assert named_sources("see `gps/lqr.py` and `tests/a.py::test_b`\n```\n`x.py`\n```") == [
+        (1, "gps/lqr.py", None), (1, "tests/a.py", "test_b")]
+    missing = []
+    for doc in (README, *DOCS):
+        for number, path, name in named_sources(doc.read_text()):
+            file = _resolve(path, tracked)
+            where = f"{doc.relative_to(ROOT)}:{number}: {path}"
+            if file is None:
+                missing.append(f"{where}: no such file")
+            elif name and not re.search(rf"^def {name}\b", file.read_text(), re.MULTILINE):
+                missing.append(f"{where}: no {name} in it")
+    assert not missing, "\n".join(missing)
