@@ -393,7 +393,7 @@ def cmd_evaluate(args) -> int:
                              progress=not args.quiet, workers=args.workers,
                              redraw_layout=args.redraw_layout,
                              first_position=args.first_position,
-                             training_layouts=args.training_layouts)
+                             training_layouts=args.training_layouts, split=args.split)
     if args.plot:
         from drake_objattn.plots import plot_success
 
@@ -677,6 +677,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--redraw_layout", action="store_true",
                    help="draw the other objects (distractor mugs, clutter) afresh at each "
                         "position, from the position's own seed (default: one layout)")
+    p.add_argument("--split", choices=("heldout", "test"), default="heldout",
+                   help="which placements: heldout (default; for design, tuning and "
+                        "checkpoints) or test (the paper table's own, drawn from a seed no "
+                        "other command uses; keep it untouched)")
     p.add_argument("--training_layouts", action="store_true",
                    help="sweep: evaluate on the policy's own GPS training layouts (from "
                         "--first_position on) instead of held-out ones")
@@ -694,7 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("paper-table",
                        help="run the paper's experiments (training what is missing) and write "
-                            "docs/results/paper_table.md/.json and pouring.png")
+                            "docs/results/paper_table.md/.json and paper_figure.png")
     p.add_argument("--rows", default=None, help="comma-separated row keys (default: all; "
                                                 "see --list)")
     p.add_argument("--force", action="store_true", help="rerun rows that are cached")
@@ -843,6 +847,9 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     args = build_parser().parse_args(argv)
+    from drake_objattn.provenance import record_command
+
+    record_command(argv)  # the made_by of every artifact this run saves
     if debug:  # tracebacks shown: nothing is caught
         precheck(args)
         return args.func(args)

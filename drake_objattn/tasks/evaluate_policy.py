@@ -21,10 +21,13 @@ import numpy as np
 
 
 def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
-            duration: float | None = None, hold_below: float | None = None) -> dict:
+            duration: float | None = None, hold_below: float | None = None,
+            judge_attention: bool = True) -> dict:
     """One closed-loop episode; returns the outcome (pour: almond counts;
     sweep: where the orange ended, tasks/sweep/success.py), timing and nu.
-    `hold_below`: the sweep's nu hold (closed_loop.MakeClosedLoopDiagram)."""
+    `hold_below`: the sweep's nu hold (closed_loop.MakeClosedLoopDiagram).
+    `judge_attention` (a sweep with attention): the attention judged at every
+    control step along the rollout (`attention_along_rollout`)."""
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
@@ -45,6 +48,10 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
         station.meshcat_visualizer.StartRecording(set_transforms_while_recording=True)
     simulator.Initialize()
     start = time.perf_counter()
+    judged = None
+    if judge_attention and scenario.task == "sweep" and loop.attention is not None:
+        judged = attention_along_rollout(simulator, station, scenario, attention_model,
+                                         duration)
     simulator.AdvanceTo(duration)
     wall = time.perf_counter() - start
     context = simulator.get_context()
@@ -67,9 +74,67 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
     if loop.attention is not None:
         nu = station.diagram.GetOutputPort("attention.nu").Eval(context)
         out["nu"] = np.round(np.asarray(nu), 3).tolist()
+    if judged is not None:
+        out["attention_frames"] = judged
     if meshcat is not None:
         station.meshcat_visualizer.StopRecording()
         station.meshcat_visualizer.PublishRecording()
+    return out
+
+
+def attention_along_rollout(simulator, station, scenario, attention_model, duration: float
+                            ) -> dict:
+    """Advances `simulator` to `duration` one control period at a time and
+    judges the attention at every step, as the sweep's policy reads it
+    (TaskAttention's held nu): {object: {"on": frames whose attended box
+    centre lies inside the object's visible-pixel box, "seen": frames with
+    the object visible (>= 20 pixels in the label image), "hidden": frames
+    without}} per vector's object (tasks/sweep/success.vector_targets).
+    Stepping changes nothing in the simulation (every event is periodic)."""
+    from drake_objattn.systems.task_attention import nu_from_vector
+    from drake_objattn.tasks.collect_demos import gt_boxes_from_label
+    from drake_objattn.tasks.sweep.success import sweep_objects, vector_targets
+    from drake_objattn.timing import CONTROL_DT
+
+    fruit, pan = sweep_objects(scenario)
+    m = attention_model.config.num_vectors
+    targets = vector_targets(attention_model.extra.get("vector_names"), fruit, pan, m)
+    objects = {n: station.world.objects[n] for n in set(targets)}
+    nu_port = station.diagram.GetOutputPort("attention.nu")
+    label_port = station.diagram.GetOutputPort("camera.label_image")
+    context = simulator.get_context()
+    counts = {n: {"on": 0, "seen": 0, "hidden": 0} for n in objects}
+    W, H = station.camera_info.width(), station.camera_info.height()
+    steps = int(round(duration / CONTROL_DT))
+    for k in range(steps):
+        simulator.AdvanceTo(min(k * CONTROL_DT + 4e-3, duration))  # after the attention's update
+        nu = nu_from_vector(nu_port.Eval(context), m)
+        boxes = gt_boxes_from_label(np.asarray(label_port.Eval(context).data[..., 0]), objects)
+        for j, name in enumerate(targets):
+            box = boxes[name]
+            if np.isnan(box[0]):
+                counts[name]["hidden"] += 1
+                continue
+            counts[name]["seen"] += 1
+            cx, cy = 0.5 * (nu[j, 0] + nu[j, 2]) * W, 0.5 * (nu[j, 1] + nu[j, 3]) * H
+            counts[name]["on"] += int(box[0] <= cx <= box[2] and box[1] <= cy <= box[3])
+    return counts
+
+
+def attention_frames_cell(rows) -> dict | None:
+    """The share of seen frames, pooled over the rollouts, whose attended box
+    is on each object, and the lowest share of any one rollout."""
+    judged = [r["attention_frames"] for r in rows if "attention_frames" in r]
+    if not judged:
+        return None
+    out = {}
+    for name in judged[0]:
+        on = sum(j[name]["on"] for j in judged)
+        seen = sum(j[name]["seen"] for j in judged)
+        per = [j[name]["on"] / j[name]["seen"] for j in judged if j[name]["seen"]]
+        out[name] = {"on": on, "seen": seen, "hidden": sum(j[name]["hidden"] for j in judged),
+                     "share": round(on / seen, 4) if seen else None,
+                     "lowest_rollout_share": round(min(per), 4) if per else None}
     return out
 
 
@@ -289,15 +354,20 @@ def check_task_scenario(scenario) -> None:
         check_pour_scenario(scenario)
 
 
-#: Second entry of the per-position layout seeds (evaluate --redraw_layout).
+#: Second entry of the per-position layout seeds (evaluate --redraw_layout),
+#: per evaluation split (tasks/pour/conditions.SPLITS): the test split's
+#: scenes are drawn from a stream no other command uses.
 LAYOUT_STREAM = 23
+LAYOUT_STREAMS = {"heldout": LAYOUT_STREAM, "test": 31}
 
 
-def layout_seed(scenario_seed: int, position: int) -> int:
-    """The random_seed of held-out position `position`'s scene with
+def layout_seed(scenario_seed: int, position: int, split: str = "heldout") -> int:
+    """The random_seed of evaluation position `position`'s scene with
     --redraw_layout: the other objects (distractors, clutter) drawn afresh for
-    each position, from (scenario seed, LAYOUT_STREAM, position)."""
-    state = np.random.SeedSequence([int(scenario_seed), LAYOUT_STREAM, int(position)])
+    each position, from (scenario seed, the split's LAYOUT_STREAMS, position)."""
+    if split not in LAYOUT_STREAMS:
+        raise ValueError(f"--split {split!r} must be one of {', '.join(LAYOUT_STREAMS)}")
+    state = np.random.SeedSequence([int(scenario_seed), LAYOUT_STREAMS[split], int(position)])
     return int(state.generate_state(1)[0] % (2**31 - 1))
 
 
@@ -305,8 +375,12 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
                     replay_dir=None, overlay=None, progress: bool = True,
                     workers: int = 1, hold_below: float | None = None,
                     redraw_layout: bool = False, first_position: int = 0,
-                    training_layouts: bool = False) -> dict:
+                    training_layouts: bool = False, split: str = "heldout") -> dict:
     """Success per mug preset over `positions` held-out mug positions.
+
+    `split`: "heldout" (the default, for design, tuning and checkpoints) or
+    "test" (the paper table's own placements, drawn from a seed stream no
+    other command uses: tasks/pour/conditions.TEST_STREAM).
 
     `first_position`: evaluate positions first_position .. first_position +
     positions - 1 of the same held-out draw (the draw's first n positions do
@@ -331,14 +405,15 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     from tqdm import tqdm
 
     from drake_objattn.tasks.pour.conditions import (
-        HELDOUT_STREAM,
         condition_scenario,
         heldout_positions,
         nearest_distance_m,
+        split_stream,
         target_container,
     )
     from drake_objattn.world import shapes
 
+    stream = split_stream(split)  # a bad --split fails first
     if int(positions) != positions or positions < 1:
         raise ValueError(f"--positions {positions!r} must be a positive integer")
     if int(first_position) != first_position or first_position < 0:
@@ -351,7 +426,8 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         return evaluate_sweep(policy_path, scenario, positions=positions, attention=attention,
                               replay_dir=replay_dir, overlay=overlay, progress=progress,
                               workers=workers, hold_below=hold_below,
-                              first_position=first_position, training_layouts=training_layouts)
+                              first_position=first_position, training_layouts=training_layouts,
+                              split=split)
     if training_layouts:
         raise ValueError("--training_layouts: only the sweep evaluates on its training layouts; "
                          "leave it out for a pour scenario")
@@ -402,14 +478,15 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         if vectors != policy.config.num_vectors:
             raise ValueError(f"attention file {attention} has {vectors} vector(s); the policy "
                              f"{policy_path} was trained on {policy.config.num_vectors}")
-    spots = heldout_positions(scenario, first_position + positions)[first_position:]
+    spots = heldout_positions(scenario, first_position + positions,
+                              split=split)[first_position:]
     trained_at = [c["mug_xy_yaw"] for c in policy.extra.get("gps", {}).get("conditions", [])]
     nearest = [nearest_distance_m(spot, trained_at) for spot in spots]
 
     def episode(spot, k, mug):
         out = condition_scenario(scenario, spot, mug_variant=labels[mug])
         if redraw_layout:
-            out.random_seed = layout_seed(scenario.random_seed, first_position + k)
+            out.random_seed = layout_seed(scenario.random_seed, first_position + k, split)
         return out
 
     jobs = [RolloutJob(
@@ -437,10 +514,10 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         "no_vision": policy.config.num_vectors == 0 and not policy.config.raw_pixels,
         "raw_pixels": policy.config.raw_pixels, "attention": None if attention is None
         else str(attention), "positions": len(spots), "first_position": first_position,
-        "position_seed": [int(scenario.random_seed), HELDOUT_STREAM],
+        "split": split, "position_seed": [int(scenario.random_seed), stream],
         "redraw_layout": bool(redraw_layout),
-        "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAM, "position"] if redraw_layout
-                        else int(scenario.random_seed)),
+        "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAMS[split], "position"]
+                        if redraw_layout else int(scenario.random_seed)),
         "nearest_training_mm": _summary([n for n in nearest if n is not None], 1000.0),
         "success": per_mug,
         "success_overall": round(float(np.mean([r["success"] for r in rows])), 4),
@@ -483,7 +560,7 @@ def _policy_attention(policy, policy_path, attention):
 def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None,
                    replay_dir=None, overlay=None, progress: bool = True, workers: int = 1,
                    hold_below: float | None = None, first_position: int = 0,
-                   training_layouts: bool = False) -> dict:
+                   training_layouts: bool = False, split: str = "heldout") -> dict:
     """Sweep success of a policy at `positions` held-out layouts (orange and
     dustpan each uniform over its region from its own seed,
     tasks/sweep/conditions.heldout_poses), closed loop with the orange
@@ -492,12 +569,13 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     the fruit's variant. `hold_below`: the nu hold (None: the default the
     policy was trained with; 0: none). `first_position`: as evaluate_policy's.
     `training_layouts`: the layouts of the policy's GPS conditions (as its
-    file records them, first_position on) instead of held-out ones."""
+    file records them, first_position on) instead of held-out ones. `split`:
+    as evaluate_policy's."""
     from tqdm import tqdm
 
     from drake_objattn import executor
     from drake_objattn.gps.policy_net import load_policy
-    from drake_objattn.tasks.pour.conditions import HELDOUT_STREAM
+    from drake_objattn.tasks.pour.conditions import split_stream
     from drake_objattn.tasks.sweep.conditions import (
         flat_pose,
         heldout_poses,
@@ -506,6 +584,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     )
     from drake_objattn.tasks.sweep.success import sweep_objects
 
+    stream = split_stream(split)
     check_sweep_scenario(scenario)
     fruit, _ = sweep_objects(scenario)
     label = next(p.variant for p in scenario.objects if p.name == fruit)
@@ -531,7 +610,8 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
                              f"{first_position + positions - 1}")
         layouts = trained_poses[first_position:first_position + positions]
     else:
-        layouts = heldout_poses(scenario, first_position + positions)[first_position:]
+        layouts = heldout_poses(scenario, first_position + positions,
+                                split=split)[first_position:]
 
     def nearest(row):
         if not trained:
@@ -556,14 +636,18 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     failed = executor.failures(rows)
     rows = [r for r in rows if not isinstance(r, executor.JobFailure)]
     cell = success_cell(rows)
+    frames = attention_frames_cell(rows)
+    if frames is not None:
+        cell["attention_frames"] = frames
     return {
         "benchmark": "evaluate_policy", "task": "sweep", "policy": str(policy_path),
         "no_vision": policy.config.num_vectors == 0,
         "attention": None if attention is None else str(attention),
         "hold_below": hold_below, "positions": len(layouts), "first_position": first_position,
         "layouts": "training" if training_layouts else "held_out",
+        "split": None if training_layouts else split,
         "position_seed": (None if training_layouts
-                          else [int(scenario.random_seed), HELDOUT_STREAM, "per object"]),
+                          else [int(scenario.random_seed), stream, "per object"]),
         "nearest_training_mm": _summary([j.nearest_training_mm for j in jobs
                                          if j.nearest_training_mm is not None]),
         "success": {label: round(cell["k"] / max(cell["n"], 1), 4)},
