@@ -1,3 +1,9 @@
 """Deep object-centric representations (Devin et al. 2018) in Drake."""
 
 __version__ = "0.1.0"
+
+# drake_objattn/Pour-v0 and drake_objattn/Sweep-v0 for gymnasium.make (the
+# entry points are strings: nothing heavy is imported until make).
+from drake_objattn.envs import register as _register_envs  # noqa: E402
+
+_register_envs()

@@ -39,6 +39,12 @@ def test_collected_demo_layout_and_motion(pour_demo):
     assert demos.env_meta["featurizer"] == {"mode": "context", "stages": ["head"],
                                             "crop_size": 224, "context": 1.3}
     assert max(h.features.shape[1] for h in episode.hypotheses) == 1280
+    # The expert's pour is judged at its end: its sparse reward (attention/demos.py).
+    import h5py
+
+    assert episode.attrs["success"] is True
+    with h5py.File(pour_demo, "r") as f:
+        assert f["data/demo_0/rewards"][-1] == 1.0 and f["data/demo_0/dones"][-1] == 1
 
 
 def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):

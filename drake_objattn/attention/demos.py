@@ -16,7 +16,21 @@ One file holds K demonstrations recorded at the control rate (20 Hz)::
           num_boxes                (T,) int32, the real N of each step
           gt_boxes/<name>          (T, 4) float32, NaN rows when not visible
           rgb                      (T,) variable-length uint8: PNG/JPEG bytes
+        rewards                    (T,) float64: 0, and 1 at the last step of a
+                                   successful episode (attrs success true)
+        dones                      (T,) int64: 1 at the last step, else 0
       demo_1/ ...
+    mask/                          robomimic's filter keys: demo names as bytes
+      train, valid                 valid: every tenth demo (demo_9, demo_19, ...)
+                                   or, with fewer than ten, the last one (none
+                                   for a single demo); train: the others
+
+Rewards are sparse (robomimic's convention for its sparse-reward datasets):
+the demonstrations are the expert's, judged once at their end by the
+task's success check (tasks/collect_demos.py records attrs["success"]); an
+episode without that attr has zero rewards. The frames, when recorded, are
+encoded (obs/rgb): a reader that wants robomimic's (T, H, W, 3) image
+arrays decodes them (cv2.imdecode); the raw arrays are not stored twice.
 
 `env_args` is the JSON robomimic users look for: scenario text, seed, code
 version and the caller's env_meta. The episode attrs are mirrored onto the
@@ -248,6 +262,12 @@ def _write_episode(group: h5py.Group, ep: DemoEpisode, codec: str, jpeg_quality:
     _dataset(obs, "scores", scores)
     _dataset(obs, "features", features)
     _dataset(obs, "num_boxes", counts)
+    rewards = np.zeros(t, np.float64)
+    rewards[-1] = 1.0 if ep.attrs.get("success") is True else 0.0
+    dones = np.zeros(t, np.int64)
+    dones[-1] = 1
+    _dataset(group, "rewards", rewards)
+    _dataset(group, "dones", dones)
     gt = obs.create_group("gt_boxes", track_order=True)
     for name, value in ep.gt_boxes.items():
         _dataset(gt, name, np.asarray(value, dtype=np.float32))
@@ -258,6 +278,21 @@ def _write_episode(group: h5py.Group, ep: DemoEpisode, codec: str, jpeg_quality:
         rgb.attrs["channel_order"] = "RGB"
         for i in range(t):
             rgb[i] = _encode_frame(ep.rgb[i], codec, jpeg_quality)
+
+
+def train_valid_split(count: int) -> tuple[list[str], list[str]]:
+    """(train, valid) demo names of a file of `count` demos (mask/ filter
+    keys): valid is every tenth demo (demo_9, demo_19, ...), or the last one
+    when there are fewer than ten (none for a single demo)."""
+    names = [f"demo_{k}" for k in range(count)]
+    valid = names[9::10] if count >= 10 else names[-1:] if count > 1 else []
+    return [n for n in names if n not in valid], valid
+
+
+def _write_masks(file: h5py.File, count: int) -> None:
+    mask = file.create_group("mask")
+    for key, names in zip(("train", "valid"), train_valid_split(count)):
+        mask.create_dataset(key, data=np.array(names, dtype="S"))
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -370,6 +405,7 @@ class DemoWriter:
             self._file.attrs["control_rate_hz"] = CONTROL_RATE_HZ
             self._data.attrs["total"] = self._count
             self._data.attrs["env_args"] = self._env_args
+            _write_masks(self._file, self._count)
             self._file.close()
             self._file = None
             with open(self._tmp, "rb+") as f:

@@ -185,12 +185,28 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
                     for n, o in world.objects.items()},
         "scenario_seed": int(scenario.random_seed),
     }
+    success = episode_success(scenario, plant, world, plant_context)
+    if success is not None:  # the demo file's rewards (attention/demos.py)
+        attrs["success"] = success
     return DemoEpisode(
         hypotheses=rows["hypotheses"], q=np.asarray(rows["q"]), v=np.asarray(rows["v"]),
         ee_pos=ee, ee_vel=np.asarray(rows["ee_vel"]), actions=np.asarray(rows["actions"]),
         next_ee_displacement=displacement,
         gt_boxes={n: np.asarray(b, np.float32) for n, b in gt.items()},
         rgb=np.asarray(rows["rgb"], np.uint8) if with_rgb else None, attrs=attrs)
+
+
+def episode_success(scenario, plant, world, plant_context) -> bool | None:
+    """The task's success check at the end of a demonstration (None for a
+    scenario it cannot judge, e.g. a pour without almonds)."""
+    from drake_objattn.envs.outcome import Judge
+    from drake_objattn.tasks.evaluate_policy import check_task_scenario
+
+    try:
+        check_task_scenario(scenario)
+    except ValueError:
+        return None
+    return bool(Judge(scenario, plant, world)(plant_context)["success"])
 
 
 _PERCEPTIONS: dict = {}  # PerceptionConfig repr -> Perception, once per process

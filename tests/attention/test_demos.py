@@ -271,3 +271,50 @@ def test_episode_validation():
     with pytest.raises(ValueError, match="at least one step"):
         DemoEpisode([], *(np.zeros((0, 7)),) * 2, *(np.zeros((0, 3)),) * 2,
                     np.zeros((0, 7)), np.zeros((0, 3)))
+
+
+def test_a_robomimic_style_reader_finds_rewards_dones_and_filter_keys(tmp_path):
+    """Read as robomimic's SequenceDataset does, with h5py alone: the demos
+    named by a filter key, each demo's num_samples, actions, rewards, dones
+    and obs/ of that length; data's total and env_args (JSON)."""
+    episodes = [_episode(k, attrs={"success": k != 3}) for k in range(12)]
+    path = _write(tmp_path / "d.hdf5", episodes)
+    with h5py.File(path, "r") as f:
+        data = f["data"]
+        assert data.attrs["total"] == 12
+        assert isinstance(json.loads(data.attrs["env_args"]), dict)
+        train = [name.decode() for name in f["mask/train"][:]]
+        valid = [name.decode() for name in f["mask/valid"][:]]
+        assert f["mask/train"].dtype.kind == "S"
+        assert valid == ["demo_9"] and len(train) == 11 and not set(train) & set(valid)
+        assert sorted(train + valid, key=lambda n: int(n[5:])) == [f"demo_{k}" for k in range(12)]
+        for name in train + valid:
+            demo = data[name]
+            t = int(demo.attrs["num_samples"])
+            assert demo["actions"].shape == (t, 7)
+            rewards, dones = demo["rewards"][:], demo["dones"][:]
+            assert rewards.shape == dones.shape == (t,)
+            assert dones.tolist() == [0] * (t - 1) + [1]
+            success = name != "demo_3"
+            assert rewards.tolist() == [0.0] * (t - 1) + [1.0 if success else 0.0]
+            for key in ("q", "v", "ee_pos", "ee_vel", "boxes", "scores", "num_boxes"):
+                assert demo["obs"][key].shape[0] == t, key
+
+
+@pytest.mark.parametrize("count, valid", [(1, []), (2, ["demo_1"]), (9, ["demo_8"]),
+                                          (25, ["demo_9", "demo_19"])])
+def test_the_documented_train_valid_split(count, valid):
+    from drake_objattn.attention.demos import train_valid_split
+
+    train, got = train_valid_split(count)
+    assert got == valid and len(train) + len(got) == count
+
+
+def test_a_file_without_rewards_dones_or_masks_still_loads(tmp_path):
+    path = _write(tmp_path / "d.hdf5", [_episode(0), _episode(1)])
+    with h5py.File(path, "a") as f:  # as written before these keys existed
+        del f["mask"]
+        for k in (0, 1):
+            del f[f"data/demo_{k}/rewards"], f[f"data/demo_{k}/dones"]
+    back = read_demos(path)
+    assert len(back) == 2 and back[0].num_steps == 5

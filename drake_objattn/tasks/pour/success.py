@@ -22,6 +22,7 @@ the target got more than any other mug.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -71,37 +72,51 @@ class AlmondCount:
 def in_target_cavity(target, p_M: np.ndarray) -> np.ndarray:
     """(N,) bools: which points (N, 3) in the target's frame are in its cavity.
     `target` is a scene.PlacedObject (kind mug, or a mesh with a cavity)."""
-    from drake_objattn.world import shapes
 
     p_M = np.atleast_2d(np.asarray(p_M, dtype=float))
     if target.kind == "mug":
-        mug = shapes.scale_object(shapes.make_mug(shapes.MUG_PRESETS[target.variant],
-                                                  name=target.name), target.scale)
-        rim = float(mug.visual.bounds[1][2])
-        return ((np.hypot(p_M[:, 0], p_M[:, 1]) < mug.inner_radius)
-                & (mug.floor_z - 0.005 < p_M[:, 2]) & (p_M[:, 2] < rim + 0.01))
+        inner_radius, floor_z, rim = _mug_cavity(target.variant, target.name, target.scale)
+        return ((np.hypot(p_M[:, 0], p_M[:, 1]) < inner_radius)
+                & (floor_z - 0.005 < p_M[:, 2]) & (p_M[:, 2] < rim + 0.01))
     if getattr(target, "cavity", None) is not None:
         return target.cavity.contains(p_M)
     raise ValueError(f"object {target.name!r} is a {target.kind} without a cavity: the pour "
                      f"target must be a mug or a mesh with mesh.container: true")
 
 
+@functools.lru_cache(maxsize=64)
+def _mug_cavity(variant: str, name: str, scale: float) -> tuple[float, float, float]:
+    """(inner radius, floor z, rim z) of a preset mug at `scale`, made once
+    (a check at every step of an episode would remake the mesh each time)."""
+    from drake_objattn.world import shapes
+
+    mug = shapes.scale_object(shapes.make_mug(shapes.MUG_PRESETS[variant], name=name), scale)
+    return float(mug.inner_radius), float(mug.floor_z), float(mug.visual.bounds[1][2])
+
+
+@functools.lru_cache(maxsize=1)
+def _bottle_cavity() -> tuple[float, float]:
+    """(inner radius, mouth z) of the held bottle, made once."""
+    from drake_objattn.world import shapes
+
+    bottle = shapes.make_bottle(name="bottle")
+    return float(bottle.inner_radius), float(bottle.mouth_xyz[2])
+
+
 def count_almonds(plant, plant_context, world, *, mug_name: str, almond_radius: float
                   ) -> AlmondCount:
     """Classifies every almond of `world` (see the module docstring);
     `mug_name` names the target (a mug or a container mesh)."""
-    from drake_objattn.world import shapes
-
     target = world.objects[mug_name]
-    bottle = shapes.make_bottle(name="bottle")
+    bottle_radius, mouth_z = _bottle_cavity()
     X_WM = plant.EvalBodyPoseInWorld(plant_context, target.body)
     X_WB = plant.EvalBodyPoseInWorld(plant_context, world.held_body)
     # Body origin = sphere bottom; classify by the sphere centre.
     p_W = np.array([plant.EvalBodyPoseInWorld(plant_context, body).translation()
                     for body in world.almonds]).reshape(-1, 3) + [0.0, 0.0, almond_radius]
     p_B = (X_WB.inverse().multiply(p_W.T)).T
-    in_bottle = ((np.hypot(p_B[:, 0], p_B[:, 1]) < bottle.inner_radius + 0.004)
-                 & (0 < p_B[:, 2]) & (p_B[:, 2] < bottle.mouth_xyz[2] + 0.01))
+    in_bottle = ((np.hypot(p_B[:, 0], p_B[:, 1]) < bottle_radius + 0.004)
+                 & (0 < p_B[:, 2]) & (p_B[:, 2] < mouth_z + 0.01))
     in_mug = ~in_bottle & in_target_cavity(target, (X_WM.inverse().multiply(p_W.T)).T)
     others = {}
     for name, obj in world.objects.items():

@@ -1,0 +1,154 @@
+"""The Gymnasium environments (drake_objattn/envs/): registration without
+pydrake, Gymnasium's own checker, reproducible resets, the step timing,
+one-line errors for bad arguments, and the shipped pour policy through
+Pour-v0 with `objattn evaluate`'s outcome at the same placements."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+
+import gymnasium
+import numpy as np
+import pytest
+
+import drake_objattn  # noqa: F401  (registers the environments)
+from conftest import ROOT
+from drake_objattn.errors import UserError
+
+POUR, SWEEP = "drake_objattn/Pour-v0", "drake_objattn/Sweep-v0"
+
+
+def test_importing_the_package_registers_both_without_pydrake_or_torch():
+    code = ("import sys, gymnasium, drake_objattn\n"
+            "assert {'drake_objattn/Pour-v0', 'drake_objattn/Sweep-v0'} <= set(gymnasium.registry)\n"
+            "heavy = sorted(m for m in ('pydrake', 'torch') if m in sys.modules)\n"
+            "print('heavy:', heavy)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         check=True).stdout
+    assert out.strip() == "heavy: []"
+
+
+def test_the_action_hold_steps_at_the_policys_offset():
+    from drake_objattn.envs.action_hold import POLICY_OFFSET
+    from drake_objattn.systems.policy_mlp import PolicyMlp
+
+    assert inspect.signature(PolicyMlp.__init__).parameters["offset"].default == POLICY_OFFSET
+
+
+@pytest.mark.parametrize("kwargs, names", [
+    ({"scenario_file": "no/such/scenario.yaml"}, "scenario_file"),
+    ({"obs_mode": "depth"}, "obs_mode"),
+    ({"placement": float("nan")}, "placement"),
+    ({"placement": -1}, "placement"),
+    ({"obs_mode": "attention"}, "attention"),
+    ({"render_mode": "ansi"}, "render_mode"),
+    ({"duration": float("nan")}, "duration"),
+    ({"hold_below": 0.5}, "hold_below"),
+])
+def test_bad_arguments_to_make_are_one_line_errors_naming_them(kwargs, names):
+    with pytest.raises(UserError) as caught:
+        gymnasium.make(POUR, **kwargs)
+    message = str(caught.value)
+    assert "\n" not in message and names in message, message
+
+
+@pytest.fixture(scope="module")
+def pour_env():
+    env = gymnasium.make(POUR, render_mode="rgb_array")
+    yield env
+    env.close()
+
+
+def test_a_bad_seed_or_reset_option_is_a_one_line_error(pour_env):
+    for seed, name in ((float("nan"), "seed"), (-3, "seed"), (1.5, "seed")):
+        with pytest.raises(UserError, match=name) as caught:
+            pour_env.reset(seed=seed)
+        assert "\n" not in str(caught.value)
+    with pytest.raises(UserError, match=r"options\['placement'\]"):
+        pour_env.reset(options={"placement": float("nan")})
+    with pytest.raises(UserError, match="mug_at"):
+        pour_env.reset(options={"mug_at": 1})
+
+
+def test_the_same_seed_gives_the_same_layout_and_first_observation(pour_env):
+    first, info = pour_env.reset(seed=11)
+    again, info_again = pour_env.reset(seed=11)
+    other, info_other = pour_env.reset(seed=12)
+    assert info["layout"] == info_again["layout"] != info_other["layout"]
+    for key in first:
+        np.testing.assert_array_equal(first[key], again[key])
+    assert not np.array_equal(first["head_rgb"], other["head_rgb"])  # the mug moved
+    # A fixed placement ignores the seed: held-out layout k of objattn evaluate.
+    _, a = pour_env.reset(seed=1, options={"placement": 2})
+    _, b = pour_env.reset(seed=2, options={"placement": 2})
+    from drake_objattn.tasks.pour.conditions import heldout_positions
+
+    assert a["layout"] == b["layout"] == {
+        "mug": list(heldout_positions(pour_env.unwrapped.scenario, 3)[2])}
+
+
+def test_steps_follow_the_policy_ticks_and_end_truncated_at_a_short_duration():
+    env = gymnasium.make(POUR, duration=0.12, render_mode="rgb_array")
+    obs, info = env.reset(seed=0)
+    assert info["time"] == pytest.approx(0.004)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape == obs["head_rgb"].shape
+    times, ends = [], []
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(7))
+        times.append(info["time"])
+        ends.append((terminated, truncated))
+    assert times == pytest.approx([0.054, 0.104, 0.12])
+    assert ends == [(False, False), (False, False), (False, True)]
+    assert info["in_bottle"] + info["in_mug"] + info["spilled"] == 8
+    # A non-finite action zeroes the torques and ends the episode (TorqueOutput's guard).
+    env.reset(seed=0)
+    *_, terminated, truncated, info = env.step(np.full(7, np.nan))
+    assert terminated and not truncated
+
+
+@pytest.mark.parametrize("env_id", [POUR, SWEEP])
+def test_gymnasiums_env_checker_passes(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(env_id, render_mode="rgb_array", duration=0.3)
+    check_env(env.unwrapped)  # raises on a failed check
+    env.close()
+
+
+def run_episode(env, adapter, placement):
+    obs, info = env.reset(options={"placement": placement})
+    adapter.reset()
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(adapter(obs))
+        total += reward
+        done = terminated or truncated
+    assert terminated and not truncated
+    return info, total, adapter.nu(obs)
+
+
+def test_the_shipped_pour_policy_through_pour_v0_matches_objattn_evaluate():
+    """Exact outcome match at 4 placements: success and every almond count,
+    and the latched nu. The shipped attention reads depth (its perception's
+    occlusion rule), which an RGB observation lacks, so the environment
+    carries the attention's nu (obs_mode="attention")."""
+    from drake_objattn.envs.policy_adapter import PolicyAdapter
+    from drake_objattn.resources import scenario_path
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy
+
+    policy, attention = ROOT / "policies/pour.pt", ROOT / "attention/pour_brown.pt"
+    result = evaluate_policy(policy, load_scenario(filename=scenario_path("pour")), positions=4,
+                             attention=str(attention), progress=False)
+    env = gymnasium.make(POUR, obs_mode="attention", attention=str(attention))
+    adapter = PolicyAdapter(policy, env)
+    keys = ("success", "in_mug", "spilled", "in_bottle")
+    for row in result["rollouts"]:
+        info, total, nu = run_episode(env, adapter, row["position"])
+        assert {k: info[k] for k in keys} == {k: row[k] for k in keys}, row["position"]
+        assert total == row["in_mug"] - row["spilled"]  # the return is the outcome
+        assert np.round(nu.astype(np.float64).reshape(-1), 3).tolist() == row["nu"]
+    assert sum(r["success"] for r in result["rollouts"]) >= 3  # the policy does pour here
