@@ -42,7 +42,7 @@ EXECUTORS = ("inprocess", "spawn", "ray")
 RAY_MISSING = ("--executor ray needs Ray, an optional extra: pip install .[distributed] "
                "(or pip install ray)")
 
-_ENGINE = {"executor": "auto", "address": None}
+_ENGINE = {"executor": "auto", "address": None, "resources": None}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,8 +58,11 @@ class JobFailure:
         return dataclasses.asdict(self)
 
 
-def configure(executor: str | None = "auto", address: str | None = None) -> None:
-    """Sets the engine of every later `map_jobs` call of this process."""
+def configure(executor: str | None = "auto", address: str | None = None,
+              resources: dict | None = None) -> None:
+    """Sets the engine of every later `map_jobs` call of this process.
+    `resources` (Ray): custom resources each job asks for, e.g. {"objattn": 1}
+    to run the jobs only on the nodes started with that resource."""
     executor = executor or "auto"
     if executor not in ("auto", *EXECUTORS):
         raise ValueError(f"--executor {executor!r} must be one of {', '.join(EXECUTORS)}")
@@ -67,7 +70,9 @@ def configure(executor: str | None = "auto", address: str | None = None) -> None
         raise ValueError(f"--ray_address {address!r} needs --executor ray")
     if executor == "ray":
         ray_module()  # a missing extra fails now, before any work
-    _ENGINE.update(executor=executor, address=address or None)
+    if resources and executor != "ray":
+        raise ValueError(f"Ray resources {resources!r} need --executor ray")
+    _ENGINE.update(executor=executor, address=address or None, resources=resources or None)
 
 
 def current() -> dict:
@@ -337,8 +342,9 @@ def _ray_init(ray, address, workers):
         return
     import logging
 
-    if address:
-        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=True)
+    if address:  # other nodes: the package travels with the jobs
+        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=True,
+                 runtime_env=shipped_runtime_env())
         return
     # A local instance for this run: its workers import what this process
     # imports (the same checkout), like spawned processes do.
@@ -352,6 +358,27 @@ def _ray_init(ray, address, workers):
     atexit.register(ray.shutdown)
 
 
+#: Left out of a shipped checkout (Ray also leaves out what .gitignore names).
+_NOT_SHIPPED = [".git", ".venv", "results", "demos", "build", "notebooks", "*.egg-info",
+                "__pycache__", "*.gps_state.pt", "*.checkpoint"]
+
+
+def shipped_runtime_env() -> dict:
+    """The runtime_env that brings this package to a cluster's workers: a
+    source checkout goes as the workers' working_dir (the package with the
+    shipped models, scenarios and policies beside it, so paths relative to
+    the project root work on every node), an installed package as a py_module
+    (its shipped files are inside it). The workers need the dependencies
+    installed (pip install drake_objattn's requirements on every node)."""
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parent
+    root = package.parent
+    if (root / "pyproject.toml").is_file() and (root / "models").is_dir():
+        return {"working_dir": str(root), "excludes": list(_NOT_SHIPPED)}
+    return {"py_modules": [str(package)]}
+
+
 def shutdown_ray() -> None:
     """Ends the local Ray this process started (tests; otherwise at exit)."""
     if _RAY["started_here"]:
@@ -362,7 +389,9 @@ def shutdown_ray() -> None:
 def _ray_map(fn, jobs, workers, on_done, retries, address):
     ray = ray_module()
     _ray_init(ray, address, workers)
-    remote = ray.remote(num_cpus=1, max_retries=0)(_call)
+    resources = _ENGINE["resources"]
+    remote = ray.remote(num_cpus=1, max_retries=0,
+                        **({"resources": dict(resources)} if resources else {}))(_call)
     fn_ref = ray.put(fn)
     n = len(jobs)
     attempts = [1] * n

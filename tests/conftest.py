@@ -34,3 +34,15 @@ def require_foreign_meshes(path: Path | None = None) -> None:
         if os.environ.get("CI") == "true":
             pytest.fail(message)
         pytest.skip(message)
+
+
+def ray_or_skip() -> None:
+    """Skips a test when Ray (the distributed extra) is not installed; fails
+    it under CI=true, where scripts/setup.sh installs it."""
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        if os.environ.get("CI") == "true":
+            pytest.fail("ray is not importable under CI=true: scripts/setup.sh installs "
+                        ".[test,distributed]")
+        pytest.skip("ray is not installed (pip install .[distributed])")

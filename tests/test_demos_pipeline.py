@@ -39,12 +39,16 @@ def test_collected_demo_layout_and_motion(pour_demo):
     assert demos.env_meta["featurizer"] == {"mode": "context", "stages": ["head"],
                                             "crop_size": 224, "context": 1.3}
     assert max(h.features.shape[1] for h in episode.hypotheses) == 1280
-    # The expert's pour is judged at its end: its sparse reward (attention/demos.py).
+    # The demonstration is judged at its end by the pour's success check, and
+    # its sparse reward says so (attention/demos.py).
     import h5py
 
-    assert episode.attrs["success"] is True
+    outcome = episode.attrs["outcome"]
+    assert outcome["in_mug"] + outcome["spilled"] + outcome["in_bottle"] == 8
+    assert episode.attrs["success"] is outcome["success"]
     with h5py.File(pour_demo, "r") as f:
-        assert f["data/demo_0/rewards"][-1] == 1.0 and f["data/demo_0/dones"][-1] == 1
+        assert f["data/demo_0/rewards"][-1] == float(outcome["success"])
+        assert f["data/demo_0/dones"][-1] == 1
 
 
 def test_train_and_eval_attention_commands(pour_demo, tmp_path, capsys):

@@ -130,25 +130,47 @@ def run_episode(env, adapter, placement):
     return info, total, adapter.nu(obs)
 
 
-def test_the_shipped_pour_policy_through_pour_v0_matches_objattn_evaluate():
-    """Exact outcome match at 4 placements: success and every almond count,
-    and the latched nu. The shipped attention reads depth (its perception's
-    occlusion rule), which an RGB observation lacks, so the environment
-    carries the attention's nu (obs_mode="attention")."""
-    from drake_objattn.envs.policy_adapter import PolicyAdapter
+POLICY, ATTENTION = ROOT / "policies/pour.pt", ROOT / "attention/pour_brown.pt"
+OUTCOME = ("success", "in_mug", "spilled", "in_bottle")
+
+
+@pytest.fixture(scope="module")
+def evaluated():
+    """`objattn evaluate --policy policies/pour.pt --positions 4`'s rows."""
     from drake_objattn.resources import scenario_path
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.evaluate_policy import evaluate_policy
 
-    policy, attention = ROOT / "policies/pour.pt", ROOT / "attention/pour_brown.pt"
-    result = evaluate_policy(policy, load_scenario(filename=scenario_path("pour")), positions=4,
-                             attention=str(attention), progress=False)
-    env = gymnasium.make(POUR, obs_mode="attention", attention=str(attention))
-    adapter = PolicyAdapter(policy, env)
-    keys = ("success", "in_mug", "spilled", "in_bottle")
-    for row in result["rollouts"]:
+    result = evaluate_policy(POLICY, load_scenario(filename=scenario_path("pour")), positions=4,
+                             attention=str(ATTENTION), progress=False)
+    assert sum(r["success"] for r in result["rollouts"]) >= 3  # the policy does pour here
+    return result["rollouts"]
+
+
+def check_rows(env, rows):
+    from drake_objattn.envs.policy_adapter import PolicyAdapter
+
+    adapter = PolicyAdapter(POLICY, env)
+    for row in rows:
         info, total, nu = run_episode(env, adapter, row["position"])
-        assert {k: info[k] for k in keys} == {k: row[k] for k in keys}, row["position"]
+        assert {k: info[k] for k in OUTCOME} == {k: row[k] for k in OUTCOME}, row["position"]
         assert total == row["in_mug"] - row["spilled"]  # the return is the outcome
         assert np.round(nu.astype(np.float64).reshape(-1), 3).tolist() == row["nu"]
-    assert sum(r["success"] for r in result["rollouts"]) >= 3  # the policy does pour here
+
+
+def test_the_shipped_pour_policy_through_pour_v0_matches_objattn_evaluate(evaluated):
+    """Exact outcome match at 4 placements: success and every almond count,
+    and the latched nu, with the environment's own attention chain."""
+    env = gymnasium.make(POUR, obs_mode="attention", attention=str(ATTENTION))
+    check_rows(env, evaluated)
+
+
+def test_the_adapter_computing_nu_from_the_frames_matches_too(evaluated):
+    """The adapter runs the proposer, f(o) and the attention on the
+    observation's frames itself. The shipped attention's perception reads
+    depth, so the frames come with it (obs_mode "rgbd"); plain "rgb" is refused."""
+    from drake_objattn.envs.policy_adapter import PolicyAdapter
+
+    with pytest.raises(UserError, match="rgbd"):
+        PolicyAdapter(POLICY, gymnasium.make(POUR))
+    check_rows(gymnasium.make(POUR, obs_mode="rgbd"), evaluated[:2])

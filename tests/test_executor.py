@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import ray_or_skip
 from drake_objattn import executor
 from drake_objattn.executor import JobFailure, map_jobs
 
@@ -44,16 +45,6 @@ def uses_a_cached_model(job):
         _LOADED["model"] = object()
         _LOADED["loads"] = _LOADED.get("loads", 0) + 1
     return os.getpid(), _LOADED["loads"]
-
-
-def ray_or_skip():
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        if os.environ.get("CI") == "true":
-            pytest.fail("ray is not importable under CI=true: scripts/setup.sh installs "
-                        ".[test,distributed]")
-        pytest.skip("ray is not installed (pip install .[distributed])")
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from pathlib import Path
 from drake_objattn.errors import UserError
 
 #: What the observation holds beside the frame and the arm state.
-OBS_MODES = ("rgb", "attention")
+OBS_MODES = ("rgb", "rgbd", "attention")
 RENDER_MODES = (None, "rgb_array")
 TASKS = ("pour", "sweep")
 

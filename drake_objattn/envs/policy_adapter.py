@@ -11,14 +11,13 @@ offset after it, where the environment's observations are taken):
   - obs_mode "attention": the observation's ``attention`` is that very nu
     (the environment runs the closed loop's perception chain): the adapter
     passes its boxes on.
-  - obs_mode "rgb": the adapter runs the same chain on the observation's
-    ``head_rgb`` (which is the frame the closed loop's perception reads at
-    that tick): Perception.hypotheses (RegionProposer + ObjectFeaturizer of
+  - obs_mode "rgbd" (or "rgb" for a perception that reads colour only): the
+    adapter runs the same chain on the observation's ``head_rgb`` and
+    ``head_depth`` (the frame the closed loop's perception reads at that
+    tick): Perception.hypotheses (RegionProposer + ObjectFeaturizer of
     one tick) and TaskAttention.attend, with the closed loop's latch (the
     pour: nu held from the first frame with hypotheses) or the sweep's hold
-    rule (tasks/sweep/gps.HOLD_BELOW). A perception that reads depth cannot
-    run on an RGB observation: make the environment with
-    obs_mode="attention" for it.
+    rule (tasks/sweep/gps.HOLD_BELOW).
 
 So the torques are the closed loop's, and a policy run through the
 environment gives `objattn evaluate`'s outcome at the same layout
@@ -85,7 +84,7 @@ class PolicyAdapter:
             return np.zeros((0, 5), np.float32)
         if self._attend is None:
             return np.asarray(obs["attention"], np.float32).reshape(self._m, 5)
-        return self._attend(obs["head_rgb"])
+        return self._attend(obs["head_rgb"], obs.get("head_depth"))
 
     def __call__(self, obs) -> np.ndarray:
         nu = self.nu(obs)
@@ -105,10 +104,12 @@ class _FrameAttention:
         if model.config.num_vectors != m:
             raise UserError(f"attention file {attention_path} has {model.config.num_vectors} "
                             f"vector(s); the policy was trained on {m}")
-        if self._perception.uses_depth:
+        self._depth = bool(self._perception.uses_depth)
+        if self._depth and env.args.obs_mode != "rgbd":
             raise UserError(f"attention file {attention_path}: its perception reads depth, "
                             "which an RGB observation lacks; make the environment with "
-                            f"obs_mode='attention', attention='{attention_path}'")
+                            f"obs_mode='rgbd' (or obs_mode='attention', "
+                            f"attention='{attention_path}')")
         info = env.observation_space["head_rgb"].shape
         scenario = env.episode_scenario
         self._latch = scenario.task != "sweep"
@@ -124,14 +125,15 @@ class _FrameAttention:
         self._latched = False
         self._frame = self._hypotheses = None
 
-    def __call__(self, rgb) -> np.ndarray:
+    def __call__(self, rgb, depth=None) -> np.ndarray:
         from drake_objattn.systems.task_attention import hold_confident
 
         if self._latched:
             return self._nu
         if self._frame is None or not np.array_equal(rgb, self._frame):  # a new camera frame
             self._frame = np.array(rgb, copy=True)
-            self._hypotheses = self._perception.hypotheses(self._frame)
+            self._hypotheses = self._perception.hypotheses(
+                self._frame, np.array(depth, np.float32) if self._depth else None)
         hypotheses = self._hypotheses
         nu, _ = self._system.attend(hypotheses)
         if self._hold_below is not None:

@@ -1,7 +1,8 @@
 """The environment's Diagram: the closed loop of closed_loop.py with the
 policy cut out.
 
-    head camera -> CameraSampler (10 Hz, never held: the observation's frame)
+    head camera -> CameraSampler (10 Hz, never held: the observation's frame
+                   and, for obs_mode "rgbd" or a perception that reads depth, its depth)
       [-> RegionProposer -> ObjectFeaturizer -> TaskAttention]  (obs_mode "attention")
     action (fixed input) -> ActionHold (20 Hz, PolicyMlp's offset) -> TorqueOutput -> PR2 arm
 
@@ -51,9 +52,10 @@ def sweep_hold_below(scenario, hold_below):
 
 
 def make_env_station(scenario, *, perception=None, attention_model=None,
-                     hold_below: float | None = None) -> EnvStation:
+                     hold_below: float | None = None, depth: bool = False) -> EnvStation:
     """The diagram of one environment (`attention_model` with its
-    `perception`: the TaskAttention chain whose nu the observation carries)."""
+    `perception`: the TaskAttention chain whose nu the observation carries;
+    `depth`: the sampler holds the depth image too)."""
     from drake_objattn.systems.object_featurizer import ObjectFeaturizer
     from drake_objattn.systems.region_proposer import RegionProposer
     from drake_objattn.systems.task_attention import TaskAttention
@@ -61,7 +63,8 @@ def make_env_station(scenario, *, perception=None, attention_model=None,
     builder = DiagramBuilder()
     parts = AddObjAttnWorld(builder, scenario, camera="on_demand")
     uses_depth = bool(getattr(perception, "uses_depth", False))
-    sampler, _ = AddSampledCamera(builder, parts, depth=attention_model is not None and uses_depth)
+    uses_depth = uses_depth and attention_model is not None
+    sampler, _ = AddSampledCamera(builder, parts, depth=depth or uses_depth)
     attention = None
     if attention_model is not None:
         latch = scenario.task != "sweep"

@@ -6,7 +6,9 @@ environment, on the Diagram the closed loop builds, the policy cut out
   uint8, sampled at the camera's rate (10 Hz, every other step) as the
   closed loop's perception samples it; ``arm_q`` and ``arm_v`` the 7 arm
   joints' positions [rad] and velocities [rad/s] (the plant's arm state, the
-  input of the closed loop's RobotFeatures); with ``obs_mode="attention"``
+  input of the closed loop's RobotFeatures); with ``obs_mode="rgbd"`` also
+  ``head_depth``, (H, W) float32 depth [m] of the same frame; with
+  ``obs_mode="attention"``
   also ``attention``, (M, 5) float32: the TaskAttention nu of the given
   attention file, per vector the attended box (x0, y0, x1, y1, normalised
   to [0, 1] by the image size) and its probability.
@@ -92,6 +94,9 @@ class TabletopEnv(gymnasium.Env):
         obs = {"head_rgb": spaces.Box(0, 255, (info.height(), info.width(), 3), np.uint8),
                "arm_q": spaces.Box(-np.inf, np.inf, (7,), np.float64),
                "arm_v": spaces.Box(-np.inf, np.inf, (7,), np.float64)}
+        if self.args.obs_mode == "rgbd":
+            obs["head_depth"] = spaces.Box(0.0, np.inf, (info.height(), info.width()),
+                                           np.float32)
         if self._station.attention is not None:
             m = self._station.attention.num_vectors
             obs["attention"] = spaces.Box(-np.inf, np.inf, (m, 5), np.float32)
@@ -108,7 +113,8 @@ class TabletopEnv(gymnasium.Env):
         model, perception = self._model or (None, None)
         self.episode_scenario = self._layouts.scenario(layout)
         self._station = make_env_station(self.episode_scenario, perception=perception,
-                                         attention_model=model, hold_below=self.args.hold_below)
+                                         attention_model=model, hold_below=self.args.hold_below,
+                                         depth=self.args.obs_mode == "rgbd")
         self._simulator = Simulator(self._station.diagram)
         self._context = self._simulator.get_mutable_context()
         self._plant_context = self._station.plant.GetMyMutableContextFromRoot(self._context)
@@ -203,17 +209,20 @@ class TabletopEnv(gymnasium.Env):
     # -- reading ---------------------------------------------------------------
 
     def _observe(self) -> dict:
-        from drake_objattn.systems.region_proposer import rgb_from_image
+        from drake_objattn.systems.region_proposer import depth_from_image, rgb_from_image
 
         station, context = self._station, self._context
         size = (station.camera_info.width(), station.camera_info.height())
-        image = station.sampler.color_image_output_port().Eval(
-            station.sampler.GetMyContextFromRoot(context))
+        sampler_context = station.sampler.GetMyContextFromRoot(context)
+        image = station.sampler.color_image_output_port().Eval(sampler_context)
         arm = station.plant.get_state_output_port(station.world.pr2.arm_instance).Eval(
             self._plant_context)
         obs = {"head_rgb": rgb_from_image(image, size).copy(),
                "arm_q": np.array(arm[:7], dtype=np.float64),
                "arm_v": np.array(arm[7:], dtype=np.float64)}
+        if self.args.obs_mode == "rgbd":
+            obs["head_depth"] = depth_from_image(
+                station.sampler.depth_image_output_port().Eval(sampler_context), size)
         if station.attention is not None:
             nu = station.attention.get_nu_output_port().Eval(
                 station.attention.GetMyContextFromRoot(context))

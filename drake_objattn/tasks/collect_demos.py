@@ -185,9 +185,11 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
                     for n, o in world.objects.items()},
         "scenario_seed": int(scenario.random_seed),
     }
-    success = episode_success(scenario, plant, world, plant_context)
-    if success is not None:  # the demo file's rewards (attention/demos.py)
-        attrs["success"] = success
+    # Judged at the episode's end, as objattn evaluate judges a rollout.
+    simulator.AdvanceTo(EPISODE_S)
+    outcome = episode_outcome(scenario, plant, world, plant_context)
+    if outcome is not None:  # the demo file's rewards (attention/demos.py)
+        attrs.update(success=bool(outcome["success"]), outcome=outcome)
     return DemoEpisode(
         hypotheses=rows["hypotheses"], q=np.asarray(rows["q"]), v=np.asarray(rows["v"]),
         ee_pos=ee, ee_vel=np.asarray(rows["ee_vel"]), actions=np.asarray(rows["actions"]),
@@ -196,8 +198,9 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
         rgb=np.asarray(rows["rgb"], np.uint8) if with_rgb else None, attrs=attrs)
 
 
-def episode_success(scenario, plant, world, plant_context) -> bool | None:
-    """The task's success check at the end of a demonstration (None for a
+def episode_outcome(scenario, plant, world, plant_context) -> dict | None:
+    """The task's success check at the end of a demonstration (envs/outcome.py:
+    the almond counts or where the orange lies, with "success"; None for a
     scenario it cannot judge, e.g. a pour without almonds)."""
     from drake_objattn.envs.outcome import Judge
     from drake_objattn.tasks.evaluate_policy import check_task_scenario
@@ -206,7 +209,7 @@ def episode_success(scenario, plant, world, plant_context) -> bool | None:
         check_task_scenario(scenario)
     except ValueError:
         return None
-    return bool(Judge(scenario, plant, world)(plant_context)["success"])
+    return Judge(scenario, plant, world)(plant_context)
 
 
 _PERCEPTIONS: dict = {}  # PerceptionConfig repr -> Perception, once per process
