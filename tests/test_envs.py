@@ -46,6 +46,8 @@ def test_the_action_hold_steps_at_the_policys_offset():
     ({"render_mode": "ansi"}, "render_mode"),
     ({"duration": float("nan")}, "duration"),
     ({"hold_below": 0.5}, "hold_below"),
+    ({"seed": float("nan")}, "seed"),
+    ({"scenario_file": str(ROOT / "diagrams/sweep.yaml")}, "scenario_file"),
 ])
 def test_bad_arguments_to_make_are_one_line_errors_naming_them(kwargs, names):
     with pytest.raises(UserError) as caught:
@@ -109,13 +111,41 @@ def test_steps_follow_the_policy_ticks_and_end_truncated_at_a_short_duration():
     assert terminated and not truncated
 
 
-@pytest.mark.parametrize("env_id", [POUR, SWEEP])
-def test_gymnasiums_env_checker_passes(env_id):
+@pytest.mark.parametrize("env_id, kwargs", [(POUR, {}), (SWEEP, {}),
+                                             (POUR, {"obs_mode": "rgbd"})])
+def test_gymnasiums_env_checker_passes(env_id, kwargs):
     from gymnasium.utils.env_checker import check_env
 
-    env = gymnasium.make(env_id, render_mode="rgb_array", duration=0.3)
+    env = gymnasium.make(env_id, render_mode="rgb_array", duration=0.3, **kwargs)
     check_env(env.unwrapped)  # raises on a failed check
     env.close()
+
+
+def test_a_reset_moves_the_mug_as_a_fresh_build_places_it():
+    """The world built at layout 0 and reset to layout 1 gives the first
+    observation of a world built at layout 1."""
+    moved, fresh = gymnasium.make(POUR, placement=0), gymnasium.make(POUR, placement=1)
+    assert moved.unwrapped._layouts.movable
+    a, _ = moved.reset(options={"placement": 1})
+    b, _ = fresh.reset()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    X = [env.unwrapped._station.plant.EvalBodyPoseInWorld(
+        env.unwrapped._plant_context, env.unwrapped._station.world.objects["mug"].body)
+         for env in (moved, fresh)]
+    np.testing.assert_array_equal(X[0].GetAsMatrix4(), X[1].GetAsMatrix4())
+
+
+def test_a_scenario_that_redraws_around_the_mug_is_rebuilt_at_a_new_layout():
+    env = gymnasium.make(POUR, scenario_file=str(ROOT / "diagrams/pour_distractor.yaml"),
+                         placement=0)
+    assert not env.unwrapped._layouts.movable  # the distractor is drawn around the mug
+    env.reset()
+    first = env.unwrapped._station.diagram
+    env.reset()
+    assert env.unwrapped._station.diagram is first  # the same layout: the context is reset
+    env.reset(options={"placement": 1})
+    assert env.unwrapped._station.diagram is not first
 
 
 def run_episode(env, adapter, placement):

@@ -60,7 +60,12 @@ class TabletopEnv(gymnasium.Env):
 
     def __init__(self, task: str = "pour", scenario_file=None, placement: int | None = None,
                  obs_mode: str = "rgb", attention=None, render_mode: str | None = None,
-                 duration: float | None = None, hold_below: float | None = None):
+                 duration: float | None = None, hold_below: float | None = None, **unknown):
+        if unknown:
+            hint = " (a seed goes to reset(seed=...))" if "seed" in unknown else ""
+            raise UserError(f"drake_objattn/{str(task).capitalize()}-v0: unknown argument(s) "
+                            f"{sorted(unknown)}{hint}; the arguments are scenario_file, "
+                            "placement, obs_mode, attention, render_mode, duration, hold_below")
         self.args = check_env_args(task=task, scenario_file=scenario_file, placement=placement,
                                    obs_mode=obs_mode, attention=attention,
                                    render_mode=render_mode, duration=duration,
