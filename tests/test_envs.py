@@ -204,3 +204,23 @@ def test_the_adapter_computing_nu_from_the_frames_matches_too(evaluated):
     with pytest.raises(UserError, match="rgbd"):
         PolicyAdapter(POLICY, gymnasium.make(POUR))
     check_rows(gymnasium.make(POUR, obs_mode="rgbd"), evaluated[:2])
+
+
+def test_the_shipped_sweep_policy_through_sweep_v0_matches_objattn_evaluate():
+    """One held-out layout, the adapter computing nu from the frames with the
+    sweep's hold rule (nu follows every frame): the orange ends where the
+    closed loop leaves it, and the last nu is the closed loop's."""
+    from drake_objattn.envs.policy_adapter import PolicyAdapter
+    from drake_objattn.resources import scenario_path
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.evaluate_policy import evaluate_policy
+
+    policy = ROOT / "policies/sweep.pt"
+    [row] = evaluate_policy(policy, load_scenario(filename=scenario_path("sweep")), positions=1,
+                            progress=False)["rollouts"]
+    env = gymnasium.make(SWEEP, obs_mode="rgbd")
+    info, total, nu = run_episode(env, PolicyAdapter(policy, env), row["position"])
+    keys = ("success", "fruit_in_pan_m", "behind_lip_m")
+    assert {k: info[k] for k in keys} == {k: row[k] for k in keys}
+    assert total == float(row["success"])
+    assert np.round(nu.astype(np.float64).reshape(-1), 3).tolist() == row["nu"]

@@ -21,7 +21,7 @@ offset after it, where the environment's observations are taken):
 
 So the torques are the closed loop's, and a policy run through the
 environment gives `objattn evaluate`'s outcome at the same layout
-(tests/test_envs.py checks it at 4 placements). Raw-pixel policies are not
+(tests/test_envs.py checks the pour at 4 placements, the sweep at one). Raw-pixel policies are not
 adapted (their FeaturePoints latch is another chain).
 """
 
