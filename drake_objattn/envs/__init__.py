@@ -16,8 +16,13 @@ ENV_IDS = {"drake_objattn/Pour-v0": "pour", "drake_objattn/Sweep-v0": "sweep"}
 
 
 def register() -> None:
-    """Registers both environments with Gymnasium (again: a no-op)."""
-    import gymnasium
+    """Registers both environments with Gymnasium (again: a no-op). Without
+    gymnasium (an environment installed before it was a dependency: run
+    scripts/setup.sh again) the rest of the package still imports."""
+    try:
+        import gymnasium
+    except ImportError:
+        return
 
     for env_id, task in ENV_IDS.items():
         if env_id not in gymnasium.registry:
