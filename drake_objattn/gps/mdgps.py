@@ -64,13 +64,9 @@ import time
 
 import numpy as np
 
-from drake_objattn.gps.lqr import (
-    LinearGaussianPolicy,
-    adapt_step_multiplier,
-    expected_cost,
-    forward_pass,
-    kl_constrained_lqr,
-)
+from drake_objattn.gps.kl_step import adapt_step_multiplier, kl_constrained_lqr
+from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
+from drake_objattn.gps.lqr import expected_cost, forward_pass
 from drake_objattn.gps.noise import smoothed_noise
 
 

@@ -1,22 +1,20 @@
-"""Tests for drake_objattn.gps.lqr (time-varying linear-Gaussian LQR, MDGPS C-step)."""
+"""Tests for drake_objattn.gps.lqr, .linear_gaussian and .kl_step (time-varying
+linear-Gaussian LQR, MDGPS C-step)."""
 
 import numpy as np
 import pytest
 import scipy.linalg
 
-from drake_objattn.gps.lqr import (
-    LinearGaussianPolicy,
-    NotPositiveDefiniteError,
+from drake_objattn.gps.kl_step import (
     adapt_step_multiplier,
     augmented_cost,
-    expected_cost,
-    forward_pass,
     kl_constrained_lqr,
     kl_cost_terms,
     kl_divergence,
     kl_divergence_per_step,
-    lqr_backward,
 )
+from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy, NotPositiveDefiniteError
+from drake_objattn.gps.lqr import expected_cost, forward_pass, lqr_backward
 
 # ---------------------------------------------------------------------------
 # helpers
@@ -114,6 +112,64 @@ def test_terminal_value_at_dare_solution_is_stationary():
     policy, values = lqr_backward(F, f, C, c, terminal_Vxx=P)
     np.testing.assert_allclose(policy.K, _tile(K_inf, 10), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(values.Vxx, _tile(P, 10), rtol=1e-9)
+
+
+def test_scalar_two_step_gains_by_hand():
+    """x' = x + u, l = 1/2 (x^2 + u^2), T = 2, no terminal cost. Step 1 has no
+    cost-to-go: K_1 = 0, cov_1 = 1, V_1 = 1. Step 0: Q_uu = 1 + 1 = 2,
+    Q_ux = 1, so K_0 = -1/2, cov_0 = 1/2, V_0 = 1 + 1 - 1/2 = 3/2."""
+    F, f, C, c = _lti(np.eye(1), np.eye(1), np.eye(1), np.eye(1), T=2)
+    policy, values = lqr_backward(F, f, C, c, min_cov=0.0)
+    np.testing.assert_allclose(policy.K[:, 0, 0], [-0.5, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(policy.cov[:, 0, 0], [0.5, 1.0], rtol=1e-15)
+    np.testing.assert_allclose(values.Vxx[:, 0, 0], [1.5, 1.0], rtol=1e-15)
+
+
+def _riccati_by_hand(A, B, Q, R, N, q, r, f, Qf, qf, T):
+    """Gains (K_t, k_t, cov_t) and value (P_t, p_t) of the finite-horizon LQR
+    x_{t+1} = A x + B u + f, l_t = 1/2 [x;u]^T [[Q, N], [N^T, R]] [x;u] + q^T x
+    + r^T u, terminal 1/2 x^T Qf x + qf^T x, written out in A, B (not in the
+    stacked F = [A B] the code uses)."""
+    P, p = Qf, qf
+    out = []
+    for _ in range(T):
+        Quu = R + B.T @ P @ B
+        Qux = N.T + B.T @ P @ A
+        qu = r + B.T @ (p + P @ f)
+        K = -np.linalg.solve(Quu, Qux)
+        k = -np.linalg.solve(Quu, qu)
+        P, p = (Q + A.T @ P @ A + Qux.T @ K,
+                q + A.T @ (p + P @ f) + Qux.T @ k)
+        out.append((K, k, np.linalg.inv(Quu), P, p))
+    return out[::-1]
+
+
+def test_double_integrator_two_steps_match_the_riccati_recursion_by_hand():
+    """Affine dynamics, linear cost terms, a cross term and a terminal value:
+    every step's gains, covariance and value against the recursion above."""
+    A, B = _double_integrator(dt=0.2)
+    Q, R = np.diag([2.0, 0.5]), np.array([[0.3]])
+    N = np.array([[0.1], [0.04]])
+    q, r = np.array([0.2, -0.1]), np.array([0.05])
+    drift = np.array([0.01, -0.03])
+    Qf, qf = np.array([[5.0, 1.0], [1.0, 3.0]]), np.array([-0.4, 0.6])
+    T = 2
+    F, _, C, _ = _lti(A, B, Q, R, T, N=N)
+    f = _tile(drift, T)
+    c = _tile(np.concatenate([q, r]), T)
+    policy, values = lqr_backward(F, f, C, c, terminal_Vxx=Qf, terminal_vx=qf, min_cov=0.0)
+    expected = _riccati_by_hand(A, B, Q, R, N, q, r, drift, Qf, qf, T)
+    for t, (K, k, cov, P, p) in enumerate(expected):
+        np.testing.assert_allclose(policy.K[t], K, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(policy.k[t], k, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(policy.cov[t], cov, rtol=1e-12)
+        np.testing.assert_allclose(values.Vxx[t], P, rtol=1e-12)
+        np.testing.assert_allclose(values.vx[t], p, rtol=1e-12, atol=1e-14)
+    # The same problem over a long horizon: K_0 tends to the DARE gain.
+    F, f, C, c = _lti(A, B, Q, R, T=400, N=N)
+    policy, _ = lqr_backward(F, f, C, c)
+    K_inf, _ = _dlqr_gain(A, B, Q, R, N)
+    np.testing.assert_allclose(policy.K[0], K_inf, rtol=0, atol=1e-8)
 
 
 def _brute_force(F, f, C, c, x0):

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from drake_objattn.gps.lqr import LinearGaussianPolicy, lqr_backward
+from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
+from drake_objattn.gps.lqr import lqr_backward
 from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
 from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
 

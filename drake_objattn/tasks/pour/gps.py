@@ -47,7 +47,8 @@ import dataclasses
 
 import numpy as np
 
-from drake_objattn.gps.lqr import LinearGaussianPolicy, lqr_backward
+from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
+from drake_objattn.gps.lqr import lqr_backward
 from drake_objattn.tasks.pour.conditions import condition_positions, condition_scenario
 from drake_objattn.timing import CONTROL_DT, HORIZON
 
