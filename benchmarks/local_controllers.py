@@ -47,7 +47,7 @@ def main() -> None:
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_objattn.diagram import AddObjAttnWorld
-    from drake_objattn.gps.mdgps import MdgpsConfig
+    from drake_objattn.gps.mdgps_state import MdgpsConfig
     from drake_objattn.scenario import load_scenario
     from drake_objattn.systems.linear_gaussian_controller import LinearGaussianController
     from drake_objattn.tasks.pour import gps as pour_gps
@@ -63,7 +63,7 @@ def main() -> None:
     if args.gps_state is not None:
         # The state's controllers, in the layouts the policy file beside it
         # records (its conditions, as planned when it was trained).
-        from drake_objattn.gps.mdgps import saved_controllers
+        from drake_objattn.gps.mdgps_state import saved_controllers
         from drake_objattn.gps.policy_net import load_policy
         from drake_objattn.tasks.sweep.conditions import sweep_scenario, training_poses
         from drake_objattn.torch_io import torch_load

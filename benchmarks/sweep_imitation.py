@@ -52,7 +52,7 @@ def main() -> None:
 
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
-    from drake_objattn.gps.mdgps import saved_controllers
+    from drake_objattn.gps.mdgps_state import saved_controllers
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.evaluate_policy import _policy_attention, wilson_interval

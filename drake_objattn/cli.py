@@ -327,7 +327,7 @@ TRAIN_DEFAULTS = {"conditions": 8, "samples": 5, "iterations": 20, "hidden": Non
 
 
 def cmd_train_policy(args) -> int:
-    from drake_objattn.gps.mdgps import MdgpsConfig
+    from drake_objattn.gps.mdgps_state import MdgpsConfig
     from drake_objattn.tasks.train_policy import train_policy
 
     _check_policy_inputs(args)

@@ -68,7 +68,7 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
     MdgpsConfig's defaults and the paper's 4x80 (train_policy itself
     replaced: only what it receives is checked)."""
     import drake_objattn.tasks.train_policy as tp
-    from drake_objattn.gps.mdgps import MdgpsConfig
+    from drake_objattn.gps.mdgps_state import MdgpsConfig
     from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
 
     seen = []

@@ -30,9 +30,9 @@ One iteration (Montgomery & Levine 2016; the reference code's
    p_bar_i(u|x) = N(K_bar x + k_bar, Sigma_pi), with Sigma_pi = the inverse of
    the controllers' mean precision (diagonal, floored);
 4. step size: from the predicted and actual cost improvement of the last
-   step (lqr.adapt_step_multiplier, clipped to [0.5, 3]);
+   step (kl_step.adapt_step_multiplier, clipped to [0.5, 3]);
 5. C-step: KL-constrained LQR, KL(p_i || p_bar_i) <= epsilon = kl_step *
-   multiplier * T (lqr.kl_constrained_lqr: eta raised when Q_uu is not PD);
+   multiplier * T (kl_step.kl_constrained_lqr: eta raised when Q_uu is not PD);
 6. S-step: train pi_theta on (o, K_t x + k_t) of all samples, weighted by the
    new controllers' precision Sigma_t^{-1} (policy_training). Each sample
    state also enters displaced by the samples' own spread (a few copies, the
@@ -54,7 +54,8 @@ the network fitted their samples (loss 0.03) yet drifted 10-70 mm off them
 in its own rollouts, and the C-steps, pulled to it, raised the controllers'
 cost from 89 to 360 in five iterations. A NaN anywhere stops the run with a
 FloatingPointError naming the iteration and condition; covariances are
-floored at ``min_cov``.
+floored at ``min_cov``. The configuration and the saved state's form:
+gps/mdgps_state.py.
 """
 
 from __future__ import annotations
@@ -67,81 +68,14 @@ import numpy as np
 from drake_objattn.gps.kl_step import adapt_step_multiplier, kl_constrained_lqr
 from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
 from drake_objattn.gps.lqr import expected_cost, forward_pass
+from drake_objattn.gps.mdgps_state import (
+    ConditionState,
+    MdgpsConfig,
+    condition_from_dict,
+    to_arrays,
+    to_tensors,
+)
 from drake_objattn.gps.noise import smoothed_noise
-
-
-@dataclasses.dataclass(frozen=True)
-class MdgpsConfig:
-    """Defaults as in the reference code (FACTS.md) where they worked here:
-    5 samples, step multiplier in [0.5, 3], Adam 1e-3, batch 256. Not its
-    weight decay 5e-3: in Adam the L2 gradient is normalised with the data
-    gradient, so once the fit is good it dominates and holds the network
-    back (the reference's 5e-3 is for plain SGD). Measured (pour, 8
-    conditions, 20 iterations, the noise-free policy on the arm-only plant):
-    the bottle mouth's error at 5 s, median over the conditions, 23.6 mm at
-    5e-3, 5.9 mm at 1e-5 (the sweep's brush edge 34.9 -> 9.7 mm); closed
-    loop, 7 mugs x 16 held-out positions: 96/112 -> 100/112 pours, tall_green
-    4/16 -> 14/16. Changed after measuring (4 conditions, pour): kl_step 2 (1 moved the on-policy controllers too little, 5 and 20
-    oscillated), 1000 training steps per iteration on the aggregated data
-    set, on-policy noise at 0.1 sqrt(Sigma_pi); 20 iterations instead of 12
-    for the pour that empties the bottle (8 conditions; brown, pink and white
-    mugs at 8 held-out positions: 6.12 -> 6.67 of 8 almonds in the mug, 23/24
-    -> 24/24 pours)."""
-
-    iterations: int = 20
-    samples: int = 5
-    kl_step: float = 2.0
-    min_step_multiplier: float = 0.5
-    max_step_multiplier: float = 3.0
-    init_var: float = 0.2  # initial controller covariance [(N m)^2], largest joint
-    noise_smoothing: float = 1.0  # steps (gaussian filter sigma)
-    min_cov: float = 1e-6
-    min_dyn_cov: float = 1e-8
-    min_policy_var: float = 1e-4
-    augment: int = 4  # displaced copies of every sample state for the S-step
-    augment_min_q: float = 0.01  # [rad] floor of the displacement's spread
-    augment_min_v: float = 0.05  # [rad/s]
-    isotropic_weight: float = 1.0  # plain squared-error term of the S-step
-    sample_on_policy: bool = True  # after iteration 0, sample the global policy
-    policy_noise: float = 0.1  # on-policy noise std, in units of sqrt(Sigma_pi)
-    aggregate: bool = True  # the S-step trains on every iteration's labels so far
-    train_steps: int = 1000
-    first_train_steps: int = 3000
-    batch_size: int = 256
-    learning_rate: float = 1e-3
-    weight_decay: float = 1e-5
-    #: f_t shifted by the samples' mean residual about the linearisation,
-    #: so the local model passes through their mean transition (see
-    #: `local_dynamics`). False: the residuals only give dyn_cov.
-    dynamics_mean_residual: bool = False
-
-    def __post_init__(self):
-        for name in ("iterations", "samples", "train_steps", "first_train_steps", "batch_size"):
-            value = getattr(self, name)
-            if int(value) != value or value < 1:
-                raise ValueError(f"MdgpsConfig.{name}={value!r} must be a positive integer")
-        for name in ("kl_step", "init_var", "min_cov", "learning_rate"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"MdgpsConfig.{name}={getattr(self, name)!r} must be > 0")
-        if not 0 < self.min_step_multiplier <= self.max_step_multiplier:
-            raise ValueError("need 0 < min_step_multiplier <= max_step_multiplier")
-
-
-@dataclasses.dataclass
-class ConditionState:
-    """What MDGPS keeps per condition between iterations."""
-
-    controller: LinearGaussianPolicy
-    step_multiplier: float = 1.0
-    # The last C-step's model, to judge the next step (None before the first).
-    prev_F: np.ndarray | None = None
-    prev_f: np.ndarray | None = None
-    prev_dyn_cov: np.ndarray | None = None
-    prev_C: np.ndarray | None = None
-    prev_c: np.ndarray | None = None
-    prev_controller: LinearGaussianPolicy | None = None
-    predicted_cost: float | None = None  # E[cost] of `controller` under the prev model
-    prev_sample_cost: float | None = None  # mean sample cost of the last iteration
 
 
 def _finite(name: str, array, iteration: int, condition: int) -> None:
@@ -424,11 +358,11 @@ class Mdgps:
 
     def state_dict(self) -> dict:
         """Plain containers and tensors only (loads with weights_only=True)."""
-        return {"iteration": self.iteration, "history": _tensors(self.history),
+        return {"iteration": self.iteration, "history": to_tensors(self.history),
                 "rng": self.rng.bit_generator.state, "torch_gen": self.torch_gen.get_state(),
                 "net": {k: v.detach().clone() for k, v in self.net.state_dict().items()},
-                "conditions": _tensors([dataclasses.asdict(c) for c in self.conditions]),
-                "dataset": _tensors([list(d) for d in self.dataset]),
+                "conditions": to_tensors([dataclasses.asdict(c) for c in self.conditions]),
+                "dataset": to_tensors([list(d) for d in self.dataset]),
                 "seed": self.seed, "config": dataclasses.asdict(self.config)}
 
     def load_state_dict(self, state: dict) -> None:
@@ -442,53 +376,9 @@ class Mdgps:
                              "delete it or use the same options (only the number of "
                              "iterations may change)")
         self.iteration = int(state["iteration"])
-        self.history = _arrays(state["history"])
+        self.history = to_arrays(state["history"])
         self.rng.bit_generator.state = state["rng"]
         self.torch_gen.set_state(state["torch_gen"])
         self.net.load_state_dict(state["net"])
-        self.conditions = [_condition_from_dict(d) for d in _arrays(state["conditions"])]
-        self.dataset = [tuple(d) for d in _arrays(state["dataset"])]
-
-
-def _tensors(value):
-    """numpy arrays -> float64 tensors, numpy scalars -> Python, recursively."""
-    import torch
-
-    if isinstance(value, np.ndarray):
-        return torch.from_numpy(np.array(value, dtype=np.float64))
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {k: _tensors(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_tensors(v) for v in value]
-    return value
-
-
-def _arrays(value):
-    """The inverse of `_tensors`."""
-    import torch
-
-    if isinstance(value, torch.Tensor):
-        return value.numpy()
-    if isinstance(value, dict):
-        return {k: _arrays(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_arrays(v) for v in value]
-    return value
-
-
-def saved_controllers(state: dict) -> list[LinearGaussianPolicy]:
-    """The local controllers p_i(u|x) a `Mdgps.state_dict()` holds, per
-    condition: the last C-step's (the initial ones before the first)."""
-    return [_condition_from_dict(d).controller for d in _arrays(state["conditions"])]
-
-
-def _condition_from_dict(d: dict) -> ConditionState:
-    def policy(p):
-        return None if p is None else LinearGaussianPolicy(**p)
-
-    d = dict(d)
-    d["controller"] = policy(d["controller"])
-    d["prev_controller"] = policy(d["prev_controller"])
-    return ConditionState(**d)
+        self.conditions = [condition_from_dict(d) for d in to_arrays(state["conditions"])]
+        self.dataset = [tuple(d) for d in to_arrays(state["dataset"])]

@@ -75,7 +75,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     from drake_objattn import executor
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
-    from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
+    from drake_objattn.gps.mdgps import Mdgps
+    from drake_objattn.gps.mdgps_state import MdgpsConfig
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, save_policy
     from drake_objattn.torch_io import save_payload, torch_load
 

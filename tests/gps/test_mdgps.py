@@ -12,7 +12,8 @@ import torch
 
 from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
 from drake_objattn.gps.lqr import lqr_backward
-from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
+from drake_objattn.gps.mdgps import Mdgps
+from drake_objattn.gps.mdgps_state import MdgpsConfig
 from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
 
 DT, T = 0.05, 30
@@ -330,7 +331,7 @@ def test_a_state_saved_before_the_mean_residual_option_resumes_with_its_default(
 
 
 def test_saved_controllers_are_the_states_last_c_step_controllers():
-    from drake_objattn.gps.mdgps import saved_controllers
+    from drake_objattn.gps.mdgps_state import saved_controllers
 
     _, _, gps, _ = _run(0, iterations=2)
     saved = saved_controllers(gps.state_dict())

@@ -9,7 +9,7 @@ import torch
 
 from conftest import DIAGRAMS
 from drake_objattn.cli import main
-from drake_objattn.gps.mdgps import MdgpsConfig
+from drake_objattn.gps.mdgps_state import MdgpsConfig
 from drake_objattn.gps.policy_net import load_policy
 from drake_objattn.scenario import load_scenario
 from drake_objattn.tasks.train_policy import iteration_path, state_path, train_policy
