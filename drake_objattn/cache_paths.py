@@ -1,6 +1,7 @@
 """Where the project keeps generated and fetched files, outside the repository.
 
 - cache_root(): $DRAKE_OBJATTN_CACHE, else ~/.cache/drake_objattn.
+- mesh_cache_dir(): the generated meshes and their convex parts, in cache_root().
 - foreign_dir(): meshes nobody on the project made, put there by
   scripts/fetch_foreign_objects.sh: $DRAKE_OBJATTN_FOREIGN, else
   cache_root()/foreign.
@@ -23,6 +24,13 @@ def cache_root() -> Path:
     """$DRAKE_OBJATTN_CACHE, else ~/.cache/drake_objattn (not created)."""
     root = os.environ.get("DRAKE_OBJATTN_CACHE")
     return Path(root) if root else Path.home() / ".cache" / "drake_objattn"
+
+
+def mesh_cache_dir() -> Path:
+    """Where generated meshes live: cache_root()/meshes (created)."""
+    path = cache_root() / "meshes"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def foreign_dir() -> Path:

@@ -48,7 +48,7 @@ class ContainerCavity:
     @staticmethod
     def from_mesh(mesh, *, scale: float = 1.0, name: str = "mesh") -> ContainerCavity:
         """From a trimesh.Trimesh; ValueError when the mesh has no cavity."""
-        from drake_objattn.world.convex_decomposition import closed_solid, is_closed
+        from drake_objattn.world.solid import closed_solid, is_closed
 
         solid = closed_solid(mesh, scale)
         cavity = ContainerCavity(

@@ -12,8 +12,9 @@ exactly one normal and one UV.  Conventions:
 * UVs follow the OBJ convention: ``v = 0`` is the *bottom* row of the image.
 * ``rpy`` follows Drake: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
 
-The procedural surfaces themselves (revolved profiles, tubes, spheres,
-prisms) are in :mod:`drake_objattn.world.profiles`.
+The procedural surfaces themselves (revolved profiles, tubes, spheres) are
+in :mod:`drake_objattn.world.profiles`, the primitive solids (box, cylinder,
+cone, capsule, prism) in :mod:`drake_objattn.world.primitives`.
 """
 
 from __future__ import annotations

@@ -37,7 +37,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import CalcSpatialInertia, RigidBody, SpatialInertia
 
-from drake_objattn.cache_paths import cache_root
+from drake_objattn.cache_paths import mesh_cache_dir
 from drake_objattn.world.container import ContainerCavity
 from drake_objattn.world.convex_decomposition import DecompositionOptions
 from drake_objattn.world.mesh import uvs_of, write_obj
@@ -49,14 +49,6 @@ from drake_objattn.world.shapes import (
 )
 
 DEFAULT_FRICTION = CoulombFriction(static_friction=0.7, dynamic_friction=0.5)
-
-
-def mesh_cache_dir() -> Path:
-    """Where generated meshes live: cache_paths.cache_root()/meshes
-    ($DRAKE_OBJATTN_CACHE or ~/.cache/drake_objattn)."""
-    path = cache_root() / "meshes"
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def write_object_mesh(obj: ProceduralObject) -> Path:
@@ -205,7 +197,8 @@ def inspect_user_mesh(path: Path, scale: float, *, collision: str = "decompositi
     one is a ValueError."""
     import trimesh
 
-    from drake_objattn.world.convex_decomposition import closed_solid, convex_parts, is_closed
+    from drake_objattn.world.convex_decomposition import convex_parts
+    from drake_objattn.world.solid import closed_solid, is_closed
 
     if collision not in USER_MESH_COLLISIONS:
         raise ValueError(f"mesh {path}: collision={collision!r} is not one of "

@@ -31,7 +31,7 @@ from drake_objattn.world.objects import (
     write_textured_mesh,
 )
 from drake_objattn.world.pr2 import TOOL_FRAME, Pr2Model, add_pr2
-from drake_objattn.world.profiles import box as box_mesh
+from drake_objattn.world.primitives import box as box_mesh
 
 #: How the held object sits in the tool frame T (x along the fingers, z up
 #: when the gripper is level): the bottle's base 9 cm below the grasp point,

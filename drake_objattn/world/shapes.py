@@ -5,7 +5,8 @@ Each family lives in its own module under :mod:`drake_objattn.world.families`
 (``vessels``, ``bottle``, ``fruit``, ``tools``, ``clutter``; shared parts in
 ``base``); textures in :mod:`drake_objattn.world.textures`, meshes
 (``trimesh.Trimesh``) in :mod:`drake_objattn.world.mesh` and
-:mod:`drake_objattn.world.profiles`.  This module re-exports their public
+:mod:`drake_objattn.world.profiles` / :mod:`drake_objattn.world.primitives`.
+This module re-exports their public
 names.  All randomness comes from an explicit ``numpy.random.Generator``;
 functions that take an optional ``rng`` default to a fixed seed.
 """

@@ -12,6 +12,7 @@ import pytest
 import trimesh
 
 from drake_objattn.world import mesh as M
+from drake_objattn.world import primitives
 from drake_objattn.world import profiles as P
 
 
@@ -31,16 +32,16 @@ def winding_agreement(m: trimesh.Trimesh) -> float:
 
 CLOSED = {
     "sphere": (lambda: P.uv_sphere(0.5), 4 / 3 * np.pi * 0.5**3),
-    "box": (lambda: P.box((0.1, 0.2, 0.3), center=(1, 2, 3)), 0.1 * 0.2 * 0.3),
-    "cylinder": (lambda: P.cylinder(0.05, 0.2, segments=64), np.pi * 0.05**2 * 0.2),
-    "cone": (lambda: P.cone(0.05, 0.2, segments=64), np.pi * 0.05**2 * 0.2 / 3),
+    "box": (lambda: primitives.box((0.1, 0.2, 0.3), center=(1, 2, 3)), 0.1 * 0.2 * 0.3),
+    "cylinder": (lambda: primitives.cylinder(0.05, 0.2, segments=64), np.pi * 0.05**2 * 0.2),
+    "cone": (lambda: primitives.cone(0.05, 0.2, segments=64), np.pi * 0.05**2 * 0.2 / 3),
     "capsule": (
-        lambda: P.capsule(0.05, 0.1, segments=64, cap_rings=16),
+        lambda: primitives.capsule(0.05, 0.1, segments=64, cap_rings=16),
         np.pi * 0.05**2 * 0.1 + 4 / 3 * np.pi * 0.05**3,
     ),
     "torus": (lambda: P.torus_arc(0.1, 0.02, major_segments=64, minor_segments=32), 2 * np.pi**2 * 0.1 * 0.02**2),
-    "prism": (lambda: P.extrude_polygon([(0, 0), (0.1, 0), (0, 0.1)], 0.05), 0.5 * 0.01 * 0.05),
-    "prism_cw": (lambda: P.extrude_polygon([(0, 0), (0, 0.1), (0.1, 0)], 0.05), 0.5 * 0.01 * 0.05),
+    "prism": (lambda: primitives.extrude_polygon([(0, 0), (0.1, 0), (0, 0.1)], 0.05), 0.5 * 0.01 * 0.05),
+    "prism_cw": (lambda: primitives.extrude_polygon([(0, 0), (0, 0.1), (0.1, 0)], 0.05), 0.5 * 0.01 * 0.05),
     "ellipsoid": (
         lambda: P.uv_sphere(1.0, radii=(0.1, 0.05, 0.02), n_lat=48, n_lon=96),
         4 / 3 * np.pi * 0.1 * 0.05 * 0.02,
@@ -133,7 +134,7 @@ def test_torus_arc_rejects_bad_radii_and_has_caps():
 
 
 def test_transform_rotates_translates_and_keeps_orientation_under_mirroring():
-    m = P.box((0.1, 0.2, 0.3))
+    m = primitives.box((0.1, 0.2, 0.3))
     t = M.transform(m, xyz=(1, 0, 0), rpy=(0, 0, np.pi / 2))
     lo, hi = t.bounds
     np.testing.assert_allclose(hi - lo, [0.2, 0.1, 0.3], atol=1e-12)
@@ -151,7 +152,7 @@ def test_rpy_matches_drake_convention():
 
 
 def test_merge_offsets_faces_and_fills_uvs():
-    a = P.box((1, 1, 1))
+    a = primitives.box((1, 1, 1))
     b = M.make_mesh(a.vertices + 5, a.vertex_normals, a.faces, None)
     m = M.merge([a, b])
     assert len(m.vertices) == 48 and len(m.faces) == 24
@@ -214,7 +215,7 @@ def test_obj_round_trip_with_texture(tmp_path):
 
 
 def test_obj_without_uvs_uses_double_slash_and_kd(tmp_path):
-    m = (lambda b: M.make_mesh(b.vertices, b.vertex_normals, b.faces))(P.box((1, 1, 1)))
+    m = (lambda b: M.make_mesh(b.vertices, b.vertex_normals, b.faces))(primitives.box((1, 1, 1)))
     out = M.write_obj(m, tmp_path / "sub" / "cube.obj", rgba=(0.25, 0.5, 0.75, 1.0))
     parsed = _parse_obj(out.obj)
     assert parsed["vt"] == 0 and parsed["vn"] == 24 and parsed["f"] == 12
@@ -226,7 +227,7 @@ def test_obj_without_uvs_uses_double_slash_and_kd(tmp_path):
 
 
 def test_write_obj_rejects_bad_arguments(tmp_path):
-    m = P.box((1, 1, 1))
+    m = primitives.box((1, 1, 1))
     with pytest.raises(ValueError, match="cube.stl"):
         M.write_obj(m, tmp_path / "cube.stl")
     with pytest.raises(ValueError, match="uint8"):
@@ -236,7 +237,7 @@ def test_write_obj_rejects_bad_arguments(tmp_path):
 
 
 def test_atomic_write_leaves_no_temp_files_and_keeps_old_file_on_failure(tmp_path, monkeypatch):
-    m = P.box((1, 1, 1))
+    m = primitives.box((1, 1, 1))
     M.write_obj(m, tmp_path / "a.obj")
     M.write_obj(m, tmp_path / "a.obj")  # overwrite
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mtl", "a.obj"]
@@ -254,12 +255,12 @@ def test_atomic_write_leaves_no_temp_files_and_keeps_old_file_on_failure(tmp_pat
 
 WATERTIGHT = {
     # name: (our mesh, trimesh's own primitive of the same solid, analytic volume)
-    "box": (lambda: P.box((0.1, 0.2, 0.3)), lambda: trimesh.creation.box((0.1, 0.2, 0.3)), 0.006),
-    "cylinder": (lambda: P.cylinder(0.05, 0.2, segments=64),
+    "box": (lambda: primitives.box((0.1, 0.2, 0.3)), lambda: trimesh.creation.box((0.1, 0.2, 0.3)), 0.006),
+    "cylinder": (lambda: primitives.cylinder(0.05, 0.2, segments=64),
                  lambda: trimesh.creation.cylinder(0.05, 0.2, sections=64), np.pi * 0.05**2 * 0.2),
-    "cone": (lambda: P.cone(0.05, 0.2, segments=64),
+    "cone": (lambda: primitives.cone(0.05, 0.2, segments=64),
              lambda: trimesh.creation.cone(0.05, 0.2, sections=64), np.pi * 0.05**2 * 0.2 / 3),
-    "capsule": (lambda: P.capsule(0.05, 0.1, segments=64, cap_rings=16),
+    "capsule": (lambda: primitives.capsule(0.05, 0.1, segments=64, cap_rings=16),
                 lambda: trimesh.creation.capsule(0.1, 0.05, count=[64, 64]),
                 np.pi * 0.05**2 * 0.1 + 4 / 3 * np.pi * 0.05**3),
     "sphere": (lambda: P.uv_sphere(0.5, n_lat=48, n_lon=96),
@@ -314,7 +315,7 @@ def test_obj_round_trip_through_trimesh_keeps_vertices_normals_uvs_and_texture(t
 
 
 def test_glb_round_trip_keeps_geometry_uvs_and_texture(tmp_path):
-    m = P.cylinder(0.05, 0.1, segments=16)
+    m = primitives.cylinder(0.05, 0.1, segments=16)
     tex = np.zeros((4, 8, 3), np.uint8)
     tex[:, :4] = (10, 200, 30)
     path = M.write_glb(m, tmp_path / "can.glb", texture=tex)

@@ -7,6 +7,7 @@ import colorsys
 import numpy as np
 
 from drake_objattn.world import mesh as M
+from drake_objattn.world import primitives
 from drake_objattn.world import profiles as P
 from drake_objattn.world.families.base import (
     RGB,
@@ -66,24 +67,24 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     if kind == "box":
         size = (U(0.02, 0.12), U(0.02, 0.12), U(0.02, 0.08))
         c = (0.0, 0.0, size[2] / 2)
-        mesh = P.box(size, center=c)
+        mesh = primitives.box(size, center=c)
         collision = [BoxPrimitive(size, c)]
         info["size"] = size
     elif kind == "cylinder":
         r, length = U(0.012, 0.045), U(0.02, 0.12)
         if length <= r:  # squat puck, standing
-            mesh = P.cylinder(r, length, center=(0, 0, length / 2))
+            mesh = primitives.cylinder(r, length, center=(0, 0, length / 2))
             collision = [CylinderPrimitive(r, length, (0, 0, length / 2))]
             info["orientation"] = "standing"
         else:  # lying on its side along x (a solid rod/can, never a cup)
             rpy = (0.0, np.pi / 2, 0.0)
-            mesh = M.transform(P.cylinder(r, length), rpy=rpy, xyz=(0, 0, r))
+            mesh = M.transform(primitives.cylinder(r, length), rpy=rpy, xyz=(0, 0, r))
             collision = [CylinderPrimitive(r, length, (0, 0, r), rpy)]
             info["orientation"] = "lying"
         info.update(radius=r, length=length)
     elif kind == "cone":
         r, hgt = U(0.015, 0.05), U(0.03, 0.12)
-        mesh = P.cone(r, hgt, center=(0, 0, hgt / 2))
+        mesh = primitives.cone(r, hgt, center=(0, 0, hgt / 2))
         collision = []
         for k in range(3):
             za, zb = hgt * k / 3, hgt * (k + 1) / 3
@@ -93,7 +94,7 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     elif kind == "capsule":
         r, length = U(0.01, 0.03), U(0.01, 0.06)
         rpy = (0.0, np.pi / 2, 0.0)
-        mesh = M.transform(P.capsule(r, length), rpy=rpy, xyz=(0, 0, r))
+        mesh = M.transform(primitives.capsule(r, length), rpy=rpy, xyz=(0, 0, r))
         collision = [
             CylinderPrimitive(r, length, (0, 0, r), rpy),
             SpherePrimitive(r, (length / 2, 0, r)),
@@ -118,7 +119,7 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     elif kind == "hex_prism":
         Rc, hgt = U(0.015, 0.05), U(0.02, 0.08)
         ang = np.arange(6) * np.pi / 3
-        mesh = P.extrude_polygon(np.stack([Rc * np.cos(ang), Rc * np.sin(ang)], 1), hgt)
+        mesh = primitives.extrude_polygon(np.stack([Rc * np.cos(ang), Rc * np.sin(ang)], 1), hgt)
         apo = Rc * np.sqrt(3) / 2
         collision = [
             BoxPrimitive((Rc, 2 * apo, hgt), (0, 0, hgt / 2), (0, 0, a)) for a in (0.0, np.pi / 3, 2 * np.pi / 3)
@@ -127,7 +128,7 @@ def make_clutter(rng: np.random.Generator, name: str = "clutter", *, kind: str |
     elif kind == "wedge":
         length, wid, hgt = U(0.04, 0.12), U(0.02, 0.08), U(0.02, 0.06)
         tri = [(-length / 2, 0.0), (length / 2, 0.0), (-length / 2, hgt)]
-        mesh = M.transform(P.extrude_polygon(tri, wid), rpy=(np.pi / 2, 0, 0), xyz=(0, wid / 2, 0))
+        mesh = M.transform(primitives.extrude_polygon(tri, wid), rpy=(np.pi / 2, 0, 0), xyz=(0, wid / 2, 0))
         collision = []
         steps = 4
         for k in range(steps):
@@ -182,6 +183,6 @@ def _product_box(rng: np.random.Generator, name: str) -> ProceduralObject:
     rgb = _random_colour(rng)
     texture = make_label_texture(rng, base=rgb, size=(256, 256))
     mass = float(np.clip(size[0] * size[1] * size[2] * rng.uniform(150.0, 400.0), 0.05, 1.0))
-    return build(name, "clutter", P.box(size, center=c), (*rgb, 1.0), texture,
+    return build(name, "clutter", primitives.box(size, center=c), (*rgb, 1.0), texture,
                  [BoxPrimitive(size, c)], mass,
                  params={"kind": "product_box", "size": size, "rgb": rgb, "texture": "label"})

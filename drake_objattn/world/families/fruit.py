@@ -8,6 +8,7 @@ import numpy as np
 import trimesh
 
 from drake_objattn.world import mesh as M
+from drake_objattn.world import primitives
 from drake_objattn.world import profiles as P
 from drake_objattn.world.families.base import (
     RGB,
@@ -190,7 +191,7 @@ def make_fruit(kind: str, rng: np.random.Generator, name: str | None = None) -> 
         rgba, mass = (*base, 1.0), 0.18 * s**3
         tilt = rng.uniform(-0.25, 0.25, 2)
         stem = M.transform(
-            P.cylinder(0.0022, 0.02, segments=8, center=(0, 0, 0.01)),
+            primitives.cylinder(0.0022, 0.02, segments=8, center=(0, 0, 0.01)),
             rpy=(tilt[0], tilt[1], 0.0),
             xyz=(0, 0, z_top - 0.004),
         )

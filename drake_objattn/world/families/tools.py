@@ -6,7 +6,7 @@ import numpy as np
 import trimesh
 
 from drake_objattn.world import mesh as M
-from drake_objattn.world import profiles as P
+from drake_objattn.world import primitives
 from drake_objattn.world.families.base import (
     RGBA,
     BoxPrimitive,
@@ -44,17 +44,17 @@ def make_dustpan(
     collision: list[Primitive] = []
     floor_size = (depth, width, wall)
     floor_c = (0.0, 0.0, wall / 2)
-    parts.append(P.box(floor_size, center=floor_c))
+    parts.append(primitives.box(floor_size, center=floor_c))
     collision.append(BoxPrimitive(floor_size, floor_c))
     back_size = (wall, width, back_height)
     back_c = (x0 + wall / 2, 0.0, back_height / 2)
-    parts.append(P.box(back_size, center=back_c))
+    parts.append(primitives.box(back_size, center=back_c))
     collision.append(BoxPrimitive(back_size, back_c))
     side_poly = [(x0, 0.0), (x1, 0.0), (x1, front_height), (x0, back_height)]
     steps = 5
     for sign in (-1.0, 1.0):
         y_outer = sign * width / 2
-        prism = P.extrude_polygon(side_poly, wall)  # polygon (x, z) in xy, extruded along +z
+        prism = primitives.extrude_polygon(side_poly, wall)  # polygon (x, z) in xy, extruded along +z
         # Rx(pi/2): (x, y, z) -> (x, -z, y): polygon y -> height, extrusion -> -y.
         y_off = y_outer + wall if sign < 0 else y_outer
         parts.append(M.transform(prism, rpy=(np.pi / 2, 0.0, 0.0), xyz=(0.0, y_off, 0.0)))
@@ -70,7 +70,7 @@ def make_dustpan(
     d = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
     start = np.array([x0 + wall, 0.0, back_height - h_rad])
     centre = start + d * h_len / 2
-    handle = M.transform(P.cylinder(h_rad, h_len, segments=20), rpy=(0.0, pitch, 0.0), xyz=centre)
+    handle = M.transform(primitives.cylinder(h_rad, h_len, segments=20), rpy=(0.0, pitch, 0.0), xyz=centre)
     parts.append(handle)
     collision.append(CylinderPrimitive(h_rad, h_len, tuple(centre), (0.0, pitch, 0.0)))
     visual = M.merge(parts)
@@ -162,14 +162,14 @@ def make_sweeper(
                 xy = np.array([width / 2, 0.0]) + along * half / 2 - normal * width / 2
                 pieces.append(((width, half, height), tuple(xy), -side * angle))
         for size, (x, y), yaw in pieces:
-            box = remap_uvs(P.box(size, center=(0.0, 0.0, 0.0)), (0.0, 1.0), rows)
+            box = remap_uvs(primitives.box(size, center=(0.0, 0.0, 0.0)), (0.0, 1.0), rows)
             parts.append(M.transform(box, rpy=(0.0, 0.0, yaw), xyz=(x, y, z)))
             collision.append(BoxPrimitive(size, (x, y, z), (0.0, 0.0, yaw)))
     pitch = -(np.pi / 2 - np.deg2rad(10.0))
     d = np.array([np.sin(pitch), 0.0, np.cos(pitch)])
     start = np.array([-head_width / 2 + handle_radius, 0.0, bristle_height + head_height * 0.6])
     centre = start + d * handle_length / 2
-    handle = M.transform(P.cylinder(handle_radius, handle_length, segments=16), rpy=(0.0, pitch, 0.0), xyz=centre)
+    handle = M.transform(primitives.cylinder(handle_radius, handle_length, segments=16), rpy=(0.0, pitch, 0.0), xyz=centre)
     parts.append(remap_uvs(handle, (0.0, 1.0), (0.55, 0.95)))
     collision.append(CylinderPrimitive(handle_radius, handle_length, tuple(centre), (0.0, pitch, 0.0)))
     # Texture: bottom half = bristles (fine vertical lines), top half = wood grain.

@@ -11,6 +11,7 @@ import numpy as np
 import trimesh
 
 from drake_objattn.world import mesh as M
+from drake_objattn.world import primitives
 from drake_objattn.world import profiles as P
 from drake_objattn.world.families.base import (
     RGB,
@@ -294,7 +295,7 @@ def _mug_handle(p: MugParams) -> tuple[trimesh.Trimesh | None, list[Primitive]]:
             x_in = r0 + (r1 - r0) * z_bar / h - 0.5 * p.wall
             parts.append(((x_out - x_in, t, t), ((x_in + x_out) / 2, 0.0, z_bar)))
         parts.append(((t, t, hs), (x_out - t / 2, 0.0, zc)))
-        mesh = M.merge([P.box(s, center=c) for s, c in parts])
+        mesh = M.merge([primitives.box(s, center=c) for s, c in parts])
         prims = [BoxPrimitive(size=s, xyz=c) for s, c in parts]
     return M.set_uvs(mesh, plain_uv), prims
 
