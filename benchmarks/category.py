@@ -113,7 +113,8 @@ def main() -> None:
     from tqdm import tqdm
 
     from drake_objattn.perception.backbone import load_efficientnet_lite0
-    from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
+    from drake_objattn.perception.featurizer import FeatureExtractor
+    from drake_objattn.perception.featurizer_config import FeaturizerConfig
 
     torch.manual_seed(args.seed)
     model = load_efficientnet_lite0(num_threads=2).to(memory_format=torch.channels_last)

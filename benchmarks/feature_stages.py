@@ -115,7 +115,8 @@ def combine(per_stage: dict, option: tuple) -> np.ndarray:
 def backbone_ms(model, option, reps: int = 15) -> float:
     import torch
 
-    from drake_objattn.perception.backbone import feature_stages, preprocess_rgb
+    from drake_objattn.perception.backbone import preprocess_rgb
+    from drake_objattn.perception.backbone_stages import feature_stages
     x = preprocess_rgb(np.random.default_rng(0).integers(0, 256, (240, 320, 3), np.uint8))
     times = []
     with torch.inference_mode():
@@ -137,7 +138,8 @@ def main() -> None:
     os.environ.setdefault("DRAKE_OBJATTN_CACHE", "/tmp/objattn_cache")
 
     from drake_objattn.perception.backbone import load_efficientnet_lite0
-    from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
+    from drake_objattn.perception.featurizer import FeatureExtractor
+    from drake_objattn.perception.featurizer_config import FeaturizerConfig
 
     log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     model = load_efficientnet_lite0(num_threads=args.threads)

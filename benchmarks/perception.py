@@ -86,8 +86,10 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
     import cv2
     import torch
 
-    from drake_objattn.perception.backbone import feature_stages, preprocess_rgb
-    from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
+    from drake_objattn.perception.backbone import preprocess_rgb
+    from drake_objattn.perception.backbone_stages import feature_stages
+    from drake_objattn.perception.featurizer import FeatureExtractor
+    from drake_objattn.perception.featurizer_config import FeaturizerConfig
 
     torch.set_num_threads(threads)
     model = model.to(memory_format=torch.channels_last if channels_last
@@ -178,7 +180,7 @@ def main() -> None:
     import torch
 
     from drake_objattn.perception.backbone import load_efficientnet_lite0
-    from drake_objattn.perception.featurizer import FeaturizerConfig
+    from drake_objattn.perception.featurizer_config import FeaturizerConfig
 
     log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     model = load_efficientnet_lite0()

@@ -7,13 +7,16 @@ to get the pooled vector:
 
 * ``mode="shared"`` -- one backbone pass over the whole frame (or reuse of the
   region proposer's pass via ``feature_maps=``), then an exact area-weighted
-  mean over the feature cells each box covers (:func:`roi_mean_pool`).
+  mean over the feature cells each box covers
+  (:func:`~drake_objattn.perception.box_pooling.roi_mean_pool`).
 * ``mode="crop"`` -- each box is grown to at least ``min_crop_side`` px
   (clipped to the image), cropped, run through the conv stack at its own
   size, and the chosen stage's output is averaged over the whole crop.
 
 With several stages, each stage's pooled vector is L2-normalised, the
-vectors are concatenated and the result L2-normalised again.
+vectors are concatenated and the result L2-normalised again. The settings:
+perception/featurizer_config.py; the box pooling and crops:
+perception/box_pooling.py.
 
 Stage study (default ``stages=(16,)``, ``mode="shared"``)
 --------------------------------------------------------
@@ -69,7 +72,6 @@ this automatically).  Default: ``(16,)``, shared.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 from collections.abc import Mapping
 
@@ -77,227 +79,26 @@ import numpy as np
 import torch
 from torch import nn
 
-from drake_objattn.perception.backbone import (
+from drake_objattn.perception.backbone import preprocess_rgb
+from drake_objattn.perception.backbone_stages import (
     FEATURE_STAGE_INFO,
-    HEAD_CHANNELS,
-    NUM_CLASSES,
-    _check_stage_keys,
     feature_stages,
-    preprocess_rgb,
+)
+from drake_objattn.perception.box_pooling import (
+    BOUNDS_TOL,
+    context_crops,
+    grow_box,
+    resize,
+    resize_to,
+    roi_mean_pool,
+    validate_rgb,
 )
 from drake_objattn.perception.boxes import validate_boxes
+from drake_objattn.perception.featurizer_config import FeaturizerConfig
 
-__all__ = [
-    "MODES",
-    "FeaturizerConfig",
-    "FeatureExtractor",
-    "roi_mean_pool",
-    "grow_box",
-    "context_crops",
-    "validate_rgb",
-]
+__all__ = ["FeatureExtractor"]
 
-MODES = ("crop", "shared", "context")
-#: Context mode outputs: the pooled 1280-d head ("head") or the 1000 ImageNet logits.
-CONTEXT_OUTPUTS = {"head": HEAD_CHANNELS, "logits": NUM_CLASSES}
 _STAGE_ORDER = list(FEATURE_STAGE_INFO)
-#: Boxes may exceed the image by this much (float32 rounding) before it is an error.
-_BOUNDS_TOL = 1e-3
-
-
-@dataclasses.dataclass(frozen=True)
-class FeaturizerConfig:
-    """How :class:`FeatureExtractor` computes f(o).
-
-    Attributes:
-        stages: keys of :data:`~drake_objattn.perception.backbone.FEATURE_STAGE_INFO`
-            to pool (2, 4, 8, 16, 32, "head"); several -> per-stage L2 norm,
-            concatenation, L2 norm.  Default (16,): see the module docstring.
-        mode: "shared" (one pass per frame + ROI mean pool), "crop" (one
-            pass per box crop) or "context" (square context crops through the
-            whole network, batched; ``stages`` is ("head",) for the pooled
-            1280-d head or ("logits",) for the 1000 ImageNet logits).
-        min_crop_side: crop mode grows each box to at least this many pixels
-            per side (centred, shifted/clipped to stay in the image).
-        input_scale: shared mode resizes the frame by this factor before the
-            backbone (boxes are pooled in the scaled map; 1.0 = no resize).
-            Must be 1.0 when ``feature_maps`` are passed in.
-        crop_size: crop mode only: resize every (grown) crop to
-            ``crop_size x crop_size`` (aspect not preserved, like
-            :func:`~drake_objattn.perception.backbone.classify`) before the
-            backbone; None (default) runs each crop at its own size.
-        channels_last: run the backbone on channels-last tensors.  The
-            caller must also convert the model
-            (``model.to(memory_format=torch.channels_last)``) for a speed-up.
-        bf16: run the backbone under ``torch.autocast("cpu", torch.bfloat16)``.
-        context: context mode only: the square crop's side over the box's
-            longer side (the crop is centred on the box, zero outside the image).
-    """
-
-    stages: tuple = (16,)
-    mode: str = "shared"
-    min_crop_side: int = 28
-    input_scale: float = 1.0
-    crop_size: int | None = None
-    channels_last: bool = False
-    bf16: bool = False
-    context: float = 1.3
-
-    def __post_init__(self):
-        if self.mode == "context":
-            stages = tuple(self.stages) if not isinstance(self.stages, str) else (self.stages,)
-            if len(stages) != 1 or stages[0] not in CONTEXT_OUTPUTS:
-                raise ValueError(f"stages={self.stages!r}: context mode takes one of "
-                                 f"{[(k,) for k in CONTEXT_OUTPUTS]}")
-            object.__setattr__(self, "stages", stages)
-            if self.crop_size is None:
-                object.__setattr__(self, "crop_size", 128)
-            if not (isinstance(self.context, (int, float)) and not isinstance(self.context, bool)
-                    and math.isfinite(self.context) and 1.0 <= self.context <= 4.0):
-                raise ValueError(f"context={self.context!r} must be a number in [1, 4]")
-        else:
-            object.__setattr__(self, "stages", _check_stage_keys(self.stages, "stages"))
-        if len(set(self.stages)) != len(self.stages):
-            raise ValueError(f"stages={self.stages!r} contains duplicates")
-        if self.mode not in MODES:
-            raise ValueError(f"mode={self.mode!r} must be one of {MODES}")
-        if (isinstance(self.min_crop_side, bool) or not isinstance(self.min_crop_side, int)
-                or self.min_crop_side < 1):
-            raise ValueError(f"min_crop_side={self.min_crop_side!r} must be a positive int")
-        scale = self.input_scale
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (
-                math.isfinite(scale) and 0.1 <= scale <= 4.0):
-            raise ValueError(f"input_scale={scale!r} must be a number in [0.1, 4]")
-        object.__setattr__(self, "input_scale", float(scale))
-        if self.crop_size is not None and (
-                isinstance(self.crop_size, bool) or not isinstance(self.crop_size, int)
-                or self.crop_size < 8):
-            raise ValueError(f"crop_size={self.crop_size!r} must be None or an int >= 8")
-
-    @property
-    def feature_dim(self) -> int:
-        if self.mode == "context":
-            return CONTEXT_OUTPUTS[self.stages[0]]
-        return int(sum(FEATURE_STAGE_INFO[k][0] for k in self.stages))
-
-
-# ---------------------------------------------------------------------------
-# Validation helpers
-# ---------------------------------------------------------------------------
-
-
-def validate_rgb(rgb) -> tuple[int, int]:
-    """Checks an (H, W, 3) uint8 RGB image; returns (H, W)."""
-    if not isinstance(rgb, np.ndarray):
-        raise TypeError(f"rgb must be a numpy uint8 (H, W, 3) array, got {type(rgb).__name__}")
-    if rgb.dtype != np.uint8:
-        raise TypeError(f"rgb must have dtype uint8, got {rgb.dtype} (shape {rgb.shape})")
-    if rgb.ndim != 3:
-        raise ValueError(f"rgb must have shape (H, W, 3), got shape {rgb.shape}")
-    if rgb.shape[2] != 3:
-        raise ValueError(
-            f"rgb must have 3 channels (RGB), got {rgb.shape[2]} channels (shape {rgb.shape})")
-    if rgb.shape[0] == 0 or rgb.shape[1] == 0:
-        raise ValueError(f"rgb is an empty image (shape {rgb.shape})")
-    return int(rgb.shape[0]), int(rgb.shape[1])
-
-
-# ---------------------------------------------------------------------------
-# ROI mean pooling
-# ---------------------------------------------------------------------------
-
-
-def _overlap_weights(lo: torch.Tensor, hi: torch.Tensor, n_cells: int, stride: float):
-    """(N, n_cells) length of [lo, hi) covered by each cell [j*s, (j+1)*s), rows sum to 1."""
-    edges = torch.arange(n_cells + 1, dtype=torch.float64) * stride
-    w = (torch.minimum(hi[:, None], edges[None, 1:])
-         - torch.maximum(lo[:, None], edges[None, :-1])).clamp_min(0.0)
-    return w / w.sum(dim=1, keepdim=True)
-
-
-def roi_mean_pool(feature_map, boxes, stride: float):
-    """Exact area-weighted mean of a feature map over pixel boxes.
-
-    Cell ``(i, j)`` of a stride-``s`` map is taken to cover the pixels
-    ``[j*s, (j+1)*s) x [i*s, (i+1)*s)``; each box's vector is the mean of the
-    map upsampled (nearest) to pixel resolution over the box, i.e. cells are
-    weighted by their overlap area with the box.  Boxes smaller than a cell
-    get the cell(s) they fall in.  Computed with separable overlap matrices
-    ``Wy (N, h)``, ``Wx (N, w)`` and one einsum.
-
-    Args:
-        feature_map: ``(C, h, w)`` (or ``(1, C, h, w)``) torch tensor or
-            numpy array.
-        boxes: ``(N, 4)`` pixel xyxy, inside ``[0, w*s] x [0, h*s]``,
-            ``x2 > x1``, ``y2 > y1``.
-        stride: pixels per feature cell (> 0).
-
-    Returns:
-        ``(N, C)`` float32, a torch tensor if ``feature_map`` is one (same
-        device), else a numpy array.
-    """
-    is_numpy = isinstance(feature_map, np.ndarray)
-    if is_numpy:
-        fmap = torch.from_numpy(np.ascontiguousarray(feature_map))
-    elif isinstance(feature_map, torch.Tensor):
-        fmap = feature_map
-    else:
-        raise TypeError(f"feature_map must be a torch tensor or numpy array, got "
-                        f"{type(feature_map).__name__}")
-    if fmap.ndim == 4 and fmap.shape[0] == 1:
-        fmap = fmap[0]
-    if fmap.ndim != 3 or 0 in fmap.shape:
-        raise ValueError(f"feature_map must be a non-empty (C, h, w) map, got shape "
-                         f"{tuple(feature_map.shape)}")
-    if not (fmap.is_floating_point()):
-        raise TypeError(f"feature_map must be floating point, got dtype {fmap.dtype}")
-    if isinstance(stride, bool) or not isinstance(stride, (int, float)) or not (
-            math.isfinite(stride) and stride > 0):
-        raise ValueError(f"stride={stride!r} must be a positive number")
-    c, h, w = (int(v) for v in fmap.shape)
-    b = validate_boxes(boxes, w * stride, h * stride, tolerance=_BOUNDS_TOL, clip=True)
-    n = len(b)
-    if n == 0:
-        out = torch.zeros((0, c), dtype=torch.float32, device=fmap.device)
-        return out.numpy() if is_numpy else out
-    bt = torch.from_numpy(b)
-    wy = _overlap_weights(bt[:, 1], bt[:, 3], h, float(stride))
-    wx = _overlap_weights(bt[:, 0], bt[:, 2], w, float(stride))
-    f = fmap.detach().to(torch.float32)
-    out = torch.einsum("ny,cyx,nx->nc", wy.to(f), f, wx.to(f))
-    return out.numpy() if is_numpy else out
-
-
-# ---------------------------------------------------------------------------
-# Crops
-# ---------------------------------------------------------------------------
-
-
-def _grow_1d(lo: float, hi: float, min_side: int, limit: int) -> tuple[int, int]:
-    a, b = int(math.floor(lo)), int(math.ceil(hi))
-    a, b = max(a, 0), min(b, limit)
-    side = min(min_side, limit)
-    if b - a < side:
-        centre = 0.5 * (lo + hi)
-        a = int(round(centre - side / 2.0))
-        a = min(max(a, 0), limit - side)
-        b = a + side
-    return a, b
-
-
-def grow_box(box, min_side: int, width: int, height: int) -> tuple[int, int, int, int]:
-    """Integer crop ``(x1, y1, x2, y2)`` covering ``box``, each side at least
-    ``min(min_side, image side)`` pixels, centred on the box and shifted to
-    stay inside the ``width x height`` image."""
-    x1, y1, x2, y2 = (float(v) for v in box)
-    cx1, cx2 = _grow_1d(x1, x2, min_side, width)
-    cy1, cy2 = _grow_1d(y1, y2, min_side, height)
-    return cx1, cy1, cx2, cy2
-
-
-# ---------------------------------------------------------------------------
-# Featurizer
-# ---------------------------------------------------------------------------
 
 
 def _l2_normalise(v: torch.Tensor) -> torch.Tensor:
@@ -357,7 +158,7 @@ class FeatureExtractor:
         validate_rgb(rgb)
         img = rgb
         if self.config.input_scale != 1.0:
-            img = _resize(rgb, self.config.input_scale)
+            img = resize(rgb, self.config.input_scale)
         return self._run(preprocess_rgb(img), stages=self.config.stages)
 
     def _combine(self, pooled: dict) -> torch.Tensor:
@@ -388,7 +189,7 @@ class FeatureExtractor:
             feature maps of the wrong shape.
         """
         height, width = validate_rgb(rgb)
-        b = validate_boxes(boxes, width, height, tolerance=_BOUNDS_TOL, clip=True)
+        b = validate_boxes(boxes, width, height, tolerance=BOUNDS_TOL, clip=True)
         cfg = self.config
         if feature_maps is not None and cfg.mode != "shared":
             raise ValueError("feature_maps can only be passed in shared mode "
@@ -474,7 +275,7 @@ class FeatureExtractor:
             x1, y1, x2, y2 = grow_box(box, cfg.min_crop_side, width, height)
             crop = rgb[y1:y2, x1:x2]
             if cfg.crop_size is not None:
-                crop = _resize_to(crop, cfg.crop_size)
+                crop = resize_to(crop, cfg.crop_size)
             maps = self._run(preprocess_rgb(crop), stages=cfg.stages)
             for k in cfg.stages:
                 pooled[k].append(maps[k].mean(dim=(2, 3)))
@@ -497,39 +298,3 @@ class FeatureExtractor:
                     pooled = self.model._fc(pooled)
         key = cfg.stages[0]
         return {key: pooled.float()}
-
-
-def context_crops(rgb: np.ndarray, boxes, size: int, context: float = 1.3) -> np.ndarray:
-    """(N, size, size, 3) uint8: for each pixel xyxy box, the square of side
-    ``context`` x its longer side around its centre, resized to ``size`` px
-    (bilinear; zero outside the image). The context lets a network see the
-    object whole and upright at about the scale ImageNet photographs show it."""
-    import cv2
-
-    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    out = np.zeros((len(boxes), size, size, 3), np.uint8)
-    src = np.ascontiguousarray(rgb)
-    for i, (x0, y0, x1, y1) in enumerate(boxes):
-        s = size / (max(x1 - x0, y1 - y0) * context)
-        M = np.array([[s, 0.0, size / 2 - s * (x0 + x1) / 2],
-                      [0.0, s, size / 2 - s * (y0 + y1) / 2]])
-        out[i] = cv2.warpAffine(src, M, (size, size), flags=cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    return out
-
-
-def _resize_to(rgb: np.ndarray, size: int) -> np.ndarray:
-    import cv2
-
-    h, w = rgb.shape[:2]
-    interp = cv2.INTER_AREA if (h >= size and w >= size) else cv2.INTER_LINEAR
-    return cv2.resize(np.ascontiguousarray(rgb), (size, size), interpolation=interp)
-
-
-def _resize(rgb: np.ndarray, scale: float) -> np.ndarray:
-    import cv2
-
-    h, w = rgb.shape[:2]
-    size = (max(1, int(round(w * scale))), max(1, int(round(h * scale))))
-    interp = cv2.INTER_AREA if scale < 1.0 else cv2.INTER_LINEAR
-    return cv2.resize(np.ascontiguousarray(rgb), size, interpolation=interp)

@@ -40,7 +40,7 @@ class PretrainConfig:
     lr: float = 1e-3
     num_threads: int = 2
     # Anchor labels (ProposalConfig): the IoU below which an anchor is a
-    # negative, and part negatives (0 = off); see proposal_net.label_anchors.
+    # negative, and part negatives (0 = off); see proposal_training.label_anchors.
     negative_iou: float = 0.3
     part_negatives: float = 0.0
     # Printed cartons stood in front of objects in half the training frames
@@ -48,7 +48,7 @@ class PretrainConfig:
     occluders: bool = False
 
     def proposal_config(self):
-        from drake_objattn.perception.proposal_net import ProposalConfig
+        from drake_objattn.perception.proposal_config import ProposalConfig
 
         return ProposalConfig(negative_iou=self.negative_iou,
                               part_negative_inside=self.part_negatives)
@@ -92,7 +92,7 @@ def backbone_features(model, rgbs, *, progress: bool = True):
     from tqdm import tqdm
 
     from drake_objattn.perception.backbone import preprocess_rgb
-    from drake_objattn.perception.proposal_net import stride16_features
+    from drake_objattn.perception.backbone_stages import stride16_features
 
     maps = []
     with torch.inference_mode():
@@ -114,7 +114,8 @@ def pretrain_proposals(
     import torch
 
     from drake_objattn.perception.backbone import load_efficientnet_lite0
-    from drake_objattn.perception.proposal_net import save_proposal_net, train_proposal_head
+    from drake_objattn.perception.proposal_net import save_proposal_net
+    from drake_objattn.perception.proposal_training import train_proposal_head
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     torch.manual_seed(config.seed)

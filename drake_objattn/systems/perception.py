@@ -104,7 +104,8 @@ class Perception:
         import torch
 
         from drake_objattn.perception.backbone import load_efficientnet_lite0
-        from drake_objattn.perception.featurizer import FeatureExtractor, FeaturizerConfig
+        from drake_objattn.perception.featurizer import FeatureExtractor
+        from drake_objattn.perception.featurizer_config import FeaturizerConfig
         from drake_objattn.perception.proposal_net import load_proposal_net
         from drake_objattn.resources import region_proposer_path
 
@@ -140,7 +141,7 @@ class Perception:
     def backbone_maps(self, rgb: np.ndarray) -> dict:
         """{16: (1, 112, h, w)} float32 map of one (H, W, 3) uint8 frame."""
         from drake_objattn.perception.backbone import preprocess_rgb
-        from drake_objattn.perception.proposal_net import stride16_features
+        from drake_objattn.perception.backbone_stages import stride16_features
 
         x = preprocess_rgb(rgb)
         if self.config.bf16:
@@ -167,8 +168,8 @@ class Perception:
     def propose(self, maps: dict, image_size: tuple[int, int], depth=None):
         """(boxes (N, 4) float32 pixel xyxy, scores (N,)) for one frame;
         `depth` (H, W) metres, needed when the perception uses depth."""
-        from drake_objattn.perception.boxes import nms_with_voting, suppress_parts
         from drake_objattn.perception.occlusion import behind, near_surface_depth
+        from drake_objattn.perception.proposal_filters import nms_with_voting, suppress_parts
 
         depth = self._depth(depth, image_size)
         gap = self.config.depth_gap if depth is not None else 0.0

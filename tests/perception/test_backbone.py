@@ -7,15 +7,17 @@ import torch
 skimage_data = pytest.importorskip("skimage.data")
 
 from drake_objattn.perception.backbone import (  # noqa: E402
-    FEATURE_STAGE_INFO,
     HEAD_CHANNELS,
     IMAGENET_CAT_CLASSES,
     IMAGENET_MUG_CLASSES,
     classify,
     default_weights_path,
-    feature_stages,
     load_efficientnet_lite0,
     preprocess_rgb,
+)
+from drake_objattn.perception.backbone_stages import (  # noqa: E402
+    FEATURE_STAGE_INFO,
+    feature_stages,
 )
 
 

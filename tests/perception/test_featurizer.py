@@ -4,18 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from drake_objattn.perception.backbone import (
-    FEATURE_STAGE_INFO,
-    feature_stages,
-    load_efficientnet_lite0,
-    preprocess_rgb,
-)
-from drake_objattn.perception.featurizer import (
-    FeaturizerConfig,
-    FeatureExtractor,
-    grow_box,
-    roi_mean_pool,
-)
+from drake_objattn.perception.backbone import load_efficientnet_lite0, preprocess_rgb
+from drake_objattn.perception.backbone_stages import FEATURE_STAGE_INFO, feature_stages
+from drake_objattn.perception.box_pooling import grow_box, roi_mean_pool
+from drake_objattn.perception.featurizer import FeatureExtractor
+from drake_objattn.perception.featurizer_config import FeaturizerConfig
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 

@@ -5,7 +5,7 @@ mug box behind a better-scoring carton box and a part box on the carton."""
 import numpy as np
 import pytest
 
-from drake_objattn.perception.boxes import nms_with_voting, suppress_parts
+from drake_objattn.perception.proposal_filters import nms_with_voting, suppress_parts
 from drake_objattn.perception.occlusion import (
     OCCLUDER_FILL,
     behind,

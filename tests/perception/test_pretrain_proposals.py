@@ -52,7 +52,8 @@ def test_part_negatives_train_down_boxes_inside_an_object():
     whole-object anchor stays a positive, and a far anchor a negative."""
     import torch
 
-    from drake_objattn.perception.proposal_net import ProposalConfig, label_anchors
+    from drake_objattn.perception.proposal_config import ProposalConfig
+    from drake_objattn.perception.proposal_training import label_anchors
 
     gt = torch.tensor([[100.0, 100.0, 140.0, 180.0]])
     anchors = torch.tensor([[100.0, 100.0, 140.0, 180.0],   # the object

@@ -7,14 +7,16 @@ import pytest
 import torch
 
 from drake_objattn.perception.boxes import box_iou
+from drake_objattn.perception.proposal_config import ProposalConfig
 from drake_objattn.perception.proposal_net import (
     FORMAT,
-    ProposalConfig,
     RegionProposalNet,
-    label_anchors,
     load_proposal_net,
-    load_training_checkpoint,
     save_proposal_net,
+)
+from drake_objattn.perception.proposal_training import (
+    label_anchors,
+    load_training_checkpoint,
     train_proposal_head,
 )
 
@@ -307,8 +309,9 @@ def test_progress_bar_does_not_break_training(small_data, capsys):
 
 def test_stride16_features_matches_feature_stages():
     pytest.importorskip("efficientnet_lite_pytorch")
-    from drake_objattn.perception.backbone import feature_stages, load_efficientnet_lite0
-    from drake_objattn.perception.proposal_net import stride16_features
+    from drake_objattn.perception.backbone import load_efficientnet_lite0
+    from drake_objattn.perception.backbone_stages import feature_stages
+    from drake_objattn.perception.backbone_stages import stride16_features
 
     model = load_efficientnet_lite0()
     x = torch.randn(2, 3, 48, 80, generator=torch.Generator().manual_seed(0))
