@@ -420,7 +420,7 @@ def _write_demos(path: Path) -> None:
 def _write_stale_checkpoint(demos: Path, checkpoint: Path, *, steps: int) -> None:
     """What an earlier `train-attention --steps 40` left (as if killed after
     its last save), via the pipeline's own dataset and config."""
-    from drake_objattn.attention.model import AttentionConfig
+    from drake_objattn.attention.config import AttentionConfig
     from drake_objattn.attention.pipeline import dataset_from_demos
     from drake_objattn.attention.training import train_attention
 

@@ -24,8 +24,8 @@ def robot_state(episode) -> np.ndarray:
 
 def dataset_from_demos(paths) -> tuple:
     """(AttentionDataset, list of DemoSet) of all frames of the demo files."""
+    from drake_objattn.attention.dataset import AttentionDataset
     from drake_objattn.attention.demos import read_demos
-    from drake_objattn.attention.training import AttentionDataset
 
     frames, sets = [], []
     for path in paths:
@@ -177,11 +177,8 @@ def train_attention_from_demos(
     import torch
 
     torch.set_num_threads(num_threads)
-    from drake_objattn.attention.model import (
-        AttentionConfig,
-        load_attention,
-        save_attention,
-    )
+    from drake_objattn.attention.config import AttentionConfig
+    from drake_objattn.attention.model import load_attention, save_attention
     from drake_objattn.attention.training import train_attention
 
     start = time.perf_counter()

@@ -3,7 +3,8 @@ file -> every Perception that runs it)."""
 
 import pytest
 
-from drake_objattn.attention.model import AttentionConfig, TaskAttentionModel
+from drake_objattn.attention.config import AttentionConfig
+from drake_objattn.attention.model import TaskAttentionModel
 from drake_objattn.attention.pipeline import attention_featurizer_spec
 from drake_objattn.systems.perception import (
     LEGACY_FEATURIZER_SPEC,

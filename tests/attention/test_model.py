@@ -4,19 +4,15 @@ import numpy as np
 import pytest
 import torch
 
+from drake_objattn.attention.config import AttentionConfig
 from drake_objattn.attention.model import (
     FORMAT,
-    AttentionConfig,
     TaskAttentionModel,
     load_attention,
     save_attention,
 )
-from drake_objattn.attention.training import (
-    AttentionDataset,
-    attended_indices,
-    evaluate_attention,
-    train_attention,
-)
+from drake_objattn.attention.dataset import AttentionDataset
+from drake_objattn.attention.training import attended_indices, evaluate_attention, train_attention
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 D = 112

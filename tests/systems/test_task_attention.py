@@ -5,7 +5,8 @@ import pytest
 import torch
 from pydrake.systems.analysis import Simulator
 
-from drake_objattn.attention.model import AttentionConfig, TaskAttentionModel
+from drake_objattn.attention.config import AttentionConfig
+from drake_objattn.attention.model import TaskAttentionModel
 from drake_objattn.systems.task_attention import TaskAttention, nu_from_vector
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
