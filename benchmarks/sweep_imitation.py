@@ -56,7 +56,7 @@ def main() -> None:
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.evaluate_policy import _policy_attention, wilson_interval
-    from drake_objattn.tasks.pour.gps import policy_rollout
+    from drake_objattn.tasks.pour.sampling import policy_rollout
     from drake_objattn.tasks.sweep.conditions import flat_pose, sweep_scenario, training_poses
     from drake_objattn.tasks.sweep.contact_sampler import (
         ContactSpec,

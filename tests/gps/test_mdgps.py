@@ -275,7 +275,8 @@ def test_policy_rollout_ends_a_runaway_arm_with_nan():
     rollout ends there, its remaining rows NaN, where Drake's solver would
     later fail on the runaway state."""
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.pour.gps import DIVERGED_SPEED, ArmKinematics, policy_rollout
+    from drake_objattn.tasks.pour.kinematics import ArmKinematics
+    from drake_objattn.tasks.pour.sampling import DIVERGED_SPEED, policy_rollout
     from drake_objattn.world.arm_dynamics import ArmStepModel
 
     scenario = load_scenario(text="held: {kind: none}\nobjects: []\n")

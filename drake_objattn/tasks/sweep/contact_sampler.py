@@ -133,7 +133,7 @@ def contact_sample_job(job):
     network weights, noise) -> (X, U)."""
     import torch
 
-    from drake_objattn.tasks.pour.gps import network_from_weights, policy_rollout
+    from drake_objattn.tasks.pour.sampling import network_from_weights, policy_rollout
 
     spec, kind, payload, weights, noise = job
     torch.set_num_threads(1)

@@ -46,15 +46,10 @@ import dataclasses
 
 import numpy as np
 
-from drake_objattn.tasks.pour.gps import (
-    ArmKinematics,
-    PourCondition,
-    PourCost,
-    PourCostWeights,
-    PourGpsProblem,
-    _skew,
-    nominal_trajectory,
-)
+from drake_objattn.tasks.pour.cost import PourCost, PourCostWeights
+from drake_objattn.tasks.pour.gps import PourCondition, PourGpsProblem
+from drake_objattn.tasks.pour.kinematics import ArmKinematics, _skew
+from drake_objattn.tasks.pour.nominal import nominal_trajectory
 from drake_objattn.tasks.sweep.contact_sampler import (
     ContactSpec,
     contact_sample_job,
@@ -339,7 +334,7 @@ class SweepGpsProblem(PourGpsProblem):
 
     def sample_policy(self, i: int, act, noise=None):
         """(X, U) of the global policy `act` in condition i's full world."""
-        from drake_objattn.tasks.pour.gps import policy_rollout
+        from drake_objattn.tasks.pour.sampling import policy_rollout
 
         world, kinematics = contact_world(self.sample_spec(i))
         world.reset(self.x0)

@@ -49,7 +49,7 @@ def test_the_start_pose_is_clear_and_an_arm_in_the_table_is_not(scenario, cleara
 def test_a_cleared_plan_keeps_the_arm_off_the_table_all_along(scenario, clearance):
     from drake_objattn.diagram import MakeObjAttnDiagram
     from drake_objattn.tasks.collect_demos import plan_for
-    from drake_objattn.tasks.pour.gps import nominal_trajectory
+    from drake_objattn.tasks.pour.nominal import nominal_trajectory
     from drake_objattn.tasks.sweep.conditions import sweep_scenario
     from drake_objattn.tasks.sweep.gps import BrushKinematics
 
