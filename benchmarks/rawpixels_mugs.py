@@ -37,9 +37,9 @@ def main() -> None:
     import torch
 
     from drake_objattn.perception.raw_pixels import load_rawpixels
+    from drake_objattn.pretraining.mug_renderer import MugRenderer
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.pour.conditions import condition_scenario, heldout_positions
-    from drake_objattn.world.mug_renderer import MugRenderer
 
     torch.set_num_threads(1)
     start = time.perf_counter()

@@ -139,7 +139,7 @@ def cmd_draw_diagram(args) -> int:
 
 
 def cmd_pretrain_proposals(args) -> int:
-    from drake_objattn.perception.pretrain_proposals import PretrainConfig, pretrain_proposals
+    from drake_objattn.pretraining.pretrain_proposals import PretrainConfig, pretrain_proposals
 
     config = PretrainConfig(seed=args.seed, num_worlds=args.num_worlds,
                             frames_per_world=args.frames_per_world, epochs=args.epochs,
@@ -152,7 +152,7 @@ def cmd_pretrain_proposals(args) -> int:
 
 
 def cmd_pretrain_rawpixels(args) -> int:
-    from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig, pretrain_raw_pixels
+    from drake_objattn.pretraining.pretrain_raw_pixels import RawPretrainConfig, pretrain_raw_pixels
     from drake_objattn.tasks.evaluate_policy import check_pour_scenario
 
     scenario = _load(args)
@@ -166,7 +166,7 @@ def cmd_pretrain_rawpixels(args) -> int:
 
 
 def cmd_eval_proposals(args) -> int:
-    from drake_objattn.perception.eval_proposals import evaluate_proposals
+    from drake_objattn.pretraining.eval_proposals import evaluate_proposals
 
     result = evaluate_proposals(weights=args.weights, data_dir=args.data_dir, seed=args.seed,
                                 num_worlds=args.num_worlds,
@@ -191,7 +191,7 @@ def cmd_collect_demos(args) -> int:
 
     scenario = _load(args)
     text = args.scenario_text if args.scenario_text is not None else args.scenario_file.read_text()
-    from drake_objattn.systems.perception import Perception
+    from drake_objattn.perception.loaded_models import Perception
 
     config = _feature_config(args.features)
     summary = collect_demos(scenario, num=args.num, out=args.out, scenario_text=text,
@@ -206,12 +206,12 @@ def _feature_config(features: str):
     mode, _, rest = features.partition(":")
     stage, _, size = rest.partition(":")
     if mode == "shared" and (stage or "16").isdigit() and not size:
-        from drake_objattn.systems.perception import PerceptionConfig
+        from drake_objattn.perception.loaded_models import PerceptionConfig
 
         return PerceptionConfig(feature_mode="shared", feature_stages=[int(stage or 16)])
     if mode == "context" and stage in ("head", "logits") and size.isdigit() \
             and 32 <= int(size) <= 512:
-        from drake_objattn.systems.perception import PerceptionConfig
+        from drake_objattn.perception.loaded_models import PerceptionConfig
 
         return PerceptionConfig(feature_mode="context", feature_stages=[stage],
                                 feature_crop_size=int(size))
@@ -462,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="SVG path, e.g. diagrams/pour.svg")
     p.set_defaults(func=cmd_draw_diagram)
 
-    from drake_objattn.perception.pretrain_proposals import (
+    from drake_objattn.pretraining.pretrain_proposals import (
         DEFAULT_DATA_DIR,
         DEFAULT_WEIGHTS,
         PretrainConfig,
@@ -492,8 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_pretrain_proposals)
 
-    from drake_objattn.perception.pretrain_raw_pixels import DEFAULT_WEIGHTS as RAW_WEIGHTS
-    from drake_objattn.perception.pretrain_raw_pixels import RawPretrainConfig
+    from drake_objattn.pretraining.pretrain_raw_pixels import DEFAULT_WEIGHTS as RAW_WEIGHTS
+    from drake_objattn.pretraining.pretrain_raw_pixels import RawPretrainConfig
 
     raw = RawPretrainConfig()
     p = sub.add_parser("pretrain-rawpixels",

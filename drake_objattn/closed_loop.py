@@ -69,7 +69,7 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
     With a no-vision policy (num_vectors = 0) the perception chain is left
     out and the policy sees only the robot. With a raw-pixel policy
     (policy.config.feature_dim > 0) `perception` is the
-    systems.perception.RawPixelPerception its file carries and
+    perception.loaded_models.RawPixelPerception its file carries and
     `attention_model` must be None.
 
     `lazy_perception` (default): the camera renders on demand and only its

@@ -301,7 +301,7 @@ def make_station(diagram: Diagram, parts: WorldParts, scenario: Scenario) -> Obj
 def MakeObjAttnDiagram(scenario: Scenario, *, meshcat: Meshcat | None = None,
                        perception=None) -> ObjAttnStation:
     """Builds plant + scene graph + head camera (+ Meshcat) for `scenario`.
-    With a `perception` (systems.perception.Perception), the RegionProposer
+    With a `perception` (perception.loaded_models.Perception), the RegionProposer
     and ObjectFeaturizer run on the head camera and their hypotheses are
     exported as ``perception.object_hypotheses``."""
     builder = DiagramBuilder()

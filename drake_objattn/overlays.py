@@ -24,8 +24,8 @@ def draw_boxes(rgb: np.ndarray, boxes: np.ndarray, *, color=BLUE, thickness: int
 def show_proposals(scenario, *, out: Path, weights: Path | None = None) -> Path:
     """Renders the scenario's initial head-camera frame and draws its proposals."""
     from drake_objattn.diagram import MakeObjAttnDiagram
+    from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
     from drake_objattn.simulate import render_now, write_png
-    from drake_objattn.systems.perception import Perception, PerceptionConfig
 
     station = MakeObjAttnDiagram(scenario)
     rgb, _ = render_now(station, station.diagram.CreateDefaultContext())

@@ -12,7 +12,7 @@ from drake_objattn.attention.pipeline import perception_for
 from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
 from drake_objattn.scenario import load_scenario
 from drake_objattn.perception.boxes import box_iou_np
-from drake_objattn.systems.perception import Perception
+from drake_objattn.perception.loaded_models import Perception
 from drake_objattn.systems.task_attention import nu_from_vector
 from drake_objattn.tasks.collect_demos import gt_boxes_from_label
 

@@ -55,7 +55,7 @@ class AttentionConfig:
             p = 0.80 against the whole mug's 0.20 (objectness 1.0); the prior
             chooses the whole mug.
         depth_occlusion: the run-time perception of this file reads the
-            head camera's depth (systems.perception.DEPTH_OCCLUSION): NMS
+            head camera's depth (perception.loaded_models.DEPTH_OCCLUSION): NMS
             leaves boxes at depths 5 cm or more apart alone, the part rule a
             box lying behind its would-be whole, and f(o) is computed with
             each box's occluders greyed out.

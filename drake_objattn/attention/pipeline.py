@@ -44,7 +44,7 @@ def dataset_from_demos(paths) -> tuple:
 def demo_featurizer_spec(env_meta: dict) -> dict:
     """The f(o) a demo file was recorded with, from its env_meta (files from
     before it was recorded used the stride-16 shared f(o))."""
-    from drake_objattn.systems.perception import LEGACY_FEATURIZER_SPEC
+    from drake_objattn.perception.loaded_models import LEGACY_FEATURIZER_SPEC
 
     return dict(env_meta.get("featurizer") or LEGACY_FEATURIZER_SPEC)
 
@@ -74,7 +74,7 @@ def _demo_file_env_meta(path) -> dict:
 
 def attention_featurizer_spec(model) -> dict:
     """The f(o) an attention file was trained on (legacy files: stride-16 shared)."""
-    from drake_objattn.systems.perception import LEGACY_FEATURIZER_SPEC
+    from drake_objattn.perception.loaded_models import LEGACY_FEATURIZER_SPEC
 
     return dict(model.extra.get("featurizer") or LEGACY_FEATURIZER_SPEC)
 
@@ -83,7 +83,7 @@ def perception_config_for(model, *, base=None):
     """The PerceptionConfig of the attention `model`'s run time: the f(o) it
     was trained on, reading depth when the file says so
     (AttentionConfig.depth_occlusion)."""
-    from drake_objattn.systems.perception import DEPTH_OCCLUSION, config_for_spec
+    from drake_objattn.perception.loaded_models import DEPTH_OCCLUSION, config_for_spec
 
     config = config_for_spec(attention_featurizer_spec(model), base)
     if getattr(model.config, "depth_occlusion", False):
@@ -93,7 +93,7 @@ def perception_config_for(model, *, base=None):
 
 def perception_for(model, *, base=None):
     """The Perception of `model`'s run time (perception_config_for)."""
-    from drake_objattn.systems.perception import Perception
+    from drake_objattn.perception.loaded_models import Perception
 
     return Perception(perception_config_for(model, base=base))
 
@@ -121,7 +121,7 @@ def attention_and_perception(attention_path, *, model=None, perception=None):
 
 def perception_for_demos(demo_paths):
     """Perception whose f(o) is the one the demo files were recorded with."""
-    from drake_objattn.systems.perception import Perception, config_for_spec
+    from drake_objattn.perception.loaded_models import Perception, config_for_spec
 
     spec = common_featurizer_spec(
         [demo_featurizer_spec(_demo_file_env_meta(p)) for p in demo_paths], demo_paths)
@@ -146,7 +146,7 @@ def feature_of_box(rgb: np.ndarray, box, *, perception) -> np.ndarray:
 DEFAULT_OBJECTNESS_PRIOR = 1.0
 
 #: AttentionConfig.depth_occlusion of a newly trained file: the run-time
-#: perception reads depth (systems.perception.DEPTH_OCCLUSION); the
+#: perception reads depth (perception.loaded_models.DEPTH_OCCLUSION); the
 #: measurements are in the README's "where it breaks".
 DEFAULT_DEPTH_OCCLUSION = True
 

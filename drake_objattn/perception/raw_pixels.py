@@ -9,7 +9,7 @@ at 0). The policy of the baseline sees these 64 numbers where ours sees nu.
 Like Levine et al. the conv layers are pretrained to regress an object's
 position (here the brown training mug's (x, y) on the table, in metres)
 from the feature points through one linear layer
-(perception/pretrain_raw_pixels.py), then frozen.
+(pretraining/pretrain_raw_pixels.py), then frozen.
 
 The head camera's 320x240 frame is averaged over 2x2 pixel blocks to
 160x120 before the first conv (`RawPixelConfig.downsample`): the full-size

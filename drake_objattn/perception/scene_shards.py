@@ -1,6 +1,7 @@
 """Rendered scene sets on disk: one compressed .npz shard per world.
 
-A shard holds the frames of one RandomSceneRenderer world: rgb (F, H, W, 3)
+A shard holds the frames of one world of pretraining/scene_renderer.py
+(RandomSceneRenderer, render_shard): rgb (F, H, W, 3)
 uint8, the ground-truth boxes of all frames concatenated with per-frame
 offsets, their families and variants, optionally depth, and the camera's
 pose and intrinsics. Shards are written atomically and skipped when present,
@@ -84,30 +85,3 @@ def read_shard(path: Path) -> SceneShard:
             )
     except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
         raise ValueError(f"scene shard {path} is unreadable: {e}") from None
-
-
-def render_scene_set(directory: Path, config, *, with_depth: bool = False,
-                     progress: bool = True) -> list[Path]:
-    """Renders (or reuses) one shard per world of `config` (a SceneSetConfig)."""
-    from tqdm import tqdm
-
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for world in tqdm(range(config.num_worlds), desc=f"render {directory.name}",
-                      unit="world", disable=not progress):
-        paths.append(render_shard(directory, config, world, with_depth=with_depth))
-    return paths
-
-
-def render_shard(directory: Path, config, world: int, *, with_depth: bool = False) -> Path:
-    """The shard of world `world` of `config`, rendered unless it exists."""
-    from drake_objattn.world.random_scenes import RandomSceneRenderer
-
-    path = shard_path(Path(directory), world)
-    if not path.is_file():
-        renderer = RandomSceneRenderer(config, world)
-        frames = [renderer.render(with_depth=with_depth) for _ in range(config.frames_per_world)]
-        write_shard(path, frames, camera_pose=renderer.camera_pose,
-                    intrinsics=renderer.intrinsics, config=dataclasses.asdict(config))
-    return path

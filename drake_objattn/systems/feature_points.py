@@ -30,7 +30,7 @@ class FeaturePoints(LeafSystem):
     the rest of the episode and skips the network from then on; the policy
     is trained on the first frame's points of each condition
     (tasks/pour/gps.py). ``latched`` is 1 from then on (the CameraSampler
-    stops rendering). `perception` is a systems.perception.RawPixelPerception.
+    stops rendering). `perception` is a perception.loaded_models.RawPixelPerception.
     """
 
     def __init__(self, *, perception, width: int, height: int, period: float,

@@ -202,7 +202,7 @@ def record_job(job):
     draw is not reachable. Runs in any worker (executor.map_jobs)."""
     import torch
 
-    from drake_objattn.systems.perception import Perception
+    from drake_objattn.perception.loaded_models import Perception
     from drake_objattn.tasks.planning import PlanningError
 
     scenario, index, config, with_rgb = job
@@ -228,7 +228,7 @@ def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=Non
 
     from drake_objattn import __version__, executor
     from drake_objattn.attention.demos import write_demos
-    from drake_objattn.systems.perception import Perception
+    from drake_objattn.perception.loaded_models import Perception
 
     if num <= 0:
         raise ValueError(f"num={num!r} must be > 0")

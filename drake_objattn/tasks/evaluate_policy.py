@@ -126,7 +126,7 @@ def _models(policy_path, attention_path, policy=None):
 
 def raw_pixel_perception(policy, policy_path):
     """The frozen conv layers a raw-pixel policy file carries (train-policy --rawpixels)."""
-    from drake_objattn.systems.perception import RawPixelPerception
+    from drake_objattn.perception.loaded_models import RawPixelPerception
 
     payload = policy.extra.get("rawpixels")
     if payload is None:

@@ -95,7 +95,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     if rawpixels is not None:
         if attention_model is not None:
             raise ValueError("give an attention file or a raw-pixel model, not both")
-        from drake_objattn.systems.perception import RawPixelPerception
+        from drake_objattn.perception.loaded_models import RawPixelPerception
 
         raw = RawPixelPerception.from_file(rawpixels)
     task_only = ({"rawpixels": raw, "mug_scales": mug_scales} if scenario.task == "pour" else

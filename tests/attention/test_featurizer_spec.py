@@ -6,7 +6,7 @@ import pytest
 from drake_objattn.attention.config import AttentionConfig
 from drake_objattn.attention.model import TaskAttentionModel
 from drake_objattn.attention.pipeline import attention_featurizer_spec
-from drake_objattn.systems.perception import (
+from drake_objattn.perception.loaded_models import (
     LEGACY_FEATURIZER_SPEC,
     PerceptionConfig,
     config_for_spec,

@@ -472,7 +472,7 @@ def test_objectness_prior_breaks_an_unsure_attention_towards_the_object():
 
 def test_depth_occlusion_is_off_for_legacy_files_and_sets_the_run_time_perception():
     from drake_objattn.attention.pipeline import perception_config_for
-    from drake_objattn.systems.perception import DEPTH_OCCLUSION, PerceptionConfig
+    from drake_objattn.perception.loaded_models import DEPTH_OCCLUSION, PerceptionConfig
 
     assert AttentionConfig.from_dict({"num_vectors": 1}).depth_occlusion is False
     with pytest.raises(ValueError, match="depth_occlusion must be a bool"):

@@ -10,7 +10,7 @@ from drake_objattn.attention.model import load_attention
 from drake_objattn.attention.pipeline import perception_config_for
 from drake_objattn.perception.boxes import box_iou_np, label_box
 from drake_objattn.scenario import load_scenario
-from drake_objattn.systems.perception import Perception
+from drake_objattn.perception.loaded_models import Perception
 from drake_objattn.tasks.pour.conditions import (
     condition_scenario,
     heldout_positions,

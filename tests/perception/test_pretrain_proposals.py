@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_objattn.cli import main
-from drake_objattn.perception.pretrain_proposals import check_task_independent
+from drake_objattn.pretraining.pretrain_proposals import check_task_independent
 from drake_objattn.perception.scene_shards import read_shard
 from drake_objattn.perception.proposal_net import load_proposal_net
 from drake_objattn.world.random_scenes import TASK_FAMILIES

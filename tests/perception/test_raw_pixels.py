@@ -91,7 +91,7 @@ def test_shipped_model_regresses_the_brown_mug_on_fresh_renders():
     the held-out 200 of the pretraining: 4.2 mm; predicting the region's
     mean position errs by 77 mm)."""
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.world.mug_renderer import MugRenderer
+    from drake_objattn.pretraining.mug_renderer import MugRenderer
 
     net = load_rawpixels(SHIPPED)
     heldout = net.extra["pretrain"]["heldout_error_mm"]
@@ -111,7 +111,7 @@ def test_pretraining_is_seeded_and_resumes_to_the_same_weights(tmp_path):
     """Tiny: 12 rendered frames, 4 held out. 1 epoch then a rerun with 2
     (resumed from the checkpoint) equals 2 epochs straight; the held-out
     error is recorded in the file."""
-    from drake_objattn.perception.pretrain_raw_pixels import (
+    from drake_objattn.pretraining.pretrain_raw_pixels import (
         RawPretrainConfig,
         checkpoint_path,
         pretrain_raw_pixels,

@@ -10,14 +10,14 @@ from pydrake.systems.sensors import ImageRgba8U
 from drake_objattn.perception.raw_pixels import RawPixelNet
 from drake_objattn.scenario import load_scenario
 from drake_objattn.systems.feature_points import FeaturePoints
-from drake_objattn.systems.perception import RawPixelPerception
+from drake_objattn.perception.loaded_models import RawPixelPerception
 
 from conftest import DIAGRAMS
 
 
 @pytest.fixture(scope="module")
 def frames():
-    from drake_objattn.world.mug_renderer import MugRenderer
+    from drake_objattn.pretraining.mug_renderer import MugRenderer
 
     renderer = MugRenderer(load_scenario(filename=DIAGRAMS / "pour.yaml"))
     return renderer.render(0.60, -0.28, 60.0), renderer.render(0.74, -0.10, 120.0)

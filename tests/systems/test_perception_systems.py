@@ -8,11 +8,11 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_objattn.diagram import MakeObjAttnDiagram
-from drake_objattn.perception.eval_proposals import box_iou_np
+from drake_objattn.pretraining.eval_proposals import box_iou_np
 from drake_objattn.scenario import load_scenario
 from drake_objattn.simulate import render_depth, render_now
 from drake_objattn.systems.object_featurizer import ObjectFeaturizer
-from drake_objattn.systems.perception import Perception, PerceptionConfig
+from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
 from drake_objattn.systems.region_proposer import RegionProposer
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
@@ -153,7 +153,7 @@ def test_wrong_image_size_is_named(perception):
 
 
 def test_missing_or_corrupt_proposer_weights_are_named(tmp_path):
-    from drake_objattn.systems.perception import PerceptionConfig
+    from drake_objattn.perception.loaded_models import PerceptionConfig
 
     with pytest.raises(FileNotFoundError, match="nowhere.pt"):
         Perception(PerceptionConfig(proposer_weights=str(tmp_path / "nowhere.pt")))

@@ -260,7 +260,7 @@ def test_raw_pixel_policy_trains_on_the_first_frames_points_and_evaluates(tmp_pa
     from conftest import ROOT
     from drake_objattn.gps.policy_net import PolicyConfig
     from drake_objattn.perception.raw_pixels import load_rawpixels
-    from drake_objattn.world.mug_renderer import MugRenderer
+    from drake_objattn.pretraining.mug_renderer import MugRenderer
 
     raw = ROOT / "models" / "perception" / "rawpixels_brown.pt"
     scenario = load_scenario(filename=DIAGRAMS / "pour.yaml")

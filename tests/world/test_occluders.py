@@ -41,7 +41,8 @@ def test_scenario_clutter_variant_is_checked():
 
 
 def test_an_occluding_carton_stands_between_its_object_and_the_camera():
-    from drake_objattn.world.random_scenes import RandomSceneRenderer, SceneSetConfig
+    from drake_objattn.pretraining.scene_renderer import RandomSceneRenderer
+    from drake_objattn.world.random_scenes import SceneSetConfig
 
     renderer = RandomSceneRenderer(SceneSetConfig(seed=0, occluder_pool=3, occluder_prob=1.0,
                                                   task_objects=True, objects_min=1,
@@ -69,7 +70,8 @@ def test_an_occluding_carton_stands_between_its_object_and_the_camera():
 def test_the_carton_hides_part_of_its_object():
     """The same layout rendered with and without its carton: the object
     behind loses visible pixels, and its box shrinks to what is seen."""
-    from drake_objattn.world.random_scenes import RandomSceneRenderer, SceneSetConfig
+    from drake_objattn.pretraining.scene_renderer import RandomSceneRenderer
+    from drake_objattn.world.random_scenes import SceneSetConfig
 
     renderer = RandomSceneRenderer(SceneSetConfig(seed=0, occluder_pool=3, occluder_prob=1.0,
                                                   task_objects=True), 0)
@@ -88,7 +90,7 @@ def test_the_carton_hides_part_of_its_object():
 def test_eval_proposals_with_occluders_scores_its_own_scene_set(tmp_path):
     """`eval-proposals --occluders` renders a separate held-out set (its own
     cache folder) and says so in its JSON."""
-    from drake_objattn.perception.eval_proposals import evaluate_proposals
+    from drake_objattn.pretraining.eval_proposals import evaluate_proposals
     from drake_objattn.resources import region_proposer_path
 
     out = evaluate_proposals(weights=region_proposer_path(), data_dir=tmp_path, num_worlds=1,

@@ -36,7 +36,7 @@ problem it solves, built from Drake:
   moves to the bottle (benchmarks/nu_occlusion.py).
 * **Raw-pixel feature points** (`render_feature_points`): for the baseline
   of Levine et al. 2016 the condition's first frame goes through the frozen
-  conv layers + spatial softmax (systems.perception.RawPixelPerception)
+  conv layers + spatial softmax (perception.loaded_models.RawPixelPerception)
   instead, and its 64 numbers are held over the episode in place of nu, as
   FeaturePoints(latch=True) does in the closed loop.
 """
@@ -143,7 +143,7 @@ class PourGpsProblem:
     local dynamics, cost expansions and policy observations.
 
     `attention_model=None` is the no-vision baseline (nu left out);
-    `rawpixels` (a systems.perception.RawPixelPerception, with no attention)
+    `rawpixels` (a perception.loaded_models.RawPixelPerception, with no attention)
     the raw-pixel baseline: the first frame's feature points in place of nu.
     `mug_scales`: condition i's mug is the scenario's, scaled uniformly by
     mug_scales[i % len(mug_scales)] (its rim height with it), so that the

@@ -87,7 +87,7 @@ def render_dataset(scenario, config: RawPretrainConfig, *, downsample: int,
         with np.load(path) as data:
             if np.allclose(data["spots"], spots):
                 return data["images"], data["labels"], spots, path
-    from drake_objattn.world.mug_renderer import MugRenderer
+    from drake_objattn.pretraining.mug_renderer import MugRenderer
 
     renderer = MugRenderer(scenario)
     images = []

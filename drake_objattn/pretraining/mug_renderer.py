@@ -1,6 +1,6 @@
 """MugRenderer: head camera frames of one world with its target mug moved
 between renders (the raw-pixel baseline's pretraining images,
-perception/pretrain_raw_pixels.py)."""
+pretraining/pretrain_raw_pixels.py)."""
 
 from __future__ import annotations
 

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_objattn import resources
-from drake_objattn.perception.scene_shards import read_shard, render_scene_set
+from drake_objattn.perception.scene_shards import read_shard
+from drake_objattn.pretraining.scene_renderer import render_scene_set
 
 #: The shipped weights (drake_objattn.resources); the default --out, so a
 #: rerun in a source checkout reproduces models/perception/region_proposer.pt.

@@ -71,8 +71,8 @@ def evaluate_world(job) -> tuple:
     baseline) RecallCounters of that world's frames, rendering its shard if
     it is not there yet. Runs in any worker (executor.map_jobs)."""
     from drake_objattn.perception.depth_segmentation import propose_from_depth
-    from drake_objattn.perception.scene_shards import render_shard
-    from drake_objattn.systems.perception import Perception
+    from drake_objattn.perception.loaded_models import Perception
+    from drake_objattn.pretraining.scene_renderer import render_shard
 
     directory, scenes, world, config = job
     key = repr(config)
@@ -121,14 +121,14 @@ def evaluate_proposals(
     task object (random_scenes.SceneSetConfig.occluder_pool), a case the
     proposer's training scenes hold only by chance. `depth_occlusion`: the
     proposals of an attention file with depth occlusion on (NMS and the
-    part rule with the depth gap, systems.perception.DEPTH_OCCLUSION).
+    part rule with the depth gap, perception.loaded_models.DEPTH_OCCLUSION).
     One job per world (render if not cached, then score) through
     executor.map_jobs (`workers`); the recall does not depend on it."""
     from tqdm import tqdm
 
     from drake_objattn import executor
+    from drake_objattn.perception.loaded_models import DEPTH_OCCLUSION, PerceptionConfig
     from drake_objattn.perception.proposal_net import load_proposal_net
-    from drake_objattn.systems.perception import DEPTH_OCCLUSION, PerceptionConfig
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     load_proposal_net(weights)  # a wrong or broken file fails before any rendering
