@@ -1,7 +1,7 @@
 """A procedural mug as its preset (collision: wall boxes ending in a ring of
 cylinders, the rim's rounded lip) and exported as an OBJ loaded with `kind:
 mesh, container: true` (collision: its 1 cm columns,
-convex_decomposition.container_columns; count: the geometric cavity): how
+convex_cuts.container_columns; count: the geometric cavity): how
 many almonds end up inside each.
 
     python benchmarks/mesh_vs_preset_mug.py --drops 10          # no robot

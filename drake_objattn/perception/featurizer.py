@@ -176,7 +176,7 @@ class FeatureExtractor:
             rgb: ``(H, W, 3)`` uint8 RGB frame.
             boxes: ``(N, 4)`` pixel xyxy inside ``[0, W] x [0, H]``; N may be 0.
             feature_maps: shared mode only: maps of this frame already
-                computed by :func:`~drake_objattn.perception.backbone.feature_stages`
+                computed by :func:`~drake_objattn.perception.backbone_stages.feature_stages`
                 (e.g. by the region proposer), ``{key: (1, C, h, w)}`` with
                 ``h, w = ceil(H/s), ceil(W/s)``.  Missing deeper stages are
                 computed by resuming the network from the deepest given int

@@ -7,7 +7,7 @@ diagrams/pour_foreign_clutter.yaml, held-out positions 5 and 15):
 
 * NMS lets a better-scoring box on the mug's upper quarter delete the
   whole-mug box, and box voting averages boxes of the two objects;
-* the part rule (boxes.suppress_parts) takes the mug for a part of the
+* the part rule (proposal_filters.suppress_parts) takes the mug for a part of the
   cereal box, whose grown box holds 88 % of it;
 * the crop of f(o) around the mug is half cereal box, so W prefers the
   purple cup.

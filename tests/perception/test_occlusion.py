@@ -1,5 +1,5 @@
 """Depth cues of the meta-attention (perception/occlusion.py) and the NMS and
-part rule that use them (perception/boxes.py), on synthetic frames: a whole
+part rule that use them (perception/proposal_filters.py), on synthetic frames: a whole
 mug box behind a better-scoring carton box and a part box on the carton."""
 
 import numpy as np
