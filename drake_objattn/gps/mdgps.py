@@ -198,7 +198,7 @@ class Mdgps:
     # -- one iteration ------------------------------------------------------------
 
     def run_iteration(self, progress=None) -> dict:
-        from drake_objattn.gps.policy_training import train_weighted
+        from drake_objattn.gps.policy_training import labelled_states, train_weighted
 
         it, cfg, T = self.iteration, self.config, self.problem.T
         start = time.perf_counter()
@@ -300,24 +300,9 @@ class Mdgps:
             row["conditions"].append(info)
         # S-step: precision-weighted supervised learning on every sample.
         t0 = time.perf_counter()
-        obs, targets, precisions = [], [], []
-        n = X.shape[2]
-        for i, (X, _) in enumerate(samples):
-            p = self.conditions[i].controller
-            spread = np.maximum(X.std(axis=0), np.concatenate([
-                np.full(n // 2, cfg.augment_min_q), np.full(n - n // 2, cfg.augment_min_v)]))
-            for s in range(len(X)):
-                obs_t, D = observed[i][s]
-                # The sample itself, then `augment` copies of it displaced by
-                # the samples' spread: the controller's action there teaches
-                # the network the feedback K_t (o(x + d) ~ o(x) + do/dx d).
-                for a in range(cfg.augment + 1):
-                    d = 0.0 if a == 0 else self.rng.standard_normal(X[s].shape) * spread
-                    Xa = X[s] + d
-                    obs.append(obs_t if a == 0 else obs_t + np.einsum("tok,tk->to", D, d))
-                    targets.append(np.einsum("tmn,tn->tm", p.K, Xa) + p.k)
-                    precisions.append(p.inv_cov)
-        obs, targets, precisions = map(np.concatenate, (obs, targets, precisions))
+        obs, targets, precisions = labelled_states(
+            samples, observed, [c.controller for c in self.conditions], augment=cfg.augment,
+            min_q=cfg.augment_min_q, min_v=cfg.augment_min_v, rng=self.rng)
         if it == 0:
             self._set_normalization(obs, targets)
         if cfg.aggregate:

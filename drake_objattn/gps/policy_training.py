@@ -15,12 +15,43 @@ light wrist joints, whose LQR covariance is ~50x smaller, take all the
 weight and the network never learns the shoulder torques (measured: RMS
 shoulder error 3.1 N m on 3.4 N m targets after 3000 steps).
 Adam with L2 weight decay, minibatches drawn with the caller's generator.
+The labelled states of one iteration: `labelled_states`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
+
+
+def labelled_states(samples, observed, controllers, *, augment: int, min_q: float,
+                    min_v: float, rng: np.random.Generator):
+    """(obs, targets, precisions) of one MDGPS iteration, concatenated over the
+    conditions i, their samples s and the copies of each: `samples[i]` is
+    (X (N, T, n), U), `observed[i][s]` the (o, do/dx) of sample s and
+    `controllers[i]` the condition's new local controller p_i. Each sample
+    enters as it is, then `augment` times displaced by d ~ N(0, spread^2)
+    (the condition's samples' std per state entry, floored at `min_q` for the
+    first half of x, the joint angles, and `min_v` for the second), labelled
+    with the controller's action K_t (x + d) + k_t and its precision; the
+    copy's observation is o(x) + do/dx d."""
+    obs, targets, precisions = [], [], []
+    for (X, _), seen, p in zip(samples, observed, controllers):
+        n = X.shape[2]
+        spread = np.maximum(X.std(axis=0), np.concatenate([
+            np.full(n // 2, min_q), np.full(n - n // 2, min_v)]))
+        for s in range(len(X)):
+            obs_t, D = seen[s]
+            # The sample itself, then `augment` copies of it displaced by
+            # the samples' spread: the controller's action there teaches
+            # the network the feedback K_t (o(x + d) ~ o(x) + do/dx d).
+            for a in range(augment + 1):
+                d = 0.0 if a == 0 else rng.standard_normal(X[s].shape) * spread
+                Xa = X[s] + d
+                obs.append(obs_t if a == 0 else obs_t + np.einsum("tok,tk->to", D, d))
+                targets.append(np.einsum("tmn,tn->tm", p.K, Xa) + p.k)
+                precisions.append(p.inv_cov)
+    return tuple(map(np.concatenate, (obs, targets, precisions)))
 
 
 def train_weighted(net, obs, targets, precisions, *, steps: int, batch_size: int, lr: float,
