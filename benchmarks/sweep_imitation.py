@@ -52,11 +52,11 @@ def main() -> None:
 
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
-    from drake_objattn.gps.mdgps import saved_controllers
+    from drake_objattn.gps.mdgps_state import saved_controllers
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.loaded_policy import policy_attention_path
-    from drake_objattn.tasks.pour.gps import policy_rollout
+    from drake_objattn.tasks.pour.sampling import policy_rollout
     from drake_objattn.tasks.success_cells import wilson_interval
     from drake_objattn.tasks.sweep.conditions import flat_pose, sweep_scenario, training_poses
     from drake_objattn.tasks.sweep.contact_sampler import (

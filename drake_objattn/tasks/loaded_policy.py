@@ -82,7 +82,7 @@ def policy_attention_path(policy, policy_path, attention) -> str | None:
 
 def raw_pixel_perception(policy, policy_path):
     """The frozen conv layers a raw-pixel policy file carries (train-policy --rawpixels)."""
-    from drake_objattn.systems.perception import RawPixelPerception
+    from drake_objattn.perception.loaded_models import RawPixelPerception
 
     payload = policy.extra.get("rawpixels")
     if payload is None:

@@ -75,7 +75,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     from drake_objattn import executor
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
-    from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
+    from drake_objattn.gps.mdgps import Mdgps
+    from drake_objattn.gps.mdgps_state import MdgpsConfig
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, save_policy
     from drake_objattn.torch_io import save_payload, torch_load
 
@@ -94,7 +95,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     if rawpixels is not None:
         if attention_model is not None:
             raise ValueError("give an attention file or a raw-pixel model, not both")
-        from drake_objattn.systems.perception import RawPixelPerception
+        from drake_objattn.perception.loaded_models import RawPixelPerception
 
         raw = RawPixelPerception.from_file(rawpixels)
     task_only = ({"rawpixels": raw, "mug_scales": mug_scales} if scenario.task == "pour" else

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from drake_objattn.gps.lqr import LinearGaussianPolicy, lqr_backward
-from drake_objattn.gps.mdgps import Mdgps, MdgpsConfig
+from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
+from drake_objattn.gps.lqr import lqr_backward
+from drake_objattn.gps.mdgps import Mdgps
+from drake_objattn.gps.mdgps_state import MdgpsConfig
 from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
 
 DT, T = 0.05, 30
@@ -273,7 +275,8 @@ def test_policy_rollout_ends_a_runaway_arm_with_nan():
     rollout ends there, its remaining rows NaN, where Drake's solver would
     later fail on the runaway state."""
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.pour.gps import DIVERGED_SPEED, ArmKinematics, policy_rollout
+    from drake_objattn.tasks.pour.kinematics import ArmKinematics
+    from drake_objattn.tasks.pour.sampling import DIVERGED_SPEED, policy_rollout
     from drake_objattn.world.arm_dynamics import ArmStepModel
 
     scenario = load_scenario(text="held: {kind: none}\nobjects: []\n")
@@ -329,7 +332,7 @@ def test_a_state_saved_before_the_mean_residual_option_resumes_with_its_default(
 
 
 def test_saved_controllers_are_the_states_last_c_step_controllers():
-    from drake_objattn.gps.mdgps import saved_controllers
+    from drake_objattn.gps.mdgps_state import saved_controllers
 
     _, _, gps, _ = _run(0, iterations=2)
     saved = saved_controllers(gps.state_dict())

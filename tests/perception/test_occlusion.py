@@ -1,11 +1,11 @@
 """Depth cues of the meta-attention (perception/occlusion.py) and the NMS and
-part rule that use them (perception/boxes.py), on synthetic frames: a whole
+part rule that use them (perception/proposal_filters.py), on synthetic frames: a whole
 mug box behind a better-scoring carton box and a part box on the carton."""
 
 import numpy as np
 import pytest
 
-from drake_objattn.perception.boxes import nms_with_voting, suppress_parts
+from drake_objattn.perception.proposal_filters import nms_with_voting, suppress_parts
 from drake_objattn.perception.occlusion import (
     OCCLUDER_FILL,
     behind,

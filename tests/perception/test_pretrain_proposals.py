@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_objattn.cli import main
-from drake_objattn.perception.pretrain_proposals import check_task_independent
+from drake_objattn.pretraining.pretrain_proposals import check_task_independent
 from drake_objattn.perception.scene_shards import read_shard
 from drake_objattn.perception.proposal_net import load_proposal_net
 from drake_objattn.world.random_scenes import TASK_FAMILIES
@@ -52,7 +52,8 @@ def test_part_negatives_train_down_boxes_inside_an_object():
     whole-object anchor stays a positive, and a far anchor a negative."""
     import torch
 
-    from drake_objattn.perception.proposal_net import ProposalConfig, label_anchors
+    from drake_objattn.perception.proposal_config import ProposalConfig
+    from drake_objattn.perception.proposal_training import label_anchors
 
     gt = torch.tensor([[100.0, 100.0, 140.0, 180.0]])
     anchors = torch.tensor([[100.0, 100.0, 140.0, 180.0],   # the object
