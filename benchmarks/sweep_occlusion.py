@@ -83,7 +83,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.sweep.gps import HOLD_BELOW
+    from drake_objattn.systems.task_attention import SWEEP_HOLD_BELOW as HOLD_BELOW
 
     scenario = load_scenario(filename=args.scenario_file)
     result = {"benchmark": "sweep_occlusion", "hold_below": HOLD_BELOW}

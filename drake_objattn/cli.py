@@ -248,8 +248,8 @@ def _init_features(args, vectors: int):
         features[0] = feature_of_box(np.ascontiguousarray(bgr[..., ::-1]), _parse_box(args.box),
                                      perception=perception)
     if args.init_object:
-        from drake_objattn.attention.evaluate import scene_frame
-        from drake_objattn.tasks.collect_demos import gt_boxes_from_label
+        from drake_objattn.perception.boxes import gt_boxes_from_label
+        from drake_objattn.tasks.evaluate_attention import scene_frame
 
         rgb, label, station, _ = scene_frame(_load(args), perception)
         for name in args.init_object:
@@ -293,7 +293,7 @@ def cmd_train_attention(args) -> int:
 
 
 def cmd_eval_attention(args) -> int:
-    from drake_objattn.attention.evaluate import evaluate_attention
+    from drake_objattn.tasks.evaluate_attention import evaluate_attention
 
     result = evaluate_attention(args.attention, _load(args), episodes=args.episodes,
                                 targets=args.targets.split(",") if args.targets else None,

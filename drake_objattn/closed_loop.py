@@ -117,7 +117,7 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
                              f"computes {have}; build it with attention.pipeline.perception_for")
         latch = scenario.task != "sweep"
         if not latch and hold_below is None:
-            from drake_objattn.tasks.sweep.gps import HOLD_BELOW
+            from drake_objattn.systems.task_attention import SWEEP_HOLD_BELOW as HOLD_BELOW
 
             hold_below = HOLD_BELOW
         _, featurizer = AddPerception(builder, parts, perception, latch=latch,

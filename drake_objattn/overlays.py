@@ -64,10 +64,10 @@ def show_attention(scenario, *, attention: Path, out: Path, meshcat=None) -> Pat
     writes the overlay PNG and, with a Meshcat, draws the same in 3D (each
     proposal as a flat box at its depth: blue, the attended ones red with the
     probability as opacity)."""
-    from drake_objattn.attention.evaluate import scene_frame
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.simulate import write_png
+    from drake_objattn.tasks.evaluate_attention import scene_frame
 
     model = load_attention(attention)
     rgb, _, station, hypotheses = scene_frame(scenario, perception_for(model))

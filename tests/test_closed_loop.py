@@ -14,7 +14,7 @@ from drake_objattn.scenario import load_scenario
 from drake_objattn.perception.boxes import box_iou_np
 from drake_objattn.perception.loaded_models import Perception
 from drake_objattn.systems.task_attention import nu_from_vector
-from drake_objattn.tasks.collect_demos import gt_boxes_from_label
+from drake_objattn.perception.boxes import gt_boxes_from_label
 
 from conftest import DIAGRAMS, ROOT
 

@@ -118,7 +118,7 @@ def test_the_readme_attention_pair_runs_end_to_end(pour_demo, tmp_path, capsys):
 
 
 def test_a_generic_vector_name_is_paired_by_position_with_a_warning():
-    from drake_objattn.attention.evaluate import pair_targets
+    from drake_objattn.tasks.evaluate_attention import pair_targets
 
     scenario = load_scenario(filename=DIAGRAMS / "eval_mugs.yaml")
     warnings = []

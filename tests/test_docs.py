@@ -48,13 +48,20 @@ def code_block_lines(text: str) -> list[tuple[int, str]]:
     return out
 
 
+#: Tokens after which a command line is the shell's, not objattn's.
+SHELL_TOKENS = (">", ">>", "2>", "2>&1", "|", "&&", "||", ";", "&")
+
+
 def objattn_commands(text: str) -> list[tuple[int, list[str]]]:
     """(line number, argv after `objattn`) of every objattn command in code blocks."""
     commands = []
     for number, line in code_block_lines(text):
         stripped = line.strip()
         if stripped.startswith("objattn ") or stripped == "objattn":
-            commands.append((number, shlex.split(stripped, comments=True)[1:]))
+            argv = shlex.split(stripped, comments=True)[1:]
+            # the shell's part of the line (a redirection, a pipe, a second command)
+            cut = next((i for i, a in enumerate(argv) if a in SHELL_TOKENS), len(argv))
+            commands.append((number, argv[:cut]))
     return commands
 
 

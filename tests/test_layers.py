@@ -11,7 +11,8 @@ The layers, lowest first; a module may import from its own layer and from the
 layers below it, never from a layer above:
 
     0 base        atomic_io, cache_paths, errors, resources, timing, torch_io,
-                  executor, plots, replay_view: plumbing that knows no robot
+                  executor, plots, replay_view, provenance: plumbing that knows
+                  no robot
     1 world       world/*, scenario (the scene description the world builds)
     2 perception  perception/*: backbone, proposals, boxes, f(o), occlusion
     3 learning    attention/* (task attention), gps/* (MDGPS, LQR, pi_theta)
@@ -20,12 +21,13 @@ layers below it, never from a layer above:
                   running the Drake diagram
     6 tasks       tasks/* (pour, sweep, demos, training, evaluation),
                   pretraining/* (rendering data sets through the diagram and
-                  training the perception nets on them), overlays, paper_table
+                  training the perception nets on them), overlays, paper_table,
+                  envs (the Gymnasium environments over the tasks' diagrams)
     7 cli         cli
 
-The KNOWN lists below name the cycles and upward imports still tolerated,
-each living in files other work owns today; the test fails on any import
-not listed there, and also when a listed one has gone (so the list shrinks).
+The KNOWN lists below name the cycles and upward imports still tolerated
+(none today); the test fails on any import not listed there, and also when a
+listed one has gone (so the list shrinks).
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ LAYERS = {
 PLACE = {
     "atomic_io": "base", "cache_paths": "base", "errors": "base", "resources": "base",
     "timing": "base", "torch_io": "base", "executor": "base", "plots": "base",
-    "replay_view": "base",
+    "replay_view": "base", "provenance": "base",
     "world": "world", "scenario": "world",
     "perception": "perception",
     "attention": "learning", "gps": "learning",
@@ -54,29 +56,21 @@ PLACE = {
     "diagram": "diagram", "simulate": "diagram", "robot_info": "diagram",
     "closed_loop": "diagram",
     "tasks": "tasks", "pretraining": "tasks", "overlays": "tasks", "paper_table": "tasks",
+    "envs": "tasks",
     "cli": "cli",
 }
 
-#: Cycles tolerated for now, each as the sorted tuple of its modules (without
-#: the package prefix). Both live in files being edited elsewhere.
-KNOWN_CYCLES = {
-    # attention/evaluate imports tasks/evaluate_policy, which imports overlays,
-    # which imports attention/evaluate.
-    ("attention.evaluate", "overlays", "tasks.evaluate_policy"),
-    # tasks/sweep/contact_sampler and tasks/sweep/gps import each other.
-    ("tasks.sweep.contact_sampler", "tasks.sweep.gps"),
-}
+#: Cycles tolerated, each as the sorted tuple of its modules (without the
+#: package prefix): none.
+KNOWN_CYCLES: set = set()
 
-#: Upward imports tolerated for now: (importer, imported), each in a file
-#: being edited elsewhere (attention/evaluate.py) or whose fix needs code moved
-#: out of such a file (closed_loop needs tasks/sweep/gps's HOLD_BELOW).
-KNOWN_UPWARD = {
-    ("attention.evaluate", "diagram"),
-    ("attention.evaluate", "simulate"),
-    ("attention.evaluate", "tasks.collect_demos"),
-    ("attention.evaluate", "tasks.evaluate_policy"),
-    ("closed_loop", "tasks.sweep.gps"),
-}
+#: Upward imports tolerated, (importer, imported): none.
+KNOWN_UPWARD: set = set()
+
+#: The one import an ``__init__`` may make: the package's own registers the
+#: Gymnasium environments (envs/__init__.py imports nothing of the package,
+#: and its entry points are strings, so nothing heavy is imported).
+INIT_IMPORTS = {("drake_objattn/__init__.py", "drake_objattn.envs")}
 
 
 def module_name(path: Path, root: Path) -> str:
@@ -218,8 +212,9 @@ def test_package_inits_import_nothing_of_the_package():
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                          else [node.module or ""])
-                assert not any(n.split(".")[0] == PACKAGE for n in names), (
-                    f"{init.relative_to(ROOT)}:{node.lineno}: imports the package")
+                where = str(init.relative_to(ROOT))
+                assert not any(n.split(".")[0] == PACKAGE and (where, n) not in INIT_IMPORTS
+                               for n in names), f"{where}:{node.lineno}: imports the package"
 
 
 # -- the checker itself ------------------------------------------------------

@@ -60,7 +60,7 @@ def test_pour_world_notebook(monkeypatch):
 
 def test_pour_closed_loop_notebook(monkeypatch):
     from drake_objattn.systems.task_attention import nu_from_vector
-    from drake_objattn.tasks.collect_demos import gt_boxes_from_label
+    from drake_objattn.perception.boxes import gt_boxes_from_label
     from drake_objattn.tasks.pour.conditions import heldout_positions
 
     ns = run_notebook("pour_closed_loop.ipynb", monkeypatch)

@@ -17,7 +17,7 @@ offset after it, where the environment's observations are taken):
     tick): Perception.hypotheses (RegionProposer + ObjectFeaturizer of
     one tick) and TaskAttention.attend, with the closed loop's latch (the
     pour: nu held from the first frame with hypotheses) or the sweep's hold
-    rule (tasks/sweep/gps.HOLD_BELOW).
+    rule (systems/task_attention.SWEEP_HOLD_BELOW).
 
 So the torques are the closed loop's, and a policy run through the
 environment gives `objattn evaluate`'s outcome at the same layout

@@ -45,7 +45,7 @@ def sweep_hold_below(scenario, hold_below):
     if scenario.task != "sweep":
         return None
     if hold_below is None:
-        from drake_objattn.tasks.sweep.gps import HOLD_BELOW
+        from drake_objattn.systems.task_attention import SWEEP_HOLD_BELOW as HOLD_BELOW
 
         hold_below = HOLD_BELOW
     return hold_below or None

@@ -325,3 +325,18 @@ def label_box(label: np.ndarray, value: int, *, min_pixels: int) -> np.ndarray |
     if xs.size < min_pixels:
         return None
     return np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], np.float32)
+
+
+#: An object counts as seen in a label image from this many visible pixels on.
+MIN_GT_PIXELS = 20
+
+
+def gt_boxes_from_label(label: np.ndarray, objects: dict) -> dict:
+    """name -> (4,) pixel xyxy box of the visible pixels of each object
+    (`objects`: name -> anything with a `.body` whose index() is its label),
+    NaN when fewer than MIN_GT_PIXELS are visible."""
+    out = {}
+    for name, obj in objects.items():
+        box = label_box(label, int(obj.body.index()), min_pixels=MIN_GT_PIXELS)
+        out[name] = box if box is not None else np.full(4, np.nan, np.float32)
+    return out

@@ -8,6 +8,15 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
+#: The sweep's hold threshold (the closed loop's TaskAttention(hold_below=)).
+#: benchmarks/sweep_occlusion.py (8 held-out expert rollouts, 800 frames) chose it: with the orange hidden
+#: (< 20 pixels visible, 36 frames) the box centre is a median 28 px from the
+#: orange's true centre at 0.9, 93 px at 0.5 and 89 px with no hold (the
+#: raw argmax); while seen, 2.1 % of frames are > 30 px off at 0.9, 5.1 %
+#: raw. The attention's argmax on the visible orange is at p ~ 1.0, its
+#: wrong argmaxes on the arm or brush at 0.25-0.9.
+SWEEP_HOLD_BELOW = 0.9
+
 
 class TaskAttention(LeafSystem):
     """object_hypotheses -> nu (per attention vector: box + probability).

@@ -18,11 +18,11 @@ import dataclasses
 
 import numpy as np
 
+from drake_objattn.perception.boxes import gt_boxes_from_label
 from drake_objattn.timing import CONTROL_DT
 
 #: Inverse-dynamics gains (acceleration units: kp [1/s^2], kd [1/s]).
 KP, KD = 120.0, 22.0
-MIN_GT_PIXELS = 20
 
 
 def episode_scenario(scenario, index: int):
@@ -125,17 +125,6 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
     return ExpertRig(diagram, parts, featurizer, controller, plan)
 
 
-def gt_boxes_from_label(label: np.ndarray, objects: dict) -> dict:
-    """name -> (4,) pixel xyxy box of the visible pixels (NaN if < 20 px)."""
-    from drake_objattn.perception.boxes import label_box
-
-    out = {}
-    for name, obj in objects.items():
-        box = label_box(label, int(obj.body.index()), min_pixels=MIN_GT_PIXELS)
-        out[name] = box if box is not None else np.full(4, np.nan, np.float32)
-    return out
-
-
 def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None):
     """Runs one demonstration and returns a DemoEpisode."""
     from pydrake.systems.analysis import Simulator
@@ -203,7 +192,7 @@ def episode_outcome(scenario, plant, world, plant_context) -> dict | None:
     the almond counts or where the orange lies, with "success"; None for a
     scenario it cannot judge, e.g. a pour without almonds)."""
     from drake_objattn.envs.outcome import Judge
-    from drake_objattn.tasks.evaluate_policy import check_task_scenario
+    from drake_objattn.tasks.scenario_checks import check_task_scenario
 
     try:
         check_task_scenario(scenario)

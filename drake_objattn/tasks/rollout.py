@@ -90,8 +90,8 @@ def attention_along_rollout(simulator, station, scenario, attention_model, durat
     the object visible (>= 20 pixels in the label image), "hidden": frames
     without}} per vector's object (tasks/sweep/success.vector_targets).
     Stepping changes nothing in the simulation (every event is periodic)."""
+    from drake_objattn.perception.boxes import gt_boxes_from_label
     from drake_objattn.systems.task_attention import nu_from_vector
-    from drake_objattn.tasks.collect_demos import gt_boxes_from_label
     from drake_objattn.tasks.sweep.success import sweep_objects, vector_targets
     from drake_objattn.timing import CONTROL_DT
 

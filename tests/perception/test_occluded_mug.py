@@ -5,7 +5,7 @@ shipped attention file's depth occlusion the attention's argmax is on it."""
 
 import dataclasses
 
-from drake_objattn.attention.evaluate import scene_frame
+from drake_objattn.tasks.evaluate_attention import scene_frame
 from drake_objattn.attention.model import load_attention
 from drake_objattn.attention.pipeline import perception_config_for
 from drake_objattn.perception.boxes import box_iou_np, label_box

@@ -119,7 +119,7 @@ _WORLDS: dict = {}  # per process: repr(scenario) -> (ContactWorld, ArmKinematic
 
 def contact_world(spec: ContactSpec):
     """(ContactWorld, BrushKinematics) of `spec`, built once per process."""
-    from drake_objattn.tasks.sweep.gps import BrushKinematics
+    from drake_objattn.tasks.sweep.kinematics import BrushKinematics
 
     key = (repr(spec.scenario), spec.dt)
     if key not in _WORLDS:

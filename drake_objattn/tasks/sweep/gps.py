@@ -46,25 +46,17 @@ import dataclasses
 
 import numpy as np
 
+from drake_objattn.systems.task_attention import SWEEP_HOLD_BELOW as HOLD_BELOW
 from drake_objattn.tasks.pour.cost import PourCost, PourCostWeights
 from drake_objattn.tasks.pour.gps import PourCondition, PourGpsProblem
-from drake_objattn.tasks.pour.kinematics import ArmKinematics, _skew
 from drake_objattn.tasks.pour.nominal import nominal_trajectory
 from drake_objattn.tasks.sweep.contact_sampler import (
     ContactSpec,
     contact_sample_job,
     contact_world,
 )
+from drake_objattn.tasks.sweep.kinematics import BrushKinematics
 from drake_objattn.timing import CONTROL_DT, HORIZON
-
-#: TaskAttention's hold threshold for the sweep. benchmarks/sweep_occlusion.py
-#: (8 held-out expert rollouts, 800 frames) chose it: with the orange hidden
-#: (< 20 pixels visible, 36 frames) the box centre is a median 28 px from the
-#: orange's true centre at 0.9, 93 px at 0.5 and 89 px with no hold (the
-#: raw argmax); while seen, 2.1 % of frames are > 30 px off at 0.9, 5.1 %
-#: raw. The attention's argmax on the visible orange is at p ~ 1.0, its
-#: wrong argmaxes on the arm or brush at 0.25-0.9.
-HOLD_BELOW = 0.9
 
 #: The sweep's S-step budget (MdgpsConfig fields; part of SWEEP_RECIPE).
 #: The network must follow local controllers that push through contact:
@@ -105,30 +97,6 @@ def sweep_cost_weights() -> PourCostWeights:
                            axis_pour=300.0, velocity_pour=0.0, pour_start=PUSH_START_S)
 
 
-class BrushKinematics(ArmKinematics):
-    """ArmKinematics whose 'mouth' is the brush's front edge (the centre of
-    the bristles' front bottom edge) and whose 'axis' is the brush's heading
-    (the tool's x: the push direction)."""
-
-    def __init__(self, scenario):
-        from drake_objattn.tasks.sweep.expert import BRUSH_BOTTOM_Z, BRUSH_FRONT_X
-
-        if scenario.held.kind != "sweeper":
-            raise ValueError(f"held.kind: {scenario.held.kind!r}: the sweep needs held.kind sweeper")
-        super().__init__(scenario)
-        self.p_TB = np.array([BRUSH_FRONT_X, 0.0, BRUSH_BOTTOM_Z])
-
-    def mouth_and_axis(self, q):
-        """(p_b (3,), a (3,), J_p (3, 7), J_a (3, 7)): the front edge, the
-        heading and their Jacobians in q."""
-        plant, ctx, world = self.plant, self._context, self.plant.world_frame()
-        plant.SetPositions(ctx, q)
-        X = self.tool.CalcPoseInWorld(ctx)
-        J = plant.CalcJacobianSpatialVelocity(ctx, self._wrt, self.tool, self.p_TB, world, world)
-        a = X.rotation().matrix()[:, 0]
-        return X.multiply(self.p_TB), a, J[3:], -_skew(a) @ J[:3]
-
-
 @dataclasses.dataclass
 class NuTrace:
     """Along one full-contact expert rollout: nu with and without the hold,
@@ -153,8 +121,9 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
     whose keyframes only the cleared plan's IK restarts reach."""
     from pydrake.systems.analysis import Simulator
 
+    from drake_objattn.perception.boxes import gt_boxes_from_label
     from drake_objattn.systems.task_attention import TaskAttention, hold_confident
-    from drake_objattn.tasks.collect_demos import build_expert_rig, gt_boxes_from_label
+    from drake_objattn.tasks.collect_demos import build_expert_rig
     from drake_objattn.tasks.sweep.success import (
         fruit_centre_offset,
         sweep_objects,

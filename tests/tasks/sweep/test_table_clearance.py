@@ -51,7 +51,7 @@ def test_a_cleared_plan_keeps_the_arm_off_the_table_all_along(scenario, clearanc
     from drake_objattn.tasks.collect_demos import plan_for
     from drake_objattn.tasks.pour.nominal import nominal_trajectory
     from drake_objattn.tasks.sweep.conditions import sweep_scenario
-    from drake_objattn.tasks.sweep.gps import BrushKinematics
+    from drake_objattn.tasks.sweep.kinematics import BrushKinematics
 
     cond = sweep_scenario(scenario, {"orange": INTO_THE_TABLE[:3], "dustpan": INTO_THE_TABLE[3:]})
     world = MakeObjAttnDiagram(cond).world

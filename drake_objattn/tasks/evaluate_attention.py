@@ -95,7 +95,8 @@ def score_episode(job) -> dict:
     import torch
 
     from drake_objattn.attention.pipeline import attention_and_perception
-    from drake_objattn.tasks.collect_demos import episode_scenario, gt_boxes_from_label
+    from drake_objattn.perception.boxes import gt_boxes_from_label
+    from drake_objattn.tasks.collect_demos import episode_scenario
 
     attention_path, scenario, k, targets = job
     torch.set_num_threads(1)
