@@ -21,7 +21,8 @@ layers below it, never from a layer above:
                   running the Drake diagram
     6 tasks       tasks/* (pour, sweep, demos, training, evaluation),
                   pretraining/* (rendering data sets through the diagram and
-                  training the perception nets on them), overlays, paper_table,
+                  training the perception nets on them), overlays, paper_table
+                  (with paper_rows, row_cache, paper_render),
                   envs (the Gymnasium environments over the tasks' diagrams)
     7 cli         cli
 
@@ -56,7 +57,7 @@ PLACE = {
     "diagram": "diagram", "simulate": "diagram", "robot_info": "diagram",
     "closed_loop": "diagram",
     "tasks": "tasks", "pretraining": "tasks", "overlays": "tasks", "paper_table": "tasks",
-    "envs": "tasks",
+    "envs": "tasks", "paper_rows": "tasks", "row_cache": "tasks", "paper_render": "tasks",
     "cli": "cli",
 }
 
