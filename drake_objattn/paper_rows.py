@@ -13,6 +13,11 @@ from collections.abc import Callable
 
 #: The mug presets of the pouring figure, training mug first.
 MUGS = ("brown", "pink", "white", "blue", "black_and_white", "tall_green", "short_red")
+#: The baselines' mugs: the training mug and two unseen ones (a clutter cell
+#: costs about 7 s of a core per rollout, so 32 placements x 7 mugs x 3
+#: methods x 3 scenes does not fit one run of the table; ours is measured on
+#: every mug, the claim being that it pours into every one).
+BASELINE_MUGS = ("brown", "pink", "white")
 
 
 #: Placements per cell, on the test split (SPLIT).
@@ -270,9 +275,10 @@ def _per_mug_rows() -> tuple:
     for scene, scene_label, scene_args in SCENES:
         for method, label, policy, series in METHODS:
             replays = "results/paper/replays" if (scene, method) == ("pour", "ours") else "none"
+            mugs = MUGS if method == "ours" else BASELINE_MUGS
             rows.append(Row(
                 f"{scene}_{method}", f"pour, {label}, {scene_label}",
-                _evaluate("--policy", policy, *scene_args, "--mugs", ",".join(MUGS),
+                _evaluate("--policy", policy, *scene_args, "--mugs", ",".join(mugs),
                           replay_dir=replays),
                 per_mug(f"{scene_label}, {label}: ", PAPER[method], GOAL[method], series),
                 needs=(policy,), group=scene_label))
