@@ -24,7 +24,7 @@ layers below it, never from a layer above:
                   training the perception nets on them), overlays, paper_table
                   (with paper_rows, row_cache, paper_render),
                   envs (the Gymnasium environments over the tasks' diagrams)
-    7 cli         cli
+    7 cli         cli, commands/* (the subcommands, one module per group)
 
 The KNOWN lists below name the cycles and upward imports still tolerated
 (none today); the test fails on any import not listed there, and also when a
@@ -58,7 +58,7 @@ PLACE = {
     "closed_loop": "diagram",
     "tasks": "tasks", "pretraining": "tasks", "overlays": "tasks", "paper_table": "tasks",
     "envs": "tasks", "paper_rows": "tasks", "row_cache": "tasks", "paper_render": "tasks",
-    "cli": "cli",
+    "cli": "cli", "commands": "cli",
 }
 
 #: Cycles tolerated, each as the sorted tuple of its modules (without the
