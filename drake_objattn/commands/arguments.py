@@ -37,6 +37,13 @@ def add_executor_args(parser: argparse.ArgumentParser, *, workers: bool = True) 
                              "'auto'); without it a local Ray starts with --workers CPUs")
 
 
+def add_report_args(parser: argparse.ArgumentParser) -> None:
+    """--json (the result as one line of JSON on stdout) and --quiet (no
+    progress bars)."""
+    parser.add_argument("--json", action="store_true", help="one-line JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
 def load_scenario_args(args):
     """The Scenario the command's scenario arguments name."""
     from drake_objattn.scenario import load_scenario

@@ -10,6 +10,7 @@ import numpy as np
 
 from drake_objattn.commands.arguments import (
     add_executor_args,
+    add_report_args,
     add_scenario_args,
     load_scenario_args,
 )
@@ -171,8 +172,7 @@ def add_parsers(sub) -> None:
                         "benchmarks/category.py) or shared:16 (the stride-16 map pooled over "
                         "the box: cheap, but it encodes colour more than category)")
     add_executor_args(p)
-    p.add_argument("--json", action="store_true", help="one-line JSON summary")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_args(p)
     p.set_defaults(func=cmd_collect_demos)
 
     p = sub.add_parser("train-attention", help="learn the task-specific attention W from demos")
@@ -197,8 +197,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--box", default=None, help="x0,y0,x1,y1 pixel box in --init_crop")
     p.add_argument("--init_object", action="append", default=None,
                    help="initialise the next vector from this object of the scenario's render")
-    p.add_argument("--json", action="store_true", help="one-line JSON summary")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_args(p)
     p.set_defaults(func=cmd_train_attention)
 
     p = sub.add_parser("eval-attention", help="argmax accuracy of an attention file per variant")
@@ -208,8 +207,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--targets", default=None,
                    help="object names for the vectors (default: the scenario's targets in order)")
     add_executor_args(p)
-    p.add_argument("--json", action="store_true", help="one-line JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_args(p)
     p.set_defaults(func=cmd_eval_attention)
 
     p = sub.add_parser("show-attention",

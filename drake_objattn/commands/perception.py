@@ -8,6 +8,7 @@ from pathlib import Path
 
 from drake_objattn.commands.arguments import (
     add_executor_args,
+    add_report_args,
     add_scenario_args,
     load_scenario_args,
 )
@@ -92,8 +93,7 @@ def add_parsers(sub) -> None:
                         "positive) is a negative: parts of objects are trained down (0 = off)")
     p.add_argument("--occluders", action="store_true",
                    help="stand printed cartons in front of objects in half the training frames")
-    p.add_argument("--json", action="store_true", help="one-line JSON summary")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_report_args(p)
     p.set_defaults(func=cmd_pretrain_proposals)
 
     from drake_objattn.pretraining.pretrain_raw_pixels import DEFAULT_WEIGHTS as RAW_WEIGHTS
@@ -113,8 +113,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--epochs", type=int_at_least(1, 1000), default=raw.epochs)
     p.add_argument("--threads", type=int_at_least(1, 64), default=raw.num_threads,
                    help="torch threads")
-    p.add_argument("--json", action="store_true", help="one-line JSON summary")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_report_args(p)
     p.set_defaults(func=cmd_pretrain_rawpixels)
 
     p = sub.add_parser("eval-proposals",
@@ -132,8 +131,7 @@ def add_parsers(sub) -> None:
                    help="the proposals of an attention file with depth occlusion on (NMS and "
                         "the part rule with the depth gap)")
     add_executor_args(p)
-    p.add_argument("--json", action="store_true", help="one-line JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_report_args(p)
     p.set_defaults(func=cmd_eval_proposals)
 
     p = sub.add_parser("show-proposals",

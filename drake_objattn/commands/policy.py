@@ -8,6 +8,7 @@ from pathlib import Path
 
 from drake_objattn.commands.arguments import (
     add_executor_args,
+    add_report_args,
     add_scenario_args,
     load_scenario_args,
 )
@@ -200,8 +201,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--seed", type=int_at_least(0), default=None,
                    help="default: the scenario's random_seed")
     add_executor_args(p)
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    add_report_args(p)
     p.set_defaults(func=cmd_train_policy)
 
     p = sub.add_parser("evaluate", help="pour success of a policy in the closed loop, per mug")
@@ -235,8 +235,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--plot", type=Path, default=None,
                    help="write the success per mug as a bar chart (PNG) here")
     add_executor_args(p)
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    add_report_args(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("paper-table",
