@@ -13,7 +13,8 @@ layers below it, never from a layer above:
     0 base        atomic_io, cache_paths, errors, resources, timing, torch_io,
                   executor, plots, replay_view, provenance: plumbing that knows
                   no robot
-    1 world       world/*, scenario (the scene description the world builds)
+    1 world       world/*, scenario, scenario_schema, scenario_checks (the scene
+                  description the world builds)
     2 perception  perception/*: backbone, proposals, boxes, f(o), occlusion
     3 learning    attention/* (task attention), gps/* (MDGPS, LQR, pi_theta)
     4 systems     systems/*: the LeafSystems wrapping layers 2-3
@@ -49,7 +50,8 @@ PLACE = {
     "atomic_io": "base", "cache_paths": "base", "errors": "base", "resources": "base",
     "timing": "base", "torch_io": "base", "executor": "base", "plots": "base",
     "replay_view": "base", "provenance": "base",
-    "world": "world", "scenario": "world",
+    "world": "world", "scenario": "world", "scenario_schema": "world",
+    "scenario_checks": "world",
     "perception": "perception",
     "attention": "learning", "gps": "learning",
     "systems": "systems",
