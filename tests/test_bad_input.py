@@ -393,7 +393,8 @@ def _write_fixtures(tmp: Path) -> None:
 
 
 def _write_demos(path: Path) -> None:
-    from drake_objattn.attention.demos import DemoEpisode, write_demos
+    from drake_objattn.attention.demo_episode import DemoEpisode
+    from drake_objattn.attention.demo_writer import write_demos
     from drake_objattn.perception.hypotheses import ObjectHypotheses
 
     rng = np.random.default_rng(0)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_objattn.cli import main
-from drake_objattn.attention.demos import read_demos
+from drake_objattn.attention.demo_reader import read_demos
 from drake_objattn.scenario import load_scenario
 from drake_objattn.tasks.planning import PlanningError
 from drake_objattn.tasks.pour.expert import plan_pour
@@ -41,7 +41,7 @@ def test_collected_demo_layout_and_motion(pour_demo):
                                             "crop_size": 224, "context": 1.3}
     assert max(h.features.shape[1] for h in episode.hypotheses) == 1280
     # The demonstration is judged at its end by the pour's success check, and
-    # its sparse reward says so (attention/demos.py).
+    # its sparse reward says so (attention/demo_robomimic.py).
     import h5py
 
     outcome = episode.attrs["outcome"]

@@ -25,7 +25,7 @@ def robot_state(episode) -> np.ndarray:
 def dataset_from_demos(paths) -> tuple:
     """(AttentionDataset, list of DemoSet) of all frames of the demo files."""
     from drake_objattn.attention.dataset import AttentionDataset
-    from drake_objattn.attention.demos import read_demos
+    from drake_objattn.attention.demo_reader import read_demos
 
     frames, sets = [], []
     for path in paths:
@@ -67,7 +67,7 @@ def _demo_file_env_meta(path) -> dict:
         with h5py.File(path, "r") as f:
             return dict(json.loads(f["data"].attrs["env_args"]).get("env_meta", {}))
     except Exception:  # noqa: BLE001  (h5py/JSON raise many types; read_demos names the problem)
-        from drake_objattn.attention.demos import read_demos
+        from drake_objattn.attention.demo_reader import read_demos
 
         return read_demos(path, load_rgb=False).env_meta
 

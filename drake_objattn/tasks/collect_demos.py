@@ -129,7 +129,7 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
     """Runs one demonstration and returns a DemoEpisode."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_objattn.attention.demos import DemoEpisode
+    from drake_objattn.attention.demo_episode import DemoEpisode
     from drake_objattn.timing import EPISODE_S
     from drake_objattn.world.pr2 import TOOL_FRAME
 
@@ -177,7 +177,7 @@ def record_episode(scenario, perception, *, with_rgb: bool = False, meshcat=None
     # Judged at the episode's end, as objattn evaluate judges a rollout.
     simulator.AdvanceTo(EPISODE_S)
     outcome = episode_outcome(scenario, plant, world, plant_context)
-    if outcome is not None:  # the demo file's rewards (attention/demos.py)
+    if outcome is not None:  # the demo file's rewards (attention/demo_robomimic.py)
         attrs.update(success=bool(outcome["success"]), outcome=outcome)
     return DemoEpisode(
         hypotheses=rows["hypotheses"], q=np.asarray(rows["q"]), v=np.asarray(rows["v"]),
@@ -235,7 +235,7 @@ def collect_demos(scenario, *, num: int, out, scenario_text: str, perception=Non
     from tqdm import tqdm
 
     from drake_objattn import __version__, executor
-    from drake_objattn.attention.demos import write_demos
+    from drake_objattn.attention.demo_writer import write_demos
     from drake_objattn.perception.loaded_models import Perception
 
     if num <= 0:

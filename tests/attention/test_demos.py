@@ -1,4 +1,5 @@
-"""Tests for drake_objattn.attention.demos (HDF5 demo files, robomimic layout)."""
+"""Tests for the demo files of drake_objattn.attention (demo_episode, demo_writer,
+demo_reader, demo_robomimic: HDF5, robomimic layout)."""
 
 import json
 import os
@@ -7,13 +8,9 @@ import h5py
 import numpy as np
 import pytest
 
-from drake_objattn.attention.demos import (
-    DEMOS_FORMAT,
-    DemoEpisode,
-    DemoWriter,
-    read_demos,
-    write_demos,
-)
+from drake_objattn.attention.demo_episode import DEMOS_FORMAT, DemoEpisode
+from drake_objattn.attention.demo_reader import read_demos
+from drake_objattn.attention.demo_writer import DemoWriter, write_demos
 from drake_objattn.perception.hypotheses import ObjectHypotheses
 
 IMAGE_SIZE = (64, 48)  # (W, H)
@@ -304,7 +301,7 @@ def test_a_robomimic_style_reader_finds_rewards_dones_and_filter_keys(tmp_path):
 @pytest.mark.parametrize("count, valid", [(1, []), (2, ["demo_1"]), (9, ["demo_8"]),
                                           (25, ["demo_9", "demo_19"])])
 def test_the_documented_train_valid_split(count, valid):
-    from drake_objattn.attention.demos import train_valid_split
+    from drake_objattn.attention.demo_robomimic import train_valid_split
 
     train, got = train_valid_split(count)
     assert got == valid and len(train) + len(got) == count
