@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ray_or_skip
-from drake_objattn import executor
+from drake_objattn import executor, executor_spawn
 from drake_objattn.executor import JobFailure, map_jobs
 
 
@@ -143,7 +143,7 @@ def test_isolated_jobs_run_in_processes_of_their_own_that_end_with_the_call():
     that had loaded it failed later Drake jobs with std::bad_cast."""
     kept = map_jobs(square_and_pid, [1, 2], workers=2, executor="spawn")
     kept_pids = {pid for _, pid in kept}
-    pool = {process.pid for process, _ in executor._POOL.values()}
+    pool = {process.pid for process, _ in executor_spawn._POOL.values()}
     assert kept_pids <= pool
     first = map_jobs(square_and_pid, [3], executor="spawn", isolated=True)
     second = map_jobs(square_and_pid, [4], executor="spawn", isolated=True)
@@ -151,7 +151,7 @@ def test_isolated_jobs_run_in_processes_of_their_own_that_end_with_the_call():
     isolated_pids = {pid for _, pid in first + second}
     assert len(isolated_pids) == 2 and not isolated_pids & pool
     # The kept workers are untouched and still serve the next call.
-    assert {process.pid for process, _ in executor._POOL.values()} == pool
+    assert {process.pid for process, _ in executor_spawn._POOL.values()} == pool
     again = map_jobs(square_and_pid, [5, 6], workers=2, executor="spawn")
     assert {pid for _, pid in again} <= pool
 

@@ -11,8 +11,8 @@ The layers, lowest first; a module may import from its own layer and from the
 layers below it, never from a layer above:
 
     0 base        atomic_io, cache_paths, errors, resources, timing, torch_io,
-                  executor, plots, replay_view, provenance: plumbing that knows
-                  no robot
+                  executor, executor_spawn, executor_ray, job_failure, plots,
+                  replay_view, provenance: plumbing that knows no robot
     1 world       world/*, scenario, scenario_schema, scenario_checks (the scene
                   description the world builds)
     2 perception  perception/*: backbone, proposals, boxes, f(o), occlusion
@@ -48,7 +48,8 @@ LAYERS = {
 #: Where each top-level module or subpackage of drake_objattn sits.
 PLACE = {
     "atomic_io": "base", "cache_paths": "base", "errors": "base", "resources": "base",
-    "timing": "base", "torch_io": "base", "executor": "base", "plots": "base",
+    "timing": "base", "torch_io": "base", "executor": "base", "executor_spawn": "base",
+    "executor_ray": "base", "job_failure": "base", "plots": "base",
     "replay_view": "base", "provenance": "base",
     "world": "world", "scenario": "world", "scenario_schema": "world",
     "scenario_checks": "world",
