@@ -15,7 +15,7 @@ Example (see diagrams/pour.yaml)::
         region: {low: [0.80, -0.20, -30], high: [0.90, -0.05, 30]}
 
 The dataclasses are in scenario_schema.py, the range checks in
-scenario_checks.py; this module reads the YAML (YAML 1.2 numbers, duplicate
+scenario_validation.py; this module reads the YAML (YAML 1.2 numbers, duplicate
 keys refused), walks it against the schema and is where callers import every
 scenario name from.
 """
@@ -29,17 +29,6 @@ from pathlib import Path
 
 import yaml
 
-from drake_objattn.scenario_checks import (
-    MAX_ALMONDS,
-    MAX_CLUTTER,
-    MAX_DURATION,
-    MAX_IMAGE,
-    MAX_OBJECTS,
-    ROLES,
-    TASKS,
-    check_ranges,
-    validate_scenario,
-)
 from drake_objattn.scenario_schema import (
     CONTAINER_COLUMNS,
     CONTAINER_DECOMPOSITION,
@@ -58,6 +47,17 @@ from drake_objattn.scenario_schema import (
     TableConfig,
     resolve_path,
     sample_xy_yaw,
+)
+from drake_objattn.scenario_validation import (
+    MAX_ALMONDS,
+    MAX_CLUTTER,
+    MAX_DURATION,
+    MAX_IMAGE,
+    MAX_OBJECTS,
+    ROLES,
+    TASKS,
+    check_ranges,
+    validate_scenario,
 )
 
 __all__ = [

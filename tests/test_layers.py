@@ -13,7 +13,7 @@ layers below it, never from a layer above:
     0 base        atomic_io, cache_paths, errors, resources, timing, torch_io,
                   executor, executor_spawn, executor_ray, job_failure, plots,
                   replay_view, provenance: plumbing that knows no robot
-    1 world       world/*, scenario, scenario_schema, scenario_checks (the scene
+    1 world       world/*, scenario, scenario_schema, scenario_validation (the scene
                   description the world builds)
     2 perception  perception/*: backbone, proposals, boxes, f(o), occlusion
     3 learning    attention/* (task attention), gps/* (MDGPS, LQR, pi_theta)
@@ -53,7 +53,7 @@ PLACE = {
     "executor_ray": "base", "job_failure": "base", "plots": "base",
     "replay_view": "base", "provenance": "base",
     "world": "world", "scenario": "world", "scenario_schema": "world",
-    "scenario_checks": "world",
+    "scenario_validation": "world",
     "perception": "perception",
     "attention": "learning", "gps": "learning",
     "systems": "systems",
