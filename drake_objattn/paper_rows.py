@@ -100,15 +100,17 @@ MAKE = {
         objattn("train-policy", "--task", "sweep", "--attention",
                 "attention/sweep_orange_dustpan.pt", "--out", "policies/sweep.pt", "--workers",
                 "2", "--quiet", "--json")],
+    # scripts/reproduce_rawpixels_clutter.sh
     "models/perception/rawpixels_clutter.pt": [
         objattn("pretrain-rawpixels", "--scenario_file", "diagrams/pour_clutter_demos.yaml",
-                "--redraw_clutter_every", "50", "--out", "models/perception/rawpixels_clutter.pt",
-                "--epochs", "2", "--threads", "2", "--quiet", "--json")],
+                "--redraw_clutter_every", "10", "--out", "models/perception/rawpixels_clutter.pt",
+                "--epochs", "4", "--threads", "1", "--quiet", "--json")],
     "policies/pour_rawpixels_clutter.pt": [
         objattn("train-policy", "--task", "pour", "--rawpixels",
                 "models/perception/rawpixels_clutter.pt", "--scenario_file",
-                "diagrams/pour_clutter_demos.yaml", "--conditions", "16", "--out",
-                "policies/pour_rawpixels_clutter.pt", "--workers", "2", "--quiet", "--json")],
+                "diagrams/pour_clutter_demos.yaml", "--conditions", "16", "--redraw_layout",
+                "--out", "policies/pour_rawpixels_clutter.pt", "--workers", "1", "--quiet",
+                "--json")],
     "policies/sweep_novision.pt": [
         objattn("train-policy", "--task", "sweep", "--no_vision", "--out",
                 "policies/sweep_novision.pt", "--workers", "2", "--quiet", "--json")],

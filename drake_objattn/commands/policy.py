@@ -58,6 +58,9 @@ def cmd_train_policy(args) -> int:
     if args.rawpixels is not None and args.task != "pour":
         raise UserError(f"--rawpixels: the raw-pixel baseline is built for --task pour, not "
                         f"{args.task}")
+    if args.redraw_layout and args.task != "pour":
+        raise UserError(f"--redraw_layout: the conditions' own layouts are for --task pour, not "
+                        f"{args.task}")
     if tuple(args.mug_scales) != (1.0,) and args.task != "pour":
         raise UserError(f"--mug_scales: the scaled training mugs are for --task pour, not "
                         f"{args.task}")
@@ -82,7 +85,8 @@ def cmd_train_policy(args) -> int:
                            conditions=recipe["conditions"], seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers, mug_scales=args.mug_scales,
-                           hidden=recipe["hidden"], keep_iterations=args.keep_iterations)
+                           hidden=recipe["hidden"], keep_iterations=args.keep_iterations,
+                           redraw_layout=args.redraw_layout)
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -195,6 +199,10 @@ def add_parsers(sub) -> None:
                         "MdgpsConfig.dynamics_mean_residual)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
+    p.add_argument("--redraw_layout", action="store_true",
+                   help="pour: each condition's other objects and clutter drawn from a seed of "
+                        "its own (the scenario's random_seed and the condition index), the odd "
+                        "conditions the bare table (default: all share the scenario's layout)")
     p.add_argument("--keep_iterations", action="store_true",
                    help="also write the policy after every iteration (OUT's stem.itN.pt), to "
                         "rank the checkpoints with evaluate on layouts of their own")
