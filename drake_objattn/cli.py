@@ -158,7 +158,8 @@ def cmd_pretrain_rawpixels(args) -> int:
     scenario = _load(args)
     check_pour_scenario(scenario)
     config = RawPretrainConfig(seed=args.seed, num_images=args.num_images, heldout=args.heldout,
-                               epochs=args.epochs, num_threads=args.threads)
+                               epochs=args.epochs, num_threads=args.threads,
+                               redraw_clutter_every=args.redraw_clutter_every or 0)
     summary = pretrain_raw_pixels(scenario, config, out=args.out, progress=not args.quiet,
                                   log=lambda m: print(m, file=sys.stderr))
     print(json.dumps(summary, indent=None if args.json else 2))
@@ -509,6 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int_at_least(1, 1000), default=raw.epochs)
     p.add_argument("--threads", type=int_at_least(1, 64), default=raw.num_threads,
                    help="torch threads")
+    p.add_argument("--redraw_clutter_every", type=int_at_least(1, why="frames per clutter layout"),
+                   default=None, metavar="K",
+                   help="a new layout of the scenario's other objects and clutter every K frames, "
+                        "drawn from its random_seed and the block index, every other block the "
+                        "bare table (default: one world, only the mug moves)")
     p.add_argument("--json", action="store_true", help="one-line JSON summary")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_pretrain_rawpixels)

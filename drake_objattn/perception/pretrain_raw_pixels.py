@@ -5,8 +5,11 @@ Data: the head camera's first frame of the pour (the arm at its start pose,
 as the policy sees it) with the target mug at uniform random spots (x, y,
 yaw) of its region in the scenario (diagrams/pour.yaml), labelled with the
 mug's (x, y) on the table [m]. One world is built and the mug's free body
-moved between renders. The rendered set is cached in
-$DRAKE_OBJATTN_CACHE/rawpixels/ (keyed by scenario, count, seed and size), so
+moved between renders. With `redraw_clutter_every` K >= 1 the frames come
+in blocks of K, each block a world of its own drawn from the scenario's
+seed and the block index, the odd blocks bare
+(world/cluttered_mug_renderer.py). The rendered set is cached in
+$DRAKE_OBJATTN_CACHE/rawpixels/ (keyed by scenario, count, seed, size and K), so
 a rerun does not render again.
 
 Training: RawPixelNet (conv x3 + spatial softmax + a linear layer to (x, y)),
@@ -42,6 +45,9 @@ class RawPretrainConfig:
     batch_size: int = 32
     lr: float = 3e-3
     num_threads: int = 1
+    # 0: one world, only the mug moves (the shipped rawpixels_brown.pt); K >= 1:
+    # a new clutter layout every K frames, every other block bare.
+    redraw_clutter_every: int = 0
 
     def __post_init__(self):
         if self.num_images < 2 or not 1 <= self.heldout < self.num_images:
@@ -49,6 +55,10 @@ class RawPretrainConfig:
                              "need 1 <= heldout < num_images")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(f"bad RawPretrainConfig {self!r}")
+        if self.redraw_clutter_every != 0:
+            from drake_objattn.world.cluttered_mug_renderer import check_redraw_every
+
+            check_redraw_every(self.redraw_clutter_every)
 
 
 def mug_spots(scenario, num: int, seed: int) -> np.ndarray:
@@ -65,8 +75,11 @@ def mug_spots(scenario, num: int, seed: int) -> np.ndarray:
 
 
 def dataset_key(scenario, config: RawPretrainConfig, downsample: int) -> str:
-    text = json.dumps({"scenario": repr(scenario), "n": config.num_images, "seed": config.seed,
-                       "downsample": downsample}, sort_keys=True)
+    key = {"scenario": repr(scenario), "n": config.num_images, "seed": config.seed,
+           "downsample": downsample}
+    if config.redraw_clutter_every:  # (absent when 0: the bare sets keep their key)
+        key["redraw_clutter_every"] = config.redraw_clutter_every
+    text = json.dumps(key, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -87,12 +100,9 @@ def render_dataset(scenario, config: RawPretrainConfig, *, downsample: int,
         with np.load(path) as data:
             if np.allclose(data["spots"], spots):
                 return data["images"], data["labels"], spots, path
-    from drake_objattn.world.mug_renderer import MugRenderer
-
-    renderer = MugRenderer(scenario)
-    images = []
-    for x, y, yaw in tqdm(spots, desc="render", unit="img", disable=not progress):
-        images.append(downsample_rgb(renderer.render(x, y, yaw), downsample))
+    images = [downsample_rgb(rgb, downsample)
+              for rgb in tqdm(render_frames(scenario, spots, config.redraw_clutter_every),
+                              total=len(spots), desc="render", unit="img", disable=not progress)]
     images = np.stack(images)
     labels = spots[:, :2].copy()
     buffer = io.BytesIO()
@@ -100,6 +110,24 @@ def render_dataset(scenario, config: RawPretrainConfig, *, downsample: int,
     data_dir.mkdir(parents=True, exist_ok=True)
     atomic_write(path, buffer.getvalue())
     return images, labels, spots, path
+
+
+def render_frames(scenario, spots, redraw_clutter_every: int = 0):
+    """The full-size head camera frames (H, W, 3) uint8, one per spot (x, y,
+    yaw_deg): one world (MugRenderer) when `redraw_clutter_every` is 0,
+    otherwise a layout per block of that many frames (ClutteredMugRenderer)."""
+    if redraw_clutter_every:
+        from drake_objattn.world.cluttered_mug_renderer import ClutteredMugRenderer
+
+        renderer = ClutteredMugRenderer(scenario, spots, redraw_clutter_every)
+        for i in range(len(spots)):
+            yield renderer.render(i)
+        return
+    from drake_objattn.world.mug_renderer import MugRenderer
+
+    renderer = MugRenderer(scenario)
+    for x, y, yaw in spots:
+        yield renderer.render(x, y, yaw)
 
 
 def checkpoint_path(out) -> Path:
@@ -133,7 +161,9 @@ def heldout_error_mm(net, images, labels, batch_size: int = 64) -> dict:
 
 
 def _without_epochs(config: dict) -> dict:
-    return {k: v for k, v in config.items() if k != "epochs"}
+    # redraw_clutter_every 0 is left out too: checkpoints from before the option resume.
+    return {k: v for k, v in config.items()
+            if k != "epochs" and not (k == "redraw_clutter_every" and not v)}
 
 
 def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, out,
