@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -161,6 +162,7 @@ def cmd_pretrain_rawpixels(args) -> int:
                                epochs=args.epochs, num_threads=args.threads,
                                redraw_clutter_every=args.redraw_clutter_every or 0)
     summary = pretrain_raw_pixels(scenario, config, out=args.out, progress=not args.quiet,
+                                  command=_command_line(args),
                                   log=lambda m: print(m, file=sys.stderr))
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
@@ -335,6 +337,9 @@ def cmd_train_policy(args) -> int:
     if args.rawpixels is not None and args.task != "pour":
         raise UserError(f"--rawpixels: the raw-pixel baseline is built for --task pour, not "
                         f"{args.task}")
+    if args.redraw_layout and args.task != "pour":
+        raise UserError(f"--redraw_layout: the conditions' own layouts are for --task pour, not "
+                        f"{args.task}")
     if tuple(args.mug_scales) != (1.0,) and args.task != "pour":
         raise UserError(f"--mug_scales: the scaled training mugs are for --task pour, not "
                         f"{args.task}")
@@ -359,7 +364,8 @@ def cmd_train_policy(args) -> int:
                            conditions=recipe["conditions"], seed=args.seed, config=config,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers, mug_scales=args.mug_scales,
-                           hidden=recipe["hidden"], keep_iterations=args.keep_iterations)
+                           hidden=recipe["hidden"], keep_iterations=args.keep_iterations,
+                           redraw_layout=args.redraw_layout, command=_command_line(args))
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -643,6 +649,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "MdgpsConfig.dynamics_mean_residual)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
+    p.add_argument("--redraw_layout", action="store_true",
+                   help="pour: each condition's other objects and clutter drawn from a seed of "
+                        "its own (the scenario's random_seed and the condition index), the odd "
+                        "conditions the bare table (default: all share the scenario's layout)")
     p.add_argument("--keep_iterations", action="store_true",
                    help="also write the policy after every iteration (OUT's stem.itN.pt), to "
                         "rank the checkpoints with evaluate on layouts of their own")
@@ -835,6 +845,7 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     args = build_parser().parse_args(argv)
+    args.argv = argv
     if debug:  # tracebacks shown: nothing is caught
         precheck(args)
         return args.func(args)
@@ -851,6 +862,11 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{e.filename}: " if getattr(e, "filename", None) else ""
         print(f"objattn {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
+
+
+def _command_line(args) -> str:
+    """The command as given (recorded in the files it writes)."""
+    return "objattn " + shlex.join(getattr(args, "argv", [args.command]))
 
 
 def _one_line(error: BaseException) -> str:

@@ -167,7 +167,8 @@ def _without_epochs(config: dict) -> dict:
 
 
 def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, out,
-                        progress: bool = True, log=print, data_dir=None) -> dict:
+                        progress: bool = True, log=print, data_dir=None,
+                        command: str | None = None) -> dict:
     import torch
     from tqdm import tqdm
 
@@ -252,5 +253,6 @@ def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, ou
     }
     save_rawpixels(net, out, extra={"pretrain": {k: v for k, v in summary.items()
                                                  if k not in ("out", "data")},
-                                    "scenario_seed": int(scenario.random_seed)})
+                                    "scenario_seed": int(scenario.random_seed),
+                                    **({} if command is None else {"command": str(command)})})
     return summary

@@ -53,7 +53,8 @@ def iteration_path(out, iteration: int) -> Path:
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
                  config=None, perception=None, progress: bool = True, log=print,
                  workers: int = 1, rawpixels=None, mug_scales=(1.0,), hidden=None,
-                 keep_iterations: bool = False) -> dict:
+                 keep_iterations: bool = False, redraw_layout: bool = False,
+                 command: str | None = None) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
     `attention=None` trains the no-vision baseline (nu left out);
@@ -68,7 +69,10 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     the network's hidden widths (default: 4x80, the raw-pixel baseline's
     2x40). `keep_iterations`: also write the policy after every iteration
     (iteration_path), a file evaluate takes like the final one, so that
-    checkpoints can be ranked on layouts of their own."""
+    checkpoints can be ranked on layouts of their own. `redraw_layout`
+    (pour): each condition's clutter drawn from its own seed, the odd
+    conditions bare (PourGpsProblem). `command`: the command line that made
+    the file, recorded in it (extra["command"])."""
     import torch
     from tqdm import tqdm
 
@@ -97,7 +101,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         from drake_objattn.systems.perception import RawPixelPerception
 
         raw = RawPixelPerception.from_file(rawpixels)
-    task_only = ({"rawpixels": raw, "mug_scales": mug_scales} if scenario.task == "pour" else
+    task_only = ({"rawpixels": raw, "mug_scales": mug_scales, "redraw_layout": redraw_layout}
+                 if scenario.task == "pour" else
                  {"attention_path": attention if nu_in_workers else None})
     problem = problem_class(scenario, num_conditions=conditions, perception=perception,
                             attention_model=attention_model, progress=progress,
@@ -173,6 +178,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     extra = policy_extra(scenario, meta, config, gps.iteration, raw, no_vision=summary["no_vision"],
                          seed=seed)
     extra["gps"].update({k: summary[k] for k in ("wall_s", "policy_mouth_error_mm")})
+    if command is not None:
+        extra["command"] = str(command)
     save_policy(net, out, extra=extra)
     return summary
 

@@ -57,15 +57,21 @@ def is_bare_block(block: int) -> bool:
 def block_scenario(scenario, block: int, xy_yaw_deg):
     """Block `block`'s scenario: the mug fixed at `xy_yaw_deg`, no almonds,
     the block's seed, and for a bare block no object but the mug."""
-    from drake_objattn.tasks.pour.conditions import condition_scenario, target_container
+    from drake_objattn.tasks.pour.conditions import condition_scenario
 
     out = condition_scenario(scenario, tuple(xy_yaw_deg), num_almonds=0)
     out.random_seed = block_seed(scenario.random_seed, block)
-    if is_bare_block(block):
-        target = target_container(out).name
-        out.objects = [p for p in out.objects if p.name == target]
-        out.clutter = dataclasses.replace(out.clutter, count_min=0, count_max=0)
-    return copy.deepcopy(out)
+    return bare(out) if is_bare_block(block) else out
+
+
+def bare(scenario):
+    """The scenario (changed in place) with no object but the pour target and no clutter."""
+    from drake_objattn.tasks.pour.conditions import target_container
+
+    target = target_container(scenario).name
+    scenario.objects = [p for p in scenario.objects if p.name == target]
+    scenario.clutter = dataclasses.replace(scenario.clutter, count_min=0, count_max=0)
+    return scenario
 
 
 class ClutteredMugRenderer:
@@ -120,3 +126,18 @@ class ClutteredMugRenderer:
                                   other.X_WO if clear else RigidTransform(list(HIDDEN_XYZ)))
         rgb, _ = render_now(self.station, self.context)
         return rgb
+
+
+#: Second entry of the GPS conditions' layout seeds (train-policy --redraw_layout).
+CONDITION_STREAM = 37
+
+
+def condition_layout(cond_scenario, scenario_seed: int, index: int):
+    """GPS condition `index`'s scenario with its own layout (train-policy
+    --redraw_layout): its random_seed from (scenario seed, CONDITION_STREAM,
+    index); the odd conditions bare (no object but the target, no clutter),
+    as the odd blocks of the pretraining frames."""
+    out = copy.deepcopy(cond_scenario)
+    state = np.random.SeedSequence([int(scenario_seed), CONDITION_STREAM, int(index)])
+    out.random_seed = int(state.generate_state(1)[0] % (2**31 - 1))
+    return bare(out) if is_bare_block(index) else out

@@ -560,14 +560,19 @@ class PourGpsProblem:
     the raw-pixel baseline: the first frame's feature points in place of nu.
     `mug_scales`: condition i's mug is the scenario's, scaled uniformly by
     mug_scales[i % len(mug_scales)] (its rim height with it), so that the
-    policy sees several heights and can read the height from nu's box."""
+    policy sees several heights and can read the height from nu's box.
+    `redraw_layout`: each condition's other objects and clutter drawn from a
+    seed of its own, the odd conditions bare
+    (world/cluttered_mug_renderer.condition_layout); otherwise all share the
+    scenario's seed."""
 
     dX, dU = 14, 7
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
-                 workers: int = 1, rawpixels=None, mug_scales=(1.0,)):
+                 workers: int = 1, rawpixels=None, mug_scales=(1.0,),
+                 redraw_layout: bool = False):
         from tqdm import tqdm
 
         from drake_objattn.diagram import MakeObjAttnDiagram
@@ -596,6 +601,10 @@ class PourGpsProblem:
             scale = mug_scales[i % len(mug_scales)]
             cond = condition_scenario(scenario, xy_yaw, num_almonds=0,
                                       scale=None if scale == 1.0 else scale)
+            if redraw_layout:
+                from drake_objattn.world.cluttered_mug_renderer import condition_layout
+
+                cond = condition_layout(cond, scenario.random_seed, i)
             station = MakeObjAttnDiagram(cond)  # the world: mug pose, and nu's frame
             plan = plan_for(cond, station.world, pour_style=GPS_POUR)
             nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon, dt=dt)
@@ -708,4 +717,7 @@ class PourGpsProblem:
     def describe(self) -> list[dict]:
         return [{"condition": c.index, "mug_xy_yaw": [round(v, 4) for v in c.xy_yaw],
                  **({} if c.mug_scale == 1.0 else {"mug_scale": c.mug_scale}),
+                 **({} if c.scenario.random_seed == self.scenario.random_seed else
+                    {"layout_seed": int(c.scenario.random_seed),
+                     "objects": len(c.scenario.objects)}),
                  "nu_first": c.nu[0].round(3).tolist()} for c in self.conditions]
