@@ -160,6 +160,25 @@ def heldout_error_mm(net, images, labels, batch_size: int = 64) -> dict:
             "max": round(float(e.max()), 2)}
 
 
+def clutter_summary(net, images, labels, config: RawPretrainConfig) -> dict:
+    """The layout blocks of a --redraw_clutter_every run, and the held-out
+    error [mm] on its cluttered and bare frames apart."""
+    from drake_objattn.world.cluttered_mug_renderer import is_bare_block
+
+    k, n_train = config.redraw_clutter_every, config.num_images - config.heldout
+    held = np.arange(n_train, config.num_images)
+    bare = np.array([is_bare_block(i // k) for i in held])
+    out = {"redraw_every": k, "layouts": -(-config.num_images // k),
+           "bare_frames": int(sum(is_bare_block(i // k) for i in range(config.num_images))),
+           # True when K does not divide the training count: the first held-out
+           # frames share the last training block's layout.
+           "heldout_shares_a_training_layout": bool(n_train % k)}
+    for name, sel in (("cluttered", held[~bare]), ("bare", held[bare])):
+        if len(sel):
+            out[f"heldout_error_mm_{name}"] = heldout_error_mm(net, images[sel], labels[sel])
+    return out
+
+
 def _without_epochs(config: dict) -> dict:
     # redraw_clutter_every 0 is left out too: checkpoints from before the option resume.
     return {k: v for k, v in config.items()
@@ -251,6 +270,8 @@ def pretrain_raw_pixels(scenario, config: RawPretrainConfig | None = None, *, ou
         "render_s": round(render_s, 1), "wall_s": round(time.perf_counter() - start, 1),
         "data": str(data_path),
     }
+    if config.redraw_clutter_every:
+        summary["clutter"] = clutter_summary(net, images, labels, config)
     save_rawpixels(net, out, extra={"pretrain": {k: v for k, v in summary.items()
                                                  if k not in ("out", "data")},
                                     "scenario_seed": int(scenario.random_seed),
