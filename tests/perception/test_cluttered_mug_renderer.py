@@ -105,3 +105,15 @@ def test_cli_refuses_a_bad_k_in_one_line(tmp_path, text, message):
     assert errors == ["objattn pretrain-rawpixels: error: argument --redraw_clutter_every: "
                       + message]
     assert not (tmp_path / "r.pt").exists()
+
+
+def test_train_policy_redraw_layout_is_for_the_pour(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "drake_objattn.cli", "train-policy", "--task", "sweep",
+         "--no_vision", "--redraw_layout", "--out", str(tmp_path / "p.pt")],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "objattn train-policy: error: --redraw_layout: the conditions' own layouts are for "
+        "--task pour, not sweep"]
+    assert not list(tmp_path.iterdir())
