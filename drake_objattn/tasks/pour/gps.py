@@ -719,5 +719,6 @@ class PourGpsProblem:
                  **({} if c.mug_scale == 1.0 else {"mug_scale": c.mug_scale}),
                  **({} if c.scenario.random_seed == self.scenario.random_seed else
                     {"layout_seed": int(c.scenario.random_seed),
-                     "objects": len(c.scenario.objects)}),
+                     "objects": [p.name for p in c.scenario.objects],
+                     "clutter_max": int(c.scenario.clutter.count_max)}),
                  "nu_first": c.nu[0].round(3).tolist()} for c in self.conditions]
