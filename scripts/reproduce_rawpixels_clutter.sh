@@ -23,7 +23,7 @@ O=.venv/bin/objattn
 mkdir -p models/perception policies results
 rm -f models/perception/rawpixels_clutter.pt.checkpoint policies/pour_rawpixels_clutter.pt.gps_state.pt
 $O pretrain-rawpixels --scenario_file diagrams/pour_clutter_demos.yaml --redraw_clutter_every 10 \
-    --out models/perception/rawpixels_clutter.pt --epochs 2 --threads 1 --quiet --json
+    --out models/perception/rawpixels_clutter.pt --epochs 4 --threads 1 --quiet --json
 $O train-policy --task pour --rawpixels models/perception/rawpixels_clutter.pt \
     --scenario_file diagrams/pour_clutter_demos.yaml --conditions 16 --redraw_layout \
     --out policies/pour_rawpixels_clutter.pt --workers 1 --quiet --json
