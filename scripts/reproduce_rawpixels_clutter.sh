@@ -7,8 +7,10 @@
 # 1. the conv layers pretrained to regress the brown mug's position from 2000
 #    head-camera frames in blocks of 10, each block a clutter layout of its
 #    own drawn from the seed and the block index, every other block the bare
-#    table (held-out error in mm in the JSON, also on the cluttered and the
-#    bare held-out frames apart: summary["clutter"]);
+#    table, 4 epochs (held-out error in mm in the JSON, also on the cluttered
+#    and the bare held-out frames apart: summary["clutter"]; the shipped file:
+#    32.2, 10.2, 2.71, 2.56 mm after epochs 1-4, 2.58 cluttered, 2.54 bare;
+#    the bare-table recipe's 2 epochs would leave it at 10.2 mm);
 # 2. the policy by the same MDGPS as the shipped baseline (16 conditions, 20
 #    iterations, conv frozen, the first frame's 64 feature points in place of
 #    nu), each condition with a clutter layout of its own, the odd ones bare
