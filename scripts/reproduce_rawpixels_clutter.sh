@@ -17,7 +17,12 @@
 #    (--redraw_layout);
 # 3. its pour success in clutter (a layout per position) and on the plain
 #    table, 3 mugs x 8 held-out positions each.
-# Single-threaded, one worker (shared cores).
+# Single-threaded, one worker, measured on 2 shared cores at a load of ~11:
+# rendering 5.2 min, pretraining 4 epochs 5.6 min, GPS 22 min (1324 s),
+# each evaluation 3-7 min. The shipped files' figures (printed cells k/n):
+# in clutter (a layout per position) brown 5/8, pink 0/8, white 0/8; on the
+# plain table brown 7/8, pink 3/8, white 0/8 (the bare-table baseline
+# policies/pour_rawpixels.pt: 0/24 in the same clutter).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
