@@ -22,7 +22,8 @@
 # each evaluation 3-7 min. The shipped files' figures (printed cells k/n):
 # in clutter (a layout per position) brown 5/8, pink 0/8, white 0/8; on the
 # plain table brown 7/8, pink 3/8, white 0/8 (the bare-table baseline
-# policies/pour_rawpixels.pt: 0/24 in the same clutter).
+# policies/pour_rawpixels.pt: 0/24 in the same clutter; on the same plain
+# table brown 8/8, pink 8/8, white 3/8).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
