@@ -4,6 +4,7 @@ sweep policy: its keyframes are the GPS nominal's).
     python benchmarks/expert_sweep.py --positions 16 --json
     python benchmarks/expert_sweep.py --positions 16 --clear_table --json
     python benchmarks/expert_sweep.py --first_position 16 --positions 48 --clear_table --json
+    python benchmarks/expert_sweep.py --teacher replan --first_position 16 --positions 32 --json
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
@@ -15,6 +16,12 @@ tracking the keyframe spline; no perception) for the 5 s horizon in the full
 world: the brush held in the gripper, the orange a free body rolling under
 real contact, the dustpan free on the table; the orange and the dustpan at
 the evaluation's held-out layouts (tasks/sweep/conditions.heldout_poses).
+`--teacher replan`: the re-planning teacher instead
+(systems/sweep_replanner.SweepReplanner, tasks/sweep/replan.py: the cleared
+plan's approach, then the push re-aimed from the orange's true centre at
+every control step, torques sample-and-hold at 20 Hz; the world without
+the camera). `--clear_table` and `--orange_error` are the plan teacher's.
+
 Success (tasks/sweep/success.py): the orange's centre ends inside the
 dustpan's footprint, behind its lip. Prints k/n with the Wilson interval.
 """
@@ -46,9 +53,16 @@ def main() -> None:
                         help="plan for an orange this far [m] off along the push and to its "
                              "left, the world's orange where it is (how far the teacher "
                              "forgives a plan that misses)")
+    parser.add_argument("--teacher", choices=("plan", "replan"), default="plan",
+                        help="plan: track the plan made once from the first poses "
+                             "(tasks/sweep/expert.py); replan: re-aim the push from the true "
+                             "state at every control step (tasks/sweep/replan.py)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     orange_error = tuple(args.orange_error)
+    if args.teacher == "replan" and (args.clear_table or any(orange_error)):
+        parser.error("--clear_table and --orange_error are the plan teacher's: the replan "
+                     "teacher always draws its approach through the cleared plan")
 
     from pydrake.systems.analysis import Simulator
 
@@ -62,6 +76,7 @@ def main() -> None:
         sweep_scenario,
         training_poses,
     )
+    from drake_objattn.tasks.sweep.replan import build_replan_rig, teacher_step_ms
     from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
     from drake_objattn.timing import EPISODE_S
 
@@ -86,8 +101,11 @@ def main() -> None:
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
-            rig = build_expert_rig(episode, None, clear_table=args.clear_table,
-                                   orange_error=orange_error)
+            if args.teacher == "replan":
+                rig = build_replan_rig(episode)
+            else:
+                rig = build_expert_rig(episode, None, clear_table=args.clear_table,
+                                       orange_error=orange_error)
         except PlanningError as e:  # out of the arm's reach: a failure of the expert
             rows.append({"position": k, "layout": layout, "success": False,
                          "unreachable": str(e)})
@@ -96,10 +114,14 @@ def main() -> None:
         simulator.AdvanceTo(EPISODE_S)
         context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
         out = sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit, dustpan=pan)
-        rows.append({"position": k, "layout": layout, **out.as_dict()})
+        row = {"position": k, "layout": layout, **out.as_dict()}
+        if args.teacher == "replan":
+            row["teacher_step_ms"] = teacher_step_ms(rig, context)
+        rows.append(row)
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
+              "teacher": args.teacher,
               "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),
               "layouts": ("held_out" if args.training_layouts is None
                           else f"training layouts of {args.training_layouts}"),

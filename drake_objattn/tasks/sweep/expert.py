@@ -48,6 +48,9 @@ START_BEHIND = 0.055
 VIA_HEIGHT = 0.15
 #: How far the brush turns from square to the push toward square to the pan.
 TURN = 1.0
+#: The dustpan's opening in its own frame (x [m] along its +x, which the
+#: opening faces): the push aims at the entry point in front of the lip.
+ENTRY_X, LIP_X = 0.12, 0.09
 
 
 #: With `clear_table`, each keyframe's IK that fails is retried from this
@@ -102,8 +105,8 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
         constraints = (TableClearance(scenario).constraint,)
 
     # The dustpan's opening edge faces its +x.
-    entry = dustpan_X_WO @ np.array([0.12, 0.0, 0.0])
-    lip = dustpan_X_WO @ np.array([0.09, 0.0, 0.0])
+    entry = dustpan_X_WO @ np.array([ENTRY_X, 0.0, 0.0])
+    lip = dustpan_X_WO @ np.array([LIP_X, 0.0, 0.0])
     orange = np.array([orange_xy[0], orange_xy[1]])
     u = entry[:2] - orange
     u /= max(np.linalg.norm(u), 1e-6)

@@ -28,6 +28,7 @@ class SweepOutcome:
     fruit_in_pan: np.ndarray  # (3,) centre in the dustpan frame
     behind_lip_m: float  # depth/2 - x: > 0 once past the lip
     inside: bool
+    to_pan_m: float = 0.0  # horizontal distance to the dustpan's footprint (0 over it)
 
     @property
     def success(self) -> bool:
@@ -35,7 +36,8 @@ class SweepOutcome:
 
     def as_dict(self) -> dict:
         return {"success": self.success, "fruit_in_pan_m": np.round(self.fruit_in_pan, 4).tolist(),
-                "behind_lip_m": round(float(self.behind_lip_m), 4)}
+                "behind_lip_m": round(float(self.behind_lip_m), 4),
+                "to_pan_m": round(float(self.to_pan_m), 4)}
 
 
 def dustpan_params(world, name: str) -> dict:
@@ -67,6 +69,14 @@ def in_dustpan(p_D: np.ndarray, params: dict, *, wall: float = DUSTPAN_WALL,
                 and -0.01 < z < float(params["back_height"]) + fruit_radius)
 
 
+def distance_to_pan(p_D: np.ndarray, params: dict) -> float:
+    """Horizontal distance [m] from the point p_D (dustpan frame) to the
+    dustpan's footprint (0 over it)."""
+    x, y = float(p_D[0]), float(p_D[1])
+    depth, width = float(params["depth"]), float(params["width"])
+    return float(np.hypot(max(abs(x) - depth / 2, 0.0), max(abs(y) - width / 2, 0.0)))
+
+
 def sweep_outcome(plant, plant_context, world, *, fruit: str, dustpan: str) -> SweepOutcome:
     """Judges the fruit `fruit` against the dustpan `dustpan` in this context."""
     params = dustpan_params(world, dustpan)
@@ -76,7 +86,8 @@ def sweep_outcome(plant, plant_context, world, *, fruit: str, dustpan: str) -> S
     p_W = X_WF.multiply(np.array([0.0, 0.0, lift]))
     p_D = X_WD.inverse().multiply(p_W)
     return SweepOutcome(fruit_in_pan=np.asarray(p_D), behind_lip_m=params["depth"] / 2 - p_D[0],
-                        inside=in_dustpan(p_D, params, fruit_radius=lift))
+                        inside=in_dustpan(p_D, params, fruit_radius=lift),
+                        to_pan_m=distance_to_pan(p_D, params))
 
 
 def sweep_objects(scenario) -> tuple[str, str]:

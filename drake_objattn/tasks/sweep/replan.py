@@ -1,0 +1,302 @@
+"""The re-planning sweep teacher's law: from the true state (the arm's q, v,
+the orange's centre and velocity, the dustpan's pose) to the arm's torque,
+with no memory between calls (systems/sweep_replanner.py runs it at every
+control step; a DAgger labeller can call it at any visited state).
+
+* Before the push (t < PUSH_START_S) the arm tracks the cleared plan
+  (tasks/sweep/expert.plan_sweep, drawn from the orange's first pose) with
+  a computed-torque PD law: the approach, where the orange lies still.
+* From the push's start the brush's front edge is re-aimed at every call:
+  the push line runs from where the orange is NOW to an aim point on the
+  dustpan's axis (its entry, ENTRY_X, or `lookahead` deeper than the
+  orange once the orange comes near, so the line bends into the pan instead
+  of swinging sideways at the lip); the front edge is sent to the point
+  behind the orange on that line where it touches, moving on along the line
+  at `push_speed`, so a push always drives the orange toward the pan; the brush's heading
+  is the line's, turned toward the pan's axis (TURN) as the front edge
+  nears the lip; the front edge stops PUSH_END_BEFORE_LIP past the lip and
+  stays clear of the pan's side walls. A brush that is not behind the
+  orange (it rolled aside) rises `lift` and goes round to the start point
+  behind it before it comes down again.
+* The front edge's velocity (a P law on its position error plus the
+  orange's velocity along the line) and the brush's angular velocity (a P
+  law to the level heading) become a joint velocity by damped least squares
+  on the front edge's Jacobian, the redundancy pulled toward the plan's q at
+  that time (the cleared posture family); the torque is the arm model's
+  inverse dynamics of a velocity-loop acceleration, clipped to the effort
+  limits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+
+from drake_objattn.tasks.planning import level_tool
+from drake_objattn.tasks.sweep.expert import (
+    BRUSH_BOTTOM_Z,
+    BRUSH_CLEARANCE,
+    BRUSH_FRONT_X,
+    ENTRY_X,
+    LIP_X,
+    PUSH_END_BEFORE_LIP,
+    PUSH_END_S,
+    PUSH_START_S,
+    START_BEHIND,
+    TURN,
+)
+
+#: The wooden head stands this far [m] proud of the bristles' front edge
+#: (tasks/sweep/expert.START_BEHIND's note): the brush touches the orange at
+#: its radius plus this behind its centre.
+HEAD_PROUD = 0.0034
+#: Half the brush's length [m] across the push (world/families/tools.make_sweeper's
+#: head_length 0.13).
+BRUSH_HALF_LENGTH = 0.065
+#: The dustpan's inner half-width [m] (make_dustpan's width 0.22 less its wall).
+PAN_INNER_HALF_WIDTH = 0.106
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplanGains:
+    """The teacher's gains and push geometry (units in each comment)."""
+
+    kp_joint: float = 120.0  # approach: joint PD [1/s^2] (collect_demos.KP)
+    kd_joint: float = 22.0  # approach: [1/s] (collect_demos.KD)
+    k_task: float = 4.0  # front edge position across the table -> velocity [1/s]
+    k_height: float = 20.0  # front edge height -> velocity [1/s]
+    k_rot: float = 4.0  # heading error -> angular velocity [1/s]
+    k_vel: float = 16.0  # joint velocity loop [1/s]
+    k_posture: float = 1.0  # redundancy pull toward the plan's q [1/s]
+    posture_weight: float = 1e-2  # its weight against the task in the least squares
+    max_speed: float = 0.25  # front edge speed cap [m/s]
+    push_speed: float = 0.15  # the front edge's speed along the push at the orange [m/s]
+    lookahead: float = 0.10  # aim this far [m] deeper on the pan's axis than the orange
+    lift: float = 0.07  # a brush going round the orange rises this high [m]
+    turn_window: float = 0.10  # heading turns to the pan's axis over this [m] before the lip
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"ReplanGains.{f.name}={value!r} must be finite and > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class TeacherCommand:
+    """One call's result: the torque and what it was made from."""
+
+    torque: np.ndarray  # (7,) [N m], clipped to the effort limits
+    v_desired: np.ndarray  # (7,) joint velocity the torque drives toward [rad/s]
+    brush_target: np.ndarray  # (3,) the front edge's target [m] (world)
+    brush_velocity: np.ndarray  # (3,) its commanded velocity [m/s]
+    mode: str  # "plan" (approach), "push" or "round" (going round the orange)
+
+
+def _yaw_of(d) -> float:
+    return float(np.arctan2(d[1], d[0]))
+
+
+def _wrap(a: float) -> float:
+    return float(np.angle(np.exp(1j * a)))
+
+
+class SweepPushLaw:
+    """(t, q, v, orange centre, orange velocity, X_WD) -> TeacherCommand.
+
+    `plan`: the cleared ExpertPlan of this layout (its trajectory is the
+    approach and the posture); `orange_radius` [m]: the orange's centre
+    height over the table; `table_top` [m]. Keeps a scratch context of the
+    arm model only (no state between calls)."""
+
+    def __init__(self, *, scenario, plan, orange_radius: float, table_top: float,
+                 effort_limits, push_start: float = PUSH_START_S,
+                 gains: ReplanGains | None = None):
+        from drake_objattn.world.counterbalance import make_counterbalance_plant
+        from drake_objattn.world.pr2 import TOOL_FRAME
+
+        if not (np.isfinite(orange_radius) and 0.01 < orange_radius < 0.1):
+            raise ValueError(f"orange_radius={orange_radius!r} must be in (0.01, 0.1) m")
+        if not np.isfinite(table_top):
+            raise ValueError(f"table_top={table_top!r} must be finite")
+        if not (np.isfinite(push_start) and push_start >= 0):
+            raise ValueError(f"push_start={push_start!r} must be finite and >= 0")
+        limits = np.asarray(effort_limits, float)
+        if limits.shape != (7,) or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+            raise ValueError(f"effort_limits={effort_limits!r} must be 7 finite values > 0")
+        self.gains = gains or ReplanGains()
+        self.plan, self.radius, self.push_start = plan, float(orange_radius), float(push_start)
+        self.effort_limits = limits
+        self.z_push = float(table_top) + BRUSH_CLEARANCE
+        self._traj = plan.trajectory
+        self._traj_v = plan.trajectory.derivative(1)
+        self._traj_a = plan.trajectory.derivative(2)
+        self.plant, pr2 = make_counterbalance_plant(scenario, payload=False)
+        if self.plant.num_positions() != 7:
+            raise ValueError(f"the arm model has {self.plant.num_positions()} positions, not 7")
+        self.tool = pr2.frame(TOOL_FRAME)
+        self.p_TB = np.array([BRUSH_FRONT_X, 0.0, BRUSH_BOTTOM_Z])
+        self._context = self.plant.CreateDefaultContext()
+        self._forces = MultibodyForces(self.plant)
+
+    # -- the arm model ---------------------------------------------------
+    def _inverse_dynamics(self, q, v, vdot) -> np.ndarray:
+        plant, ctx = self.plant, self._context
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        plant.CalcForceElementsContribution(ctx, self._forces)
+        tau = plant.CalcInverseDynamics(ctx, vdot, self._forces)
+        return np.clip(tau, -self.effort_limits, self.effort_limits)
+
+    def brush_pose(self, q) -> tuple[np.ndarray, RotationMatrix, np.ndarray]:
+        """(front edge p_b (3,), tool rotation R_WT, J (6, 7)): J maps v to
+        the tool's angular velocity and the front edge's velocity."""
+        plant, ctx, world = self.plant, self._context, self.plant.world_frame()
+        plant.SetPositions(ctx, q)
+        X = self.tool.CalcPoseInWorld(ctx)
+        J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self.tool, self.p_TB,
+                                              world, world)
+        return X.multiply(self.p_TB), X.rotation(), J
+
+    # -- the push geometry -----------------------------------------------
+    def push_target(self, p_b, orange, orange_velocity, X_WD: RigidTransform):
+        """(front edge target (3,), its feed-forward velocity (3,), heading
+        yaw, mode, xy speed scale) for the brush's front edge at p_b."""
+        g = self.gains
+        o = np.asarray(orange, float)[:2]
+        X_DW = X_WD.inverse()
+        o_D = X_DW.multiply(np.array([*o, 0.0]))
+        aim = X_WD.multiply(np.array([min(ENTRY_X, o_D[0] - g.lookahead), 0.0, 0.0]))[:2]
+        u = aim - o
+        u /= max(np.linalg.norm(u), 1e-6)
+        n = np.array([-u[1], u[0]])
+        touch = self.radius + HEAD_PROUD
+        behind = float((o - p_b[:2]) @ u)  # > 0: the brush is behind the centre
+        across = float((p_b[:2] - o) @ n)
+        ok = behind > 0.5 * self.radius and abs(across) < BRUSH_HALF_LENGTH - 0.02
+        if ok:
+            # At the touching point, moving on at the push speed; the
+            # orange's sideways velocity followed.
+            target = o - touch * u
+            feed = g.push_speed * u + float(np.asarray(orange_velocity, float)[:2] @ n) * n
+            mode, scale, z = "push", 1.0, self.z_push
+        else:
+            target = o - START_BEHIND * u
+            feed = np.zeros(2)
+            mode = "round"
+            near = np.linalg.norm(p_b[:2] - o) < touch + 0.07
+            far_from_start = np.linalg.norm(p_b[:2] - target) > 0.02
+            z = self.z_push + (g.lift if far_from_start else 0.0)
+            scale = (float(np.clip((p_b[2] - self.z_push) / g.lift, 0.0, 1.0))
+                     if near and far_from_start else 1.0)
+        # The heading: the line's, turned toward the pan's axis near the lip.
+        axis = -X_WD.rotation().matrix()[:2, 0]
+        yaw_u = _yaw_of(u)
+        p_D = X_DW.multiply(np.array([*target, 0.0]))
+        w = TURN * float(np.clip(1.0 - (p_D[0] - LIP_X) / g.turn_window, 0.0, 1.0))
+        yaw = yaw_u + w * _wrap(_yaw_of(axis) - yaw_u)
+        # Not past the push's end, clear of the side walls in the opening.
+        x_min = LIP_X + PUSH_END_BEFORE_LIP
+        x_D = max(p_D[0], x_min)
+        y_D = p_D[1]
+        if x_D < LIP_X + 0.02:
+            rel = _wrap(yaw - _yaw_of(axis))
+            room = (PAN_INNER_HALF_WIDTH - BRUSH_HALF_LENGTH * abs(np.cos(rel))
+                    - 0.0225 * abs(np.sin(rel)) - 0.005)
+            y_D = float(np.clip(y_D, -max(room, 0.0), max(room, 0.0)))
+        if x_D != p_D[0] or y_D != p_D[1]:
+            target = X_WD.multiply(np.array([x_D, y_D, 0.0]))[:2]
+            feed = np.zeros(2)
+        if X_DW.multiply(np.array([*p_b[:2], 0.0]))[0] < x_min + 0.01:
+            feed = np.zeros(2)  # the brush at the push's end: it stays
+        return np.array([*target, z]), np.array([*feed, 0.0]), yaw, mode, scale
+
+    # -- the law ---------------------------------------------------------
+    def __call__(self, t: float, q, v, orange, orange_velocity, X_WD: RigidTransform
+                 ) -> TeacherCommand:
+        g = self.gains
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        p_b, R, J = self.brush_pose(q)
+        if t < self.push_start:
+            q_d = self._traj.value(t).ravel()
+            v_d = self._traj_v.value(t).ravel()
+            a = self._traj_a.value(t).ravel() + g.kp_joint * (q_d - q) + g.kd_joint * (v_d - v)
+            target, _, J_d = self.brush_pose(q_d)
+            return TeacherCommand(self._inverse_dynamics(q, v, a), v_d, target, J_d[3:] @ v_d,
+                                  "plan")
+        target, feed, yaw, mode, scale = self.push_target(p_b, orange, orange_velocity, X_WD)
+        vel = feed + g.k_task * (target - p_b)
+        vel[2] = g.k_height * (target[2] - p_b[2])
+        vel[:2] *= scale
+        speed = np.linalg.norm(vel[:2])
+        if speed > g.max_speed:
+            vel[:2] *= g.max_speed / speed
+        R_err = level_tool(yaw).multiply(R.inverse())
+        aa = R_err.ToAngleAxis()
+        omega = g.k_rot * aa.angle() * aa.axis()
+        q_nom = self._traj.value(min(max(t, self.push_start), PUSH_END_S)).ravel()
+        mu = g.posture_weight
+        A = J.T @ J + mu * np.eye(7)
+        b = J.T @ np.concatenate([omega, vel]) + mu * g.k_posture * (q_nom - q)
+        v_d = np.linalg.solve(A, b)
+        tau = self._inverse_dynamics(q, v, g.k_vel * (v_d - v))
+        return TeacherCommand(tau, v_d, target, vel, mode)
+
+
+@dataclasses.dataclass
+class ReplanRig:
+    """A built diagram: the world (no camera) + the re-planning teacher."""
+
+    diagram: object
+    parts: object
+    replanner: object
+    plan: object
+
+
+def build_replan_rig(scenario, *, gains: ReplanGains | None = None, meshcat=None) -> ReplanRig:
+    """The world of `scenario` (one layout; no camera: the teacher reads the
+    plant's state) with the SweepReplanner's torque through a TorqueOutput
+    into the arm's actuation. Raises PlanningError when the layout's
+    cleared plan is out of reach."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_objattn.diagram import AddObjAttnWorld
+    from drake_objattn.systems.sweep_replanner import SweepReplanner
+    from drake_objattn.systems.torque_output import TorqueOutput
+    from drake_objattn.tasks.collect_demos import plan_for
+    from drake_objattn.tasks.sweep.success import sweep_objects
+
+    if scenario.task != "sweep":
+        raise ValueError(f"the re-planning teacher needs a sweep scenario, got {scenario.task!r}")
+    fruit, pan = sweep_objects(scenario)
+    builder = DiagramBuilder()
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat, camera=False)
+    plan = plan_for(scenario, parts.world, clear_table=True)
+    replanner = SweepReplanner.AddToBuilder(builder=builder, scenario=scenario, parts=parts,
+                                            plan=plan, fruit=fruit, dustpan=pan, gains=gains)
+    output = TorqueOutput.AddToBuilder(builder=builder)
+    builder.Connect(replanner.get_torque_output_port(), output.get_torque_command_input_port())
+    builder.Connect(output.get_actuation_output_port(), parts.actuation_input)
+    builder.ExportOutput(replanner.get_torque_output_port(), "pr2.actuation_command")
+    builder.ExportOutput(replanner.get_brush_command_output_port(), "teacher.brush_command")
+    diagram = builder.Build()
+    diagram.set_name("replan_sweep")
+    return ReplanRig(diagram, parts, replanner, plan)
+
+
+def teacher_step_ms(rig: ReplanRig, plant_context, *, repeats: int = 20) -> float:
+    """Mean wall time [ms] of one teacher step (the SweepReplanner's law on
+    the world's state in `plant_context`, as at a push step: t = 3.5 s)."""
+    import time
+
+    plant, replanner = rig.parts.plant, rig.replanner
+    arm = plant.GetPositionsAndVelocities(plant_context, rig.parts.world.pr2.arm_instance)
+    x = plant.GetPositionsAndVelocities(plant_context)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        centre, velocity, X_WD = replanner.objects_from_state(x)
+        replanner.law(3.5, arm[:7], arm[7:], centre, velocity, X_WD)
+    return round(1e3 * (time.perf_counter() - start) / repeats, 3)
