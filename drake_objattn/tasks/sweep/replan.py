@@ -68,15 +68,21 @@ class ReplanGains:
     kd_joint: float = 22.0  # approach: [1/s] (collect_demos.KD)
     k_task: float = 4.0  # front edge position across the table -> velocity [1/s]
     k_height: float = 20.0  # front edge height -> velocity [1/s]
-    k_rot: float = 4.0  # heading error -> angular velocity [1/s]
+    k_rot: float = 20.0  # heading error -> angular velocity [1/s]
     k_vel: float = 16.0  # joint velocity loop [1/s]
     k_posture: float = 1.0  # redundancy pull toward the plan's q [1/s]
     posture_weight: float = 1e-2  # its weight against the task in the least squares
     max_speed: float = 0.25  # front edge speed cap [m/s]
     push_speed: float = 0.15  # the front edge's speed along the push at the orange [m/s]
+    kick_speed: float = 0.25  # ... rising to this as the orange comes to the lip [m/s]
+    kick_window: float = 0.06  # over this distance [m] of the orange's front to the lip
     lookahead: float = 0.10  # aim this far [m] deeper on the pan's axis than the orange
     lift: float = 0.07  # a brush going round the orange rises this high [m]
+    # The orange at the lip: the brush to the push's end, square to the pan ...
     turn_window: float = 0.10  # heading turns to the pan's axis over this [m] before the lip
+    guard_across: float = 0.03  # ... once it is this square [m] behind it
+    table_margin: float = 0.01  # arm links kept this far [m] off the table ...
+    k_table: float = 5.0  # ... by bounding their approach speed to k_table x the gap [1/s]
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -141,6 +147,36 @@ class SweepPushLaw:
         self.p_TB = np.array([BRUSH_FRONT_X, 0.0, BRUSH_BOTTOM_Z])
         self._context = self.plant.CreateDefaultContext()
         self._forces = MultibodyForces(self.plant)
+        from drake_objattn.tasks.table_clearance import TableClearance
+
+        self.clearance = TableClearance(scenario)
+
+    def table_rows(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(G (k, 7), lower (k,)): the arm's closest points to the table
+        within 2 table_margin, each G_i v = its distance's rate, bounded
+        below by k_table (table_margin - distance)."""
+        from pydrake.multibody.tree import JacobianWrtVariable as Wrt
+
+        g, tc = self.gains, self.clearance
+        plant, ctx = tc.plant, tc.plant_context
+        plant.SetPositions(ctx, np.asarray(q, float))
+        query = plant.get_geometry_query_input_port().Eval(ctx)
+        inspector = query.inspector()
+        rows, lower = [], []
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(2 * g.table_margin):
+            rate = np.zeros(7)
+            for gid, p_G, sign in ((pair.id_A, pair.p_ACa, 1.0), (pair.id_B, pair.p_BCb, -1.0)):
+                body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
+                if body.index() == plant.world_body().index():
+                    continue
+                p_BC = inspector.GetPoseInFrame(gid).multiply(p_G)
+                J = plant.CalcJacobianTranslationalVelocity(ctx, Wrt.kV, body.body_frame(), p_BC,
+                                                            plant.world_frame(),
+                                                            plant.world_frame())
+                rate += sign * pair.nhat_BA_W @ J
+            rows.append(rate)
+            lower.append(g.k_table * (g.table_margin - pair.distance))
+        return np.reshape(rows, (-1, 7)), np.asarray(lower)
 
     # -- the arm model ---------------------------------------------------
     def _inverse_dynamics(self, q, v, vdot) -> np.ndarray:
@@ -176,13 +212,37 @@ class SweepPushLaw:
         touch = self.radius + HEAD_PROUD
         behind = float((o - p_b[:2]) @ u)  # > 0: the brush is behind the centre
         across = float((p_b[:2] - o) @ n)
-        ok = behind > 0.5 * self.radius and abs(across) < BRUSH_HALF_LENGTH - 0.02
-        if ok:
+        near_lip = float(np.clip(1.0 - (o_D[0] - self.radius - LIP_X) / g.kick_window,
+                                 0.0, 1.0))
+        # Behind the orange, the orange on the brush's face (near the lip
+        # the brush keeps pushing whatever: going round there lets the
+        # orange roll back).
+        ok = (behind > 0.5 * self.radius and abs(across) < BRUSH_HALF_LENGTH) or near_lip > 0
+        at_lip = o_D[0] < LIP_X + 0.5 * self.radius and abs(o_D[1]) < PAN_INNER_HALF_WIDTH
+        if at_lip:
+            # The orange on the lip or in: the brush to the push's end,
+            # square to the pan, closing the opening behind it.
+            # (only up to the orange until the brush is square behind it:
+            # a brush coming in from the side would push it at the wall)
+            b_D = X_DW.multiply(np.array([*p_b[:2], 0.0]))
+            x_end = LIP_X + PUSH_END_BEFORE_LIP
+            if abs(b_D[1] - o_D[1]) > g.guard_across:
+                x_end = max(x_end, o_D[0] + touch)
+            target = X_WD.multiply(np.array([x_end, o_D[1], 0.0]))[:2]
+            feed = np.zeros(2)
+            mode, scale, z = "guard", 1.0, self.z_push
+            u = -X_WD.rotation().matrix()[:2, 0]
+        elif ok:
             # At the touching point, moving on at the push speed; the
             # orange's sideways velocity followed.
             target = o - touch * u
-            feed = g.push_speed * u + float(np.asarray(orange_velocity, float)[:2] @ n) * n
-            mode, scale, z = "push", 1.0, self.z_push
+            speed = g.push_speed + near_lip * (g.kick_speed - g.push_speed)
+            feed = speed * u + float(np.asarray(orange_velocity, float)[:2] @ n) * n
+            # As high over the orange's base as over the table: where the
+            # orange climbs onto the pan's floor the brush rises with it.
+            rise = float(np.clip(orange[2] - self.z_push + BRUSH_CLEARANCE - self.radius,
+                                 0.0, 0.01))
+            mode, scale, z = "push", 1.0, self.z_push + rise
         else:
             target = o - START_BEHIND * u
             feed = np.zeros(2)
@@ -242,6 +302,17 @@ class SweepPushLaw:
         A = J.T @ J + mu * np.eye(7)
         b = J.T @ np.concatenate([omega, vel]) + mu * g.k_posture * (q_nom - q)
         v_d = np.linalg.solve(A, b)
+        # The arm kept off the table: each bound the solution breaks becomes
+        # a heavily weighted equality (a few active-set rounds).
+        G, lower = self.table_rows(q)
+        active = np.zeros(len(lower), bool)
+        for _ in range(3):
+            broken = (G @ v_d < lower - 1e-9) & ~active
+            if not broken.any():
+                break
+            active |= broken
+            Ga = G[active]
+            v_d = np.linalg.solve(A + 100.0 * Ga.T @ Ga, b + 100.0 * Ga.T @ lower[active])
         tau = self._inverse_dynamics(q, v, g.k_vel * (v_d - v))
         return TeacherCommand(tau, v_d, target, vel, mode)
 
