@@ -150,3 +150,35 @@ def test_bad_law_values(rig, kwargs, name):
             "effort_limits": (30.0,) * 7, **kwargs}
     with pytest.raises(ValueError, match=name):
         SweepPushLaw(**args)
+
+
+def test_orange_at_the_lip_is_guarded_and_torques_stay_within_the_limits(rig):
+    """The orange on the lip: the brush goes to the push's end square to the
+    pan (the target PUSH_END_BEFORE_LIP past the lip on the orange's side
+    line); at every mode the torque is within the effort limits."""
+    from drake_objattn.tasks.sweep.expert import LIP_X, PUSH_END_BEFORE_LIP
+
+    law, system = rig["system"].law, rig["system"]
+    centre, velocity, X_WD = system.objects_from_state(rig["x"])
+    t = PUSH_START_S + 0.5
+    q = rig["plan"].trajectory.value(t).ravel()
+    at_lip = X_WD.multiply(np.array([LIP_X + 0.01, 0.02, centre[2] - X_WD.translation()[2]]))
+    command = law(t, q, np.zeros(7), at_lip, velocity, X_WD)
+    assert command.mode == "guard"
+    np.testing.assert_allclose(X_WD.inverse().multiply(command.brush_target)[:2],
+                               [LIP_X + PUSH_END_BEFORE_LIP, 0.02], atol=1e-9)
+    far = law(t, q, np.zeros(7), centre, velocity, X_WD)
+    assert far.mode == "push"
+    for c in (command, far):
+        assert np.all(np.abs(c.torque) <= law.effort_limits + 1e-12)
+
+
+def test_joint_limit_rows_push_away_from_a_limit(rig):
+    law = rig["system"].law
+    q = rig["plan"].trajectory.value(PUSH_START_S).ravel().copy()
+    lo = law.plant.GetPositionLowerLimits()
+    q[1] = lo[1] + 0.02  # 2 cm inside the shoulder lift's lower limit
+    G, lower = law.joint_limit_rows(q)
+    row = [i for i in range(len(lower)) if G[i, 1] != 0]
+    assert len(row) == 1 and G[row[0], 1] == 1.0
+    np.testing.assert_allclose(lower[row[0]], law.gains.k_table * (law.gains.joint_margin - 0.02))

@@ -78,11 +78,10 @@ class ReplanGains:
     kick_window: float = 0.06  # over this distance [m] of the orange's front to the lip
     lookahead: float = 0.10  # aim this far [m] deeper on the pan's axis than the orange
     lift: float = 0.07  # a brush going round the orange rises this high [m]
-    # The orange at the lip: the brush to the push's end, square to the pan ...
     turn_window: float = 0.10  # heading turns to the pan's axis over this [m] before the lip
-    guard_across: float = 0.03  # ... once it is this square [m] behind it
     table_margin: float = 0.01  # arm links kept this far [m] off the table ...
     k_table: float = 5.0  # ... by bounding their approach speed to k_table x the gap [1/s]
+    joint_margin: float = 0.1  # joints kept this far [rad] inside their limits, likewise
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -150,6 +149,23 @@ class SweepPushLaw:
         from drake_objattn.tasks.table_clearance import TableClearance
 
         self.clearance = TableClearance(scenario)
+        self._q_lower = self.plant.GetPositionLowerLimits()
+        self._q_upper = self.plant.GetPositionUpperLimits()
+
+    def joint_limit_rows(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(G (k, 7), lower (k,)) of the joints within 2 joint_margin of a
+        limit: their velocity away from it bounded below by
+        k_table (joint_margin - distance to the limit)."""
+        g = self.gains
+        rows, lower = [], []
+        for i, (qi, lo, hi) in enumerate(zip(q, self._q_lower, self._q_upper)):
+            for gap, sign in ((qi - lo, 1.0), (hi - qi, -1.0)):
+                if gap < 2 * g.joint_margin:
+                    row = np.zeros(7)
+                    row[i] = sign
+                    rows.append(row)
+                    lower.append(g.k_table * (g.joint_margin - gap))
+        return np.reshape(rows, (-1, 7)), np.asarray(lower)
 
     def table_rows(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(G (k, 7), lower (k,)): the arm's closest points to the table
@@ -222,12 +238,7 @@ class SweepPushLaw:
         if at_lip:
             # The orange on the lip or in: the brush to the push's end,
             # square to the pan, closing the opening behind it.
-            # (only up to the orange until the brush is square behind it:
-            # a brush coming in from the side would push it at the wall)
-            b_D = X_DW.multiply(np.array([*p_b[:2], 0.0]))
             x_end = LIP_X + PUSH_END_BEFORE_LIP
-            if abs(b_D[1] - o_D[1]) > g.guard_across:
-                x_end = max(x_end, o_D[0] + touch)
             target = X_WD.multiply(np.array([x_end, o_D[1], 0.0]))[:2]
             feed = np.zeros(2)
             mode, scale, z = "guard", 1.0, self.z_push
@@ -305,6 +316,8 @@ class SweepPushLaw:
         # The arm kept off the table: each bound the solution breaks becomes
         # a heavily weighted equality (a few active-set rounds).
         G, lower = self.table_rows(q)
+        G_j, lower_j = self.joint_limit_rows(q)
+        G, lower = np.vstack([G, G_j]), np.concatenate([lower, lower_j])
         active = np.zeros(len(lower), bool)
         for _ in range(3):
             broken = (G @ v_d < lower - 1e-9) & ~active
