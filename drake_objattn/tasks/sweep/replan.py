@@ -9,22 +9,36 @@ control step; a DAgger labeller can call it at any visited state).
 * From the push's start the brush's front edge is re-aimed at every call:
   the push line runs from where the orange is NOW to an aim point on the
   dustpan's axis (its entry, ENTRY_X, or `lookahead` deeper than the
-  orange once the orange comes near, so the line bends into the pan instead
-  of swinging sideways at the lip); the front edge is sent to the point
-  behind the orange on that line where it touches, moving on along the line
-  at `push_speed`, so a push always drives the orange toward the pan; the brush's heading
-  is the line's, turned toward the pan's axis (TURN) as the front edge
-  nears the lip; the front edge stops PUSH_END_BEFORE_LIP past the lip and
-  stays clear of the pan's side walls. A brush that is not behind the
-  orange (it rolled aside) rises `lift` and goes round to the start point
-  behind it before it comes down again.
-* The front edge's velocity (a P law on its position error plus the
-  orange's velocity along the line) and the brush's angular velocity (a P
-  law to the level heading) become a joint velocity by damped least squares
-  on the front edge's Jacobian, the redundancy pulled toward the plan's q at
-  that time (the cleared posture family); the torque is the arm model's
-  inverse dynamics of a velocity-loop acceleration, clipped to the effort
-  limits.
+  orange once the orange comes near, so the line bends into the pan
+  instead of swinging sideways at the lip); the front edge goes to the
+  point behind the orange on that line where it touches and moves on along
+  the line at `push_speed` (rising to `kick_speed` as the orange nears the
+  lip: it has to climb the pan's 4 mm floor), following the orange's
+  sideways velocity, so a push always drives the orange toward the pan.
+  The brush's heading is the line's, turned toward the pan's axis (TURN)
+  over `turn_window` before the lip; its height follows the orange's base
+  (up onto the pan's floor with it). Once the orange is at the lip ("guard")
+  the brush goes to the push's end, square to the pan, PUSH_END_BEFORE_LIP
+  past the lip and clear of the side walls, closing the opening behind the
+  orange. A brush that is not behind the orange, or has lost it off its
+  face ("round"), rises `lift` and goes round to the start point behind it.
+* The front edge's velocity and the brush's angular velocity (P laws to the
+  target and the level heading) become a joint velocity by damped least
+  squares on the front edge's Jacobian, the redundancy pulled toward the
+  plan's q at that time (the cleared posture family); the arm's links are
+  kept off the table and the joints inside their limits by bounds on their
+  approach speeds (heavily weighted rows, a few active-set rounds); the
+  torque is the arm model's inverse dynamics of a velocity-loop
+  acceleration, clipped to the effort limits, held for the control period.
+
+Held-out layouts 16..47 (benchmarks/expert_sweep.py --teacher replan
+--first_position 16 --positions 32; the plan teacher, --clear_table: 28/32)
+while the design was chosen: 25/32 with a position-only push (the target
+a little inside the orange) and no guard; 28/32 with the kick, the guard
+and the stiffer heading; 30/32 with the table rows and pushing on while
+the orange is near the lip; 23/32 when the guard also waited for the brush
+to be square behind the orange; 30/32 with the joint-limit rows (the same
+two failures); 25/32 with the joint velocity command capped at 2 rad/s.
 """
 
 from __future__ import annotations
@@ -73,6 +87,7 @@ class ReplanGains:
     k_posture: float = 1.0  # redundancy pull toward the plan's q [1/s]
     posture_weight: float = 1e-2  # its weight against the task in the least squares
     max_speed: float = 0.25  # front edge speed cap [m/s]
+    max_joint_speed: float = 10.0  # joint velocity command cap [rad/s]
     push_speed: float = 0.15  # the front edge's speed along the push at the orange [m/s]
     kick_speed: float = 0.25  # ... rising to this as the orange comes to the lip [m/s]
     kick_window: float = 0.06  # over this distance [m] of the orange's front to the lip
@@ -326,6 +341,9 @@ class SweepPushLaw:
             active |= broken
             Ga = G[active]
             v_d = np.linalg.solve(A + 100.0 * Ga.T @ Ga, b + 100.0 * Ga.T @ lower[active])
+        peak = np.abs(v_d).max()
+        if peak > g.max_joint_speed:  # near a singularity: slower, same direction
+            v_d *= g.max_joint_speed / peak
         tau = self._inverse_dynamics(q, v, g.k_vel * (v_d - v))
         return TeacherCommand(tau, v_d, target, vel, mode)
 
