@@ -23,7 +23,14 @@ every control step, torques sample-and-hold at 20 Hz; the world without
 the camera). `--clear_table` and `--orange_error` are the plan teacher's.
 
 Success (tasks/sweep/success.py): the orange's centre ends inside the
-dustpan's footprint, behind its lip. Prints k/n with the Wilson interval.
+dustpan's footprint, behind its lip. Prints k/n with the Wilson interval
+and per layout the outcome, the orange's centre in the dustpan frame,
+to_pan_m (its horizontal distance to the dustpan's footprint, 0 over it)
+and, for the replan teacher, teacher_step_ms (one law call's wall time).
+
+Held-out layouts 16..47: the plan teacher (--clear_table) 28/32
+[0.72, 0.95], the replan teacher 30/32 [0.80, 0.98] (tasks/sweep/replan.py
+lists the designs measured on the way).
 """
 
 import argparse

@@ -88,10 +88,10 @@ class ReplanGains:
     posture_weight: float = 1e-2  # its weight against the task in the least squares
     max_speed: float = 0.25  # front edge speed cap [m/s]
     max_joint_speed: float = 10.0  # joint velocity command cap [rad/s]
-    push_speed: float = 0.15  # the front edge's speed along the push at the orange [m/s]
+    push_speed: float = 0.10  # the front edge's speed along the push at the orange [m/s]
     kick_speed: float = 0.25  # ... rising to this as the orange comes to the lip [m/s]
     kick_window: float = 0.06  # over this distance [m] of the orange's front to the lip
-    lookahead: float = 0.10  # aim this far [m] deeper on the pan's axis than the orange
+    lookahead: float = 0.15  # aim this far [m] deeper on the pan's axis than the orange
     lift: float = 0.07  # a brush going round the orange rises this high [m]
     turn_window: float = 0.10  # heading turns to the pan's axis over this [m] before the lip
     table_margin: float = 0.01  # arm links kept this far [m] off the table ...
