@@ -38,7 +38,14 @@ a little inside the orange) and no guard; 28/32 with the kick, the guard
 and the stiffer heading; 30/32 with the table rows and pushing on while
 the orange is near the lip; 23/32 when the guard also waited for the brush
 to be square behind the orange; 30/32 with the joint-limit rows (the same
-two failures); 25/32 with the joint velocity command capped at 2 rad/s.
+two failures); 25/32 with the joint velocity command capped at 2 rad/s;
+31/32 with the push at 0.10 m/s and the aim 0.15 m deeper than the orange
+(27/32 at 0.15 m/s with that aim, 30/32 at 0.10 m/s with 0.10 m; the
+rollouts are deterministic, but one parameter's change moves 1-4 layouts
+either way); 28/32 when the heading turned to the pan's axis
+only with the orange in line with the opening, 23/32 when the aim was
+also kept out of the lip's line for an orange beside the pan (neither
+kept).
 """
 
 from __future__ import annotations
@@ -92,6 +99,7 @@ class ReplanGains:
     kick_speed: float = 0.25  # ... rising to this as the orange comes to the lip [m/s]
     kick_window: float = 0.06  # over this distance [m] of the orange's front to the lip
     lookahead: float = 0.15  # aim this far [m] deeper on the pan's axis than the orange
+    lip_lift: float = 0.004  # the guarding brush this much [m] over the orange's base height
     lift: float = 0.07  # a brush going round the orange rises this high [m]
     turn_window: float = 0.10  # heading turns to the pan's axis over this [m] before the lip
     table_margin: float = 0.01  # arm links kept this far [m] off the table ...
@@ -256,7 +264,12 @@ class SweepPushLaw:
             x_end = LIP_X + PUSH_END_BEFORE_LIP
             target = X_WD.multiply(np.array([x_end, o_D[1], 0.0]))[:2]
             feed = np.zeros(2)
-            mode, scale, z = "guard", 1.0, self.z_push
+            # The brush a little higher than the orange's base: an orange
+            # jammed on the floor's edge climbs when the contact rises with
+            # it (the brush's friction then lifts it instead of holding it).
+            rise = float(np.clip(orange[2] - self.z_push + BRUSH_CLEARANCE - self.radius
+                                 + g.lip_lift, 0.0, 0.01))
+            mode, scale, z = "guard", 1.0, self.z_push + rise
             u = -X_WD.rotation().matrix()[:2, 0]
         elif ok:
             # At the touching point, moving on at the push speed; the
