@@ -28,9 +28,12 @@ and per layout the outcome, the orange's centre in the dustpan frame,
 to_pan_m (its horizontal distance to the dustpan's footprint, 0 over it)
 and, for the replan teacher, teacher_step_ms (one law call's wall time).
 
-Held-out layouts 16..47: the plan teacher (--clear_table) 28/32
-[0.72, 0.95], the replan teacher 30/32 [0.80, 0.98] (tasks/sweep/replan.py
-lists the designs measured on the way).
+Held-out layouts 16..47 / 48..79: the plan teacher (--clear_table) 28/32
+[0.72, 0.95] / 27/32 [0.68, 0.93], the replan teacher 31/32 [0.84, 0.99]
+/ 28/32 [0.72, 0.95] (tasks/sweep/replan.py lists the designs measured on
+the way; two of 48..79 are out of the cleared plan's reach for both).
+Layouts 100..163, once, the replan design fixed before: the plan teacher
+56/64 [0.77, 0.94], the replan teacher 53/64 [0.72, 0.90].
 """
 
 import argparse

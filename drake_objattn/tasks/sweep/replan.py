@@ -45,7 +45,18 @@ rollouts are deterministic, but one parameter's change moves 1-4 layouts
 either way); 28/32 when the heading turned to the pan's axis
 only with the orange in line with the opening, 23/32 when the aim was
 also kept out of the lip's line for an orange beside the pan (neither
-kept).
+kept); 31/32 when the guarding brush also rises `lip_lift` over the
+orange's base. On layouts 48..79 (--first_position 48 --positions 32):
+27/32 without the lip lift, 28/32 with it; the plan teacher 27/32.
+
+This design, once on layouts 100..163 (--first_position 100 --positions
+64, not looked at before): 53/64 [0.72, 0.90], the plan teacher 56/64
+[0.77, 0.94]. Its failures there: five oranges far to the side of the pan
+rolled along the outside of its side wall (106, 110, 127, 143, 151), four
+jammed on the floor's edge at the lip (146, 157, 159, 163), one pushed
+across the opening (119), one out of the cleared plan's reach (111, the
+plan teacher's too). The gain on 16..79 did not carry over: the lever
+values chosen there fit those layouts.
 """
 
 from __future__ import annotations
