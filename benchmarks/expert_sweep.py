@@ -46,6 +46,25 @@ from drake_objattn.errors import float_tuple
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def approach_check(rig, simulator, plant_context) -> dict:
+    """Advances the replan rig to the push's start and returns how far the
+    orange has moved [m] and how far the brush's front edge is from the
+    plan's there [m] (what the approach, tracked at 20 Hz, leaves the push)."""
+    import numpy as np
+
+    from drake_objattn.tasks.sweep.expert import PUSH_START_S
+
+    plant, replanner = rig.parts.plant, rig.replanner
+    start, _, _ = replanner.objects_from_state(plant.GetPositionsAndVelocities(plant_context))
+    simulator.AdvanceTo(PUSH_START_S)
+    now, _, _ = replanner.objects_from_state(plant.GetPositionsAndVelocities(plant_context))
+    q = plant.GetPositions(plant_context, rig.parts.world.pr2.arm_instance)
+    brush = replanner.law.brush_pose(q)[0]
+    planned = replanner.law.brush_pose(rig.plan.trajectory.value(PUSH_START_S).ravel())[0]
+    return {"orange_moved_at_push_m": round(float(np.linalg.norm(now[:2] - start[:2])), 5),
+            "brush_off_plan_at_push_m": round(float(np.linalg.norm(brush - planned)), 5)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -121,10 +140,13 @@ def main() -> None:
                          "unreachable": str(e)})
             continue
         simulator = Simulator(rig.diagram)
-        simulator.AdvanceTo(EPISODE_S)
         context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
+        at_push = {}
+        if args.teacher == "replan":
+            at_push = approach_check(rig, simulator, context)
+        simulator.AdvanceTo(EPISODE_S)
         out = sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit, dustpan=pan)
-        row = {"position": k, "layout": layout, **out.as_dict()}
+        row = {"position": k, "layout": layout, **out.as_dict(), **at_push}
         if args.teacher == "replan":
             row["teacher_step_ms"] = teacher_step_ms(rig, context)
         rows.append(row)

@@ -5,7 +5,12 @@ control step; a DAgger labeller can call it at any visited state).
 
 * Before the push (t < PUSH_START_S) the arm tracks the cleared plan
   (tasks/sweep/expert.plan_sweep, drawn from the orange's first pose) with
-  a computed-torque PD law: the approach, where the orange lies still.
+  a computed-torque PD law: the approach, where the orange lies still
+  (held-out layouts 16..47, benchmarks/expert_sweep.py --teacher replan
+  --first_position 16 --positions 32: the orange had moved 0.0 mm at the
+  push's start in all 32, the brush's front edge was a median 1.9 mm, at
+  most 4.5 mm, from the plan's push start), so there is nothing to
+  re-plan before the push.
 * From the push's start the brush's front edge is re-aimed at every call:
   the push line runs from where the orange is NOW to an aim point on the
   dustpan's axis (its entry, ENTRY_X, or `lookahead` deeper than the
