@@ -4,6 +4,7 @@ sweep policy: its keyframes are the GPS nominal's).
     python benchmarks/expert_sweep.py --positions 16 --json
     python benchmarks/expert_sweep.py --positions 16 --clear_table --json
     python benchmarks/expert_sweep.py --first_position 16 --positions 48 --clear_table --json
+    python benchmarks/expert_sweep.py --teacher replan --first_position 16 --positions 32 --json
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
@@ -15,8 +16,24 @@ tracking the keyframe spline; no perception) for the 5 s horizon in the full
 world: the brush held in the gripper, the orange a free body rolling under
 real contact, the dustpan free on the table; the orange and the dustpan at
 the evaluation's held-out layouts (tasks/sweep/conditions.heldout_poses).
+`--teacher replan`: the re-planning teacher instead
+(systems/sweep_replanner.SweepReplanner, tasks/sweep/replan.py: the cleared
+plan's approach, then the push re-aimed from the orange's true centre at
+every control step, torques sample-and-hold at 20 Hz; the world without
+the camera). `--clear_table` and `--orange_error` are the plan teacher's.
+
 Success (tasks/sweep/success.py): the orange's centre ends inside the
-dustpan's footprint, behind its lip. Prints k/n with the Wilson interval.
+dustpan's footprint, behind its lip. Prints k/n with the Wilson interval
+and per layout the outcome, the orange's centre in the dustpan frame,
+to_pan_m (its horizontal distance to the dustpan's footprint, 0 over it)
+and, for the replan teacher, teacher_step_ms (one law call's wall time).
+
+Held-out layouts 16..47 / 48..79: the plan teacher (--clear_table) 28/32
+[0.72, 0.95] / 27/32 [0.68, 0.93], the replan teacher 31/32 [0.84, 0.99]
+/ 28/32 [0.72, 0.95] (tasks/sweep/replan.py lists the designs measured on
+the way; two of 48..79 are out of the cleared plan's reach for both).
+Layouts 100..163, once, the replan design fixed before: the plan teacher
+56/64 [0.77, 0.94], the replan teacher 53/64 [0.72, 0.90].
 """
 
 import argparse
@@ -27,6 +44,25 @@ from pathlib import Path
 from drake_objattn.errors import float_tuple
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def approach_check(rig, simulator, plant_context) -> dict:
+    """Advances the replan rig to the push's start and returns how far the
+    orange has moved [m] and how far the brush's front edge is from the
+    plan's there [m] (what the approach, tracked at 20 Hz, leaves the push)."""
+    import numpy as np
+
+    from drake_objattn.tasks.sweep.expert import PUSH_START_S
+
+    plant, replanner = rig.parts.plant, rig.replanner
+    start, _, _ = replanner.objects_from_state(plant.GetPositionsAndVelocities(plant_context))
+    simulator.AdvanceTo(PUSH_START_S)
+    now, _, _ = replanner.objects_from_state(plant.GetPositionsAndVelocities(plant_context))
+    q = plant.GetPositions(plant_context, rig.parts.world.pr2.arm_instance)
+    brush = replanner.law.brush_pose(q)[0]
+    planned = replanner.law.brush_pose(rig.plan.trajectory.value(PUSH_START_S).ravel())[0]
+    return {"orange_moved_at_push_m": round(float(np.linalg.norm(now[:2] - start[:2])), 5),
+            "brush_off_plan_at_push_m": round(float(np.linalg.norm(brush - planned)), 5)}
 
 
 def main() -> None:
@@ -46,9 +82,16 @@ def main() -> None:
                         help="plan for an orange this far [m] off along the push and to its "
                              "left, the world's orange where it is (how far the teacher "
                              "forgives a plan that misses)")
+    parser.add_argument("--teacher", choices=("plan", "replan"), default="plan",
+                        help="plan: track the plan made once from the first poses "
+                             "(tasks/sweep/expert.py); replan: re-aim the push from the true "
+                             "state at every control step (tasks/sweep/replan.py)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     orange_error = tuple(args.orange_error)
+    if args.teacher == "replan" and (args.clear_table or any(orange_error)):
+        parser.error("--clear_table and --orange_error are the plan teacher's: the replan "
+                     "teacher always draws its approach through the cleared plan")
 
     from pydrake.systems.analysis import Simulator
 
@@ -62,6 +105,7 @@ def main() -> None:
         sweep_scenario,
         training_poses,
     )
+    from drake_objattn.tasks.sweep.replan import build_replan_rig, teacher_step_ms
     from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
     from drake_objattn.timing import EPISODE_S
 
@@ -86,20 +130,30 @@ def main() -> None:
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
-            rig = build_expert_rig(episode, None, clear_table=args.clear_table,
-                                   orange_error=orange_error)
+            if args.teacher == "replan":
+                rig = build_replan_rig(episode)
+            else:
+                rig = build_expert_rig(episode, None, clear_table=args.clear_table,
+                                       orange_error=orange_error)
         except PlanningError as e:  # out of the arm's reach: a failure of the expert
             rows.append({"position": k, "layout": layout, "success": False,
                          "unreachable": str(e)})
             continue
         simulator = Simulator(rig.diagram)
-        simulator.AdvanceTo(EPISODE_S)
         context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
+        at_push = {}
+        if args.teacher == "replan":
+            at_push = approach_check(rig, simulator, context)
+        simulator.AdvanceTo(EPISODE_S)
         out = sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit, dustpan=pan)
-        rows.append({"position": k, "layout": layout, **out.as_dict()})
+        row = {"position": k, "layout": layout, **out.as_dict(), **at_push}
+        if args.teacher == "replan":
+            row["teacher_step_ms"] = teacher_step_ms(rig, context)
+        rows.append(row)
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
+              "teacher": args.teacher,
               "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),
               "layouts": ("held_out" if args.training_layouts is None
                           else f"training layouts of {args.training_layouts}"),
