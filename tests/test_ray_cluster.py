@@ -22,7 +22,7 @@ def located_rollout(job):
     import ray
 
     import drake_objattn
-    from drake_objattn.tasks.evaluate_policy import run_rollout_job
+    from drake_objattn.tasks.rollout import run_rollout_job
 
     return (run_rollout_job(job), ray.get_runtime_context().get_node_id(),
             drake_objattn.__file__)
@@ -31,7 +31,7 @@ def located_rollout(job):
 def rollout_jobs():
     from drake_objattn.resources import scenario_path
     from drake_objattn.scenario import load_scenario
-    from drake_objattn.tasks.evaluate_policy import RolloutJob
+    from drake_objattn.tasks.rollout import RolloutJob
     from drake_objattn.tasks.pour.conditions import condition_scenario, heldout_positions
 
     scenario = load_scenario(filename=scenario_path("pour"))
@@ -52,7 +52,7 @@ def test_rollouts_on_a_second_node_give_the_in_process_rows(monkeypatch):
 
     monkeypatch.chdir(ROOT)
     jobs = rollout_jobs()
-    from drake_objattn.tasks.evaluate_policy import run_rollout_job
+    from drake_objattn.tasks.rollout import run_rollout_job
 
     here = executor.map_jobs(run_rollout_job, jobs, executor="inprocess")
     cloudpickle.register_pickle_by_value(sys.modules[__name__])  # tests/ is not shipped

@@ -38,7 +38,7 @@ class PolicyAdapter:
     def __init__(self, policy_path, env, *, attention=None):
         from drake_objattn.gps.policy_net import load_policy
         from drake_objattn.systems.robot_features import RobotFeatures
-        from drake_objattn.tasks.evaluate_policy import _policy_attention
+        from drake_objattn.tasks.loaded_policy import policy_attention_path
 
         env = env.unwrapped
         self.policy = load_policy(policy_path)
@@ -64,7 +64,7 @@ class PolicyAdapter:
                                 f"{policy_path} was trained on {self._m}")
         elif self._m:
             self._attend = _FrameAttention(
-                _policy_attention(self.policy, policy_path, attention), env, self._m)
+                policy_attention_path(self.policy, policy_path, attention), env, self._m)
         self.reset()
 
     def reset(self) -> None:

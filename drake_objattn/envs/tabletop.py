@@ -73,7 +73,7 @@ class TabletopEnv(gymnasium.Env):
         self._where = f"drake_objattn/{task.capitalize()}-v0"
         from drake_objattn.envs import layouts
         from drake_objattn.scenario import load_scenario
-        from drake_objattn.tasks.evaluate_policy import check_task_scenario
+        from drake_objattn.tasks.scenario_checks import check_task_scenario
 
         scenario = load_scenario(filename=self.args.scenario_file)
         if scenario.task != task:
