@@ -74,6 +74,8 @@ from drake_objattn.row_cache import (  # noqa: F401 - the table's public names
 )
 
 OUT_DIR = Path("docs/results")
+#: Each row's command output as printed, before it is parsed (not tracked).
+RAW_DIR = Path("results/paper/raw")
 
 
 @dataclasses.dataclass
@@ -142,8 +144,21 @@ def run_row(row: Row, root: Path, *, run=run_command, log=print) -> dict:
     except RuntimeError as e:  # it ran and failed: shown in the table, not cached
         return {"row": row.key, "status": "failed", "reason": " ".join(str(e).split())[:500],
                 "command": list(row.command)}
-    result = json.loads(outcome.stdout.strip().splitlines()[-1])
-    short = incomplete(result)
+    # The command's JSON is kept before anything reads it: a row whose
+    # parsing fails loses no measurement (rerun with the same command and
+    # the parser fixed, or read it from there).
+    from drake_objattn.atomic_io import atomic_write
+
+    raw_line = outcome.stdout.strip().splitlines()[-1] if outcome.stdout.strip() else ""
+    atomic_write(root / RAW_DIR / f"{row.key}.json", raw_line + "\n")
+    try:
+        result = json.loads(raw_line)
+        short = incomplete(result)
+        cells = row.parse(result)
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError) as e:
+        return {"row": row.key, "status": "failed", "command": list(row.command),
+                "reason": f"its JSON (kept in {RAW_DIR}/{row.key}.json) could not be read: "
+                          f"{type(e).__name__}: {e}"}
     if short is not None:  # fewer rollouts than asked: shown, not cached
         return {"row": row.key, "status": "failed", "reason": short,
                 "command": list(row.command)}
@@ -152,7 +167,7 @@ def run_row(row: Row, root: Path, *, run=run_command, log=print) -> dict:
             "inputs": row_inputs(row, root), "code_version": code_version(),
             "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "wall_s": round(time.perf_counter() - start, 1), "made": made,
-            "cells": row.parse(result), "seeds": _seeds(result), "result": result}
+            "cells": cells, "seeds": _seeds(result), "result": result}
 
 
 def _seeds(result: dict) -> dict:

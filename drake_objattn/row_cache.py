@@ -183,8 +183,9 @@ def incomplete(result: dict) -> str | None:
                 if isinstance(cell, dict) and cell.get("n") != part["positions"]:
                     return (f"cell {name!r} holds {cell.get('n')} rollouts, the row asked for "
                             f"{part['positions']}")
-    if isinstance(result.get("positions"), int):
-        for name, entry in (result.get("policy") or {}).items():
+    mesh = result.get("policy")  # benchmarks/mesh_vs_preset_mug.py: per mug (evaluate: a path)
+    if isinstance(result.get("positions"), int) and isinstance(mesh, dict):
+        for name, entry in mesh.items():
             cell = entry.get("mesh") if isinstance(entry, dict) else None
             if cell is not None and cell.get("n") != result["positions"]:
                 return (f"mesh mug {name!r} holds {cell.get('n')} rollouts, the row asked for "

@@ -186,3 +186,20 @@ def test_a_row_short_of_rollouts_or_with_a_failed_job_fails_loudly(tmp_path):
     row = pt.Row("s", "short", ("-c", f"print({text!r})"), pt.per_mug("", {}, {}, "ours"))
     entry = pt.run_row(row, tmp_path, log=lambda m: None)
     assert entry["status"] == "failed" and "asked for 4" in entry["reason"]
+
+
+def test_real_evaluate_json_passes_and_a_parser_error_keeps_the_output(tmp_path):
+    """`objattn evaluate` names its policy as a string ("policy": path) and
+    the mesh benchmark per mug (a dict): both are read; a row whose parser
+    fails is "failed" with its JSON kept, not a crash that loses it."""
+    evaluate = {"benchmark": "evaluate_policy", "policy": "policies/pour.pt", "positions": 2,
+                "cells": {"brown": {"k": 2, "n": 2, "ci95": [0.34, 1.0]}}, "failed_jobs": [],
+                "rollouts": [{}, {}]}
+    assert pt.incomplete(evaluate) is None
+    text = json.dumps(evaluate)
+    broken = pt.Row("b", "broken parser", ("-c", f"print({text!r})"),
+                    lambda result: result["no such key"])
+    entry = pt.run_row(broken, tmp_path, log=lambda m: None)
+    assert entry["status"] == "failed" and "KeyError" in entry["reason"]
+    kept = tmp_path / pt.RAW_DIR / "b.json"
+    assert json.loads(kept.read_text()) == evaluate
