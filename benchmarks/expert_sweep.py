@@ -105,7 +105,7 @@ def main() -> None:
         sweep_scenario,
         training_poses,
     )
-    from drake_objattn.tasks.sweep.replan import build_replan_rig, teacher_step_ms
+    from drake_objattn.tasks.sweep.replan_rig import build_replan_rig, teacher_step_ms
     from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
     from drake_objattn.timing import EPISODE_S
 

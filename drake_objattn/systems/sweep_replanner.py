@@ -76,23 +76,16 @@ class SweepReplanner(LeafSystem):
         self._brush_port = self.DeclareStateOutputPort("brush_command", self._brush_state)
 
     @staticmethod
-    def AddToBuilder(*, builder, scenario, parts, plan, fruit: str, dustpan: str, gains=None,
-                     name: str = "sweep_replanner"):
-        """Adds a SweepReplanner for the world `parts` (diagram.AddObjAttnWorld)
-        tracking `plan` (the layout's cleared plan) and connects its inputs to
-        the plant's arm and full state outputs."""
-        from drake_objattn.systems.torque_output import PR2_ARM_EFFORT_LIMITS
-        from drake_objattn.tasks.sweep.replan import SweepPushLaw
-        from drake_objattn.tasks.sweep.success import fruit_centre_offset
-
-        lift = fruit_centre_offset(parts.world, fruit)
-        law = SweepPushLaw(scenario=scenario, plan=plan, orange_radius=lift,
-                           table_top=parts.world.table_top_z, effort_limits=PR2_ARM_EFFORT_LIMITS,
-                           gains=gains)
+    def AddToBuilder(*, builder, parts, law, fruit: str, dustpan: str,
+                     orange_centre_height: float, name: str = "sweep_replanner"):
+        """Adds a SweepReplanner running `law` (tasks/sweep/replan_rig builds
+        one for a layout) for the world `parts` (diagram.AddObjAttnWorld) and
+        connects its inputs to the plant's arm and full state outputs."""
         plant = parts.plant
         system = builder.AddNamedSystem(name, SweepReplanner(
             law=law, plant=plant, orange=parts.world.objects[fruit].body.name(),
-            dustpan=parts.world.objects[dustpan].body.name(), orange_centre_height=lift))
+            dustpan=parts.world.objects[dustpan].body.name(),
+            orange_centre_height=orange_centre_height))
         builder.Connect(plant.get_state_output_port(parts.world.pr2.arm_instance),
                         system.get_arm_state_input_port())
         builder.Connect(plant.get_state_output_port(), system.get_plant_state_input_port())

@@ -17,14 +17,16 @@ def rig():
     from drake_objattn.diagram import AddObjAttnWorld
     from drake_objattn.tasks.collect_demos import plan_for
     from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
+    from drake_objattn.tasks.sweep.replan_rig import push_law
 
     scenario = load_scenario(filename=DIAGRAMS / "sweep.yaml")
     layout = sweep_scenario(scenario, heldout_poses(scenario, 17)[16])
     builder = DiagramBuilder()
     parts = AddObjAttnWorld(builder, layout, camera=False)
     plan = plan_for(layout, parts.world, clear_table=True)
-    system = SweepReplanner.AddToBuilder(builder=builder, scenario=layout, parts=parts, plan=plan,
-                                         fruit="orange", dustpan="dustpan")
+    law, lift = push_law(layout, parts, plan, "orange")
+    system = SweepReplanner.AddToBuilder(builder=builder, parts=parts, law=law, fruit="orange",
+                                         dustpan="dustpan", orange_centre_height=lift)
     return {"system": system, "parts": parts, "plan": plan,
             "x": parts.plant.GetPositionsAndVelocities(parts.plant.CreateDefaultContext())}
 

@@ -36,32 +36,8 @@ control step; a DAgger labeller can call it at any visited state).
   torque is the arm model's inverse dynamics of a velocity-loop
   acceleration, clipped to the effort limits, held for the control period.
 
-Held-out layouts 16..47 (benchmarks/expert_sweep.py --teacher replan
---first_position 16 --positions 32; the plan teacher, --clear_table: 28/32)
-while the design was chosen: 25/32 with a position-only push (the target
-a little inside the orange) and no guard; 28/32 with the kick, the guard
-and the stiffer heading; 30/32 with the table rows and pushing on while
-the orange is near the lip; 23/32 when the guard also waited for the brush
-to be square behind the orange; 30/32 with the joint-limit rows (the same
-two failures); 25/32 with the joint velocity command capped at 2 rad/s;
-31/32 with the push at 0.10 m/s and the aim 0.15 m deeper than the orange
-(27/32 at 0.15 m/s with that aim, 30/32 at 0.10 m/s with 0.10 m; the
-rollouts are deterministic, but one parameter's change moves 1-4 layouts
-either way); 28/32 when the heading turned to the pan's axis
-only with the orange in line with the opening, 23/32 when the aim was
-also kept out of the lip's line for an orange beside the pan (neither
-kept); 31/32 when the guarding brush also rises `lip_lift` over the
-orange's base. On layouts 48..79 (--first_position 48 --positions 32):
-27/32 without the lip lift, 28/32 with it; the plan teacher 27/32.
-
-This design, once on layouts 100..163 (--first_position 100 --positions
-64, not looked at before): 53/64 [0.72, 0.90], the plan teacher 56/64
-[0.77, 0.94]. Its failures there: five oranges far to the side of the pan
-rolled along the outside of its side wall (106, 110, 127, 143, 151), four
-jammed on the floor's edge at the lip (146, 157, 159, 163), one pushed
-across the opening (119), one out of the cleared plan's reach (111, the
-plan teacher's too). The gain on 16..79 did not carry over: the lever
-values chosen there fit those layouts.
+Measured against the plan teacher in docs/sweeping.md ("The re-planning
+teacher"); the rig that runs it closed loop is replan_rig.py.
 """
 
 from __future__ import annotations
@@ -375,59 +351,3 @@ class SweepPushLaw:
             v_d *= g.max_joint_speed / peak
         tau = self._inverse_dynamics(q, v, g.k_vel * (v_d - v))
         return TeacherCommand(tau, v_d, target, vel, mode)
-
-
-@dataclasses.dataclass
-class ReplanRig:
-    """A built diagram: the world (no camera) + the re-planning teacher."""
-
-    diagram: object
-    parts: object
-    replanner: object
-    plan: object
-
-
-def build_replan_rig(scenario, *, gains: ReplanGains | None = None, meshcat=None) -> ReplanRig:
-    """The world of `scenario` (one layout; no camera: the teacher reads the
-    plant's state) with the SweepReplanner's torque through a TorqueOutput
-    into the arm's actuation. Raises PlanningError when the layout's
-    cleared plan is out of reach."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_objattn.diagram import AddObjAttnWorld
-    from drake_objattn.systems.sweep_replanner import SweepReplanner
-    from drake_objattn.systems.torque_output import TorqueOutput
-    from drake_objattn.tasks.collect_demos import plan_for
-    from drake_objattn.tasks.sweep.success import sweep_objects
-
-    if scenario.task != "sweep":
-        raise ValueError(f"the re-planning teacher needs a sweep scenario, got {scenario.task!r}")
-    fruit, pan = sweep_objects(scenario)
-    builder = DiagramBuilder()
-    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat, camera=False)
-    plan = plan_for(scenario, parts.world, clear_table=True)
-    replanner = SweepReplanner.AddToBuilder(builder=builder, scenario=scenario, parts=parts,
-                                            plan=plan, fruit=fruit, dustpan=pan, gains=gains)
-    output = TorqueOutput.AddToBuilder(builder=builder)
-    builder.Connect(replanner.get_torque_output_port(), output.get_torque_command_input_port())
-    builder.Connect(output.get_actuation_output_port(), parts.actuation_input)
-    builder.ExportOutput(replanner.get_torque_output_port(), "pr2.actuation_command")
-    builder.ExportOutput(replanner.get_brush_command_output_port(), "teacher.brush_command")
-    diagram = builder.Build()
-    diagram.set_name("replan_sweep")
-    return ReplanRig(diagram, parts, replanner, plan)
-
-
-def teacher_step_ms(rig: ReplanRig, plant_context, *, repeats: int = 20) -> float:
-    """Mean wall time [ms] of one teacher step (the SweepReplanner's law on
-    the world's state in `plant_context`, as at a push step: t = 3.5 s)."""
-    import time
-
-    plant, replanner = rig.parts.plant, rig.replanner
-    arm = plant.GetPositionsAndVelocities(plant_context, rig.parts.world.pr2.arm_instance)
-    x = plant.GetPositionsAndVelocities(plant_context)
-    start = time.perf_counter()
-    for _ in range(repeats):
-        centre, velocity, X_WD = replanner.objects_from_state(x)
-        replanner.law(3.5, arm[:7], arm[7:], centre, velocity, X_WD)
-    return round(1e3 * (time.perf_counter() - start) / repeats, 3)
