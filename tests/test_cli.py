@@ -96,3 +96,14 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
          defaults.train_steps)]
     assert [kw["keep_iterations"] for kw in seen] == [False, True, False]
     assert [kw["config"].dynamics_mean_residual for kw in seen] == [False, True, False]
+
+
+def test_every_subcommand_has_its_function():
+    """Each subcommand's parser names the function that runs it (a parser
+    without one would end `objattn X` in an AttributeError)."""
+    from drake_objattn.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if a.dest == "command"]
+    missing = [name for name, p in sub.choices.items() if not callable(p.get_default("func"))]
+    assert not missing and len(sub.choices) >= 14, missing

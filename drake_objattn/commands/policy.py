@@ -255,3 +255,4 @@ def add_parsers(sub) -> None:
     p.add_argument("--list", action="store_true", help="list the rows and their commands")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_paper_table)
