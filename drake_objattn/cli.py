@@ -63,7 +63,7 @@ INPUTS = {
     "eval-proposals": ["weights"],
     "show-proposals": ["weights"],
     "train-attention": ["demos", "init", "init_crop"],
-    "eval-attention": ["attention"],
+    "eval-attention": ["attention", "along_policy"],
     "show-attention": ["attention"],
     "train-policy": ["attention", "rawpixels"],
     "evaluate": ["policy", "attention"],

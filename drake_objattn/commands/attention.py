@@ -130,11 +130,28 @@ def cmd_train_attention(args) -> int:
 def cmd_eval_attention(args) -> int:
     from drake_objattn.tasks.evaluate_attention import evaluate_attention
 
-    result = evaluate_attention(args.attention, load_scenario_args(args), episodes=args.episodes,
+    scenario = load_scenario_args(args)
+    if args.along_policy is not None and scenario.task != "sweep":
+        raise UserError(f"--along_policy {args.along_policy}: the attention along a policy's "
+                        f"rollouts is judged for a sweep scenario (the pour latches nu on its "
+                        f"first frame, which the figure without it judges); the scenario is "
+                        f"a {scenario.task} scenario")
+    result = evaluate_attention(args.attention, scenario, episodes=args.episodes,
                                 targets=args.targets.split(",") if args.targets else None,
                                 progress=not args.quiet, workers=args.workers,
                                 warn=lambda m: print(f"objattn eval-attention: warning: {m}",
                                                      file=sys.stderr))
+    if args.along_policy is not None:
+        from drake_objattn.tasks.evaluate_sweep import evaluate_sweep
+
+        swept = evaluate_sweep(args.along_policy, scenario, positions=args.episodes,
+                               attention=args.attention, progress=not args.quiet,
+                               workers=args.workers)
+        (cell,) = swept["cells"].values()
+        result["along_policy"] = {
+            "policy": str(args.along_policy), "layouts": swept["positions"],
+            "split": swept["split"], "attention_frames": cell.get("attention_frames"),
+            "swept": {k: cell[k] for k in ("k", "n", "ci95")}}
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
 
@@ -206,6 +223,10 @@ def add_parsers(sub) -> None:
     p.add_argument("--episodes", type=int_at_least(1, 10_000), default=50)
     p.add_argument("--targets", default=None,
                    help="object names for the vectors (default: the scenario's targets in order)")
+    p.add_argument("--along_policy", type=Path, default=None,
+                   help="sweep: also judge the attention at every control step along this "
+                        "policy's own closed-loop rollouts (--episodes held-out layouts): the "
+                        "share of frames whose attended box is on the orange and on the dustpan")
     add_executor_args(p)
     add_report_args(p)
     p.set_defaults(func=cmd_eval_attention)

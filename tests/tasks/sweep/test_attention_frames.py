@@ -45,3 +45,31 @@ def test_attention_is_judged_at_every_step_without_changing_the_rollout():
         assert 0 <= c["on"] <= c["seen"]
     # at the start the arm is away from both: both seen and attended
     assert frames["dustpan"]["seen"] >= 20 and frames["dustpan"]["on"] >= 0.8 * frames["dustpan"]["seen"]
+
+
+def test_eval_attention_judges_the_frames_along_a_policys_rollouts():
+    import json
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    base = [sys.executable, "-m", "drake_objattn.cli", "eval-attention", "--attention",
+            "attention/sweep_orange_dustpan.pt", "--episodes", "1", "--quiet", "--json"]
+    out = subprocess.run([*base, "--scenario_file", "diagrams/sweep.yaml", "--along_policy",
+                          "policies/sweep.pt"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    result = json.loads(out.stdout)
+    along = result["along_policy"]
+    assert along["layouts"] == 1 and along["split"] == "heldout"
+    frames = along["attention_frames"]
+    assert set(frames) == {"orange", "dustpan"}
+    assert all(f["seen"] + f["hidden"] == 100 for f in frames.values())  # 5 s at 20 Hz
+    assert "cells" in result  # the first-frame figure beside it
+    # a pour scenario: one line naming the option
+    bad = subprocess.run([*base, "--scenario_file", "diagrams/pour.yaml", "--along_policy",
+                          "policies/sweep.pt"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    assert "--along_policy" in bad.stderr
