@@ -72,3 +72,29 @@ def test_a_saved_artifact_records_this_runs_command_without_machine_folders(tmp_
     # outside an objattn run nothing is recorded
     save_payload({"format": 1, "extra": {}}, out)
     assert "made_by" not in torch.load(out, weights_only=True)["extra"]
+
+
+def test_every_result_json_names_the_command_and_commit_that_made_it():
+    """docs/results/: a row of the paper table records its command and commit;
+    any other JSON there its made_by (the command a script runs)."""
+    import json
+
+    files = subprocess.run(["git", "ls-files", "docs/results/*.json", "docs/results/**/*.json"],
+                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    assert files
+    scripted = {c.replace(".venv/bin/python ", "python ") for c in script_commands()}
+    for text in (ROOT / "scripts").glob("*.sh"):
+        for line in text.read_text().splitlines():
+            if line.strip().startswith("$P ") or line.strip().startswith(".venv/bin/python "):
+                scripted.add("python " + line.strip().split(" ", 1)[1])
+    for path in files:
+        data = json.loads((ROOT / path).read_text())
+        if path.startswith("docs/results/rows/"):
+            assert data["command"] and re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", data["commit"]), path
+        elif path.endswith("paper_table.json"):
+            for row in data["rows"]:
+                assert row["command"], (path, row["row"])
+        else:
+            made_by = data.get("made_by") or {}
+            assert made_by.get("command") in scripted, (path, made_by)
+            assert re.fullmatch(r"[0-9a-f]{40}", made_by.get("commit") or ""), (path, made_by)
