@@ -164,15 +164,22 @@ def precheck(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from drake_objattn.scenario import ScenarioError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     args = build_parser().parse_args(argv)
-    from drake_objattn.provenance import record_command
+    from drake_objattn.provenance import record_command, recorded_command_ends
 
     record_command(argv)  # the made_by of every artifact this run saves
+    try:
+        return _run(args, debug)
+    finally:  # main() called in a process that goes on (tests, notebooks) stamps nothing later
+        recorded_command_ends()
+
+
+def _run(args, debug: bool) -> int:
+    from drake_objattn.scenario import ScenarioError
+
     if debug:  # tracebacks shown: nothing is caught
         precheck(args)
         return args.func(args)

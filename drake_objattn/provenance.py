@@ -34,6 +34,12 @@ def record_command(argv: list[str], program: str = "objattn") -> None:
     _RECORDED.pop("commit", None)
 
 
+def recorded_command_ends() -> None:
+    """Forgets the recorded command: what this process saves from now on
+    names no command."""
+    _RECORDED.clear()
+
+
 def checkout_commit() -> str | None:
     """HEAD of the git checkout this package runs from, or None."""
     root = Path(__file__).resolve().parent.parent

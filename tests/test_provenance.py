@@ -98,3 +98,14 @@ def test_every_result_json_names_the_command_and_commit_that_made_it():
             made_by = data.get("made_by") or {}
             assert made_by.get("command") in scripted, (path, made_by)
             assert re.fullmatch(r"[0-9a-f]{40}", made_by.get("commit") or ""), (path, made_by)
+
+
+def test_a_finished_command_stamps_nothing_saved_after_it(tmp_path):
+    """main() run inside a process that goes on (a test, a notebook): files
+    saved after it returned name no command."""
+    from drake_objattn.cli import main
+
+    assert main(["robot-info", "--json"]) == 0
+    out = tmp_path / "later.pt"
+    save_payload({"format": 1, "extra": {}}, out)
+    assert "made_by" not in torch.load(out, weights_only=True)["extra"]
