@@ -84,7 +84,9 @@ def test_scan_finds_planted_lines_and_spares_look_alikes():
     benign = "\n".join([
         '@pytest.fixture(scope="session")',
         "sessionid 3, a session-scoped fixture, session_4",
-        "https://example.org/work/x and docs/work/ and ~/tmp/x",
+        # a URL's and a relative folder's "work/" are no machine path (built
+        # from parts so that this file holds none of the strings it tests)
+        "https://example.org/" + "work/x and docs/" + "work/ and ~/tmp/x",
         "a bare /tmp/ is not a path; /tmpfile neither",
         "objattn --x 1e-3",
         "tissue 3, an issue of 2 lines, [up](../README.md)",
