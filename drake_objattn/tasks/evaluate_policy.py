@@ -103,7 +103,8 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
     from drake_objattn.executor import map_jobs
     from drake_objattn.tasks.loaded_policy import load_policy_for  # torch: after the cheap checks
 
-    loaded = load_policy_for(policy_path, scenario, attention)  # every file check, once
+    # every file check, once; the workers load their own perception
+    loaded = load_policy_for(policy_path, scenario, attention, with_perception=workers == 1)
     policy, attention = loaded.policy, loaded.attention_path
     spots = heldout_positions(scenario, first_position + positions,
                               split=split)[first_position:]

@@ -45,7 +45,8 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
     check_sweep_scenario(scenario)
     fruit, _ = sweep_objects(scenario)
     label = next(p.variant for p in scenario.objects if p.name == fruit)
-    loaded = load_policy_for(policy_path, scenario, attention)  # every file check, once
+    # every file check, once; the workers load their own perception
+    loaded = load_policy_for(policy_path, scenario, attention, with_perception=workers == 1)
     policy, attention = loaded.policy, loaded.attention_path
     trained_poses = training_poses(policy, scenario)
     trained = [flat_pose(poses, scenario) for poses in trained_poses]

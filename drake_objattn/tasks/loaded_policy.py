@@ -98,11 +98,16 @@ def _key(policy_path, attention_path) -> tuple:
     return (file_key(str(policy_path)), file_key(attention_path))
 
 
-def _load(policy_path: str, attention_path: str | None, policy=None) -> LoadedPolicy:
+def _load(policy_path: str, attention_path: str | None, policy=None, *,
+          with_perception: bool = True) -> LoadedPolicy:
     from drake_objattn.gps.policy_net import load_policy
 
     policy = policy if policy is not None else load_policy(policy_path)
-    if attention_path is not None:
+    if attention_path is not None and not with_perception:
+        from drake_objattn.attention.model import load_attention
+
+        model, perception = load_attention(attention_path), None
+    elif attention_path is not None:
         from drake_objattn.attention.pipeline import attention_and_perception
 
         model, perception = attention_and_perception(attention_path)
@@ -123,10 +128,14 @@ def loaded_policy(policy_path, attention_path) -> LoadedPolicy:
     return _LOADED[key]
 
 
-def load_policy_for(policy_path, scenario, attention=None) -> LoadedPolicy:
+def load_policy_for(policy_path, scenario, attention=None, *,
+                    with_perception: bool = True) -> LoadedPolicy:
     """The policy file at `policy_path` with its attention (`attention`, else
     the one the file names) and perception, checked against `scenario`
-    (ValueError naming the file and the problem)."""
+    (ValueError naming the file and the problem). `with_perception=False`
+    (the rollouts run in workers, which load their own): the attention's
+    perception is not loaded here (`perception` None), and nothing is kept
+    for this process's rollouts."""
     from drake_objattn.gps.policy_net import load_policy
 
     policy = load_policy(policy_path)
@@ -135,11 +144,13 @@ def load_policy_for(policy_path, scenario, attention=None) -> LoadedPolicy:
     if policy.config.raw_pixels:
         raw_pixel_perception(policy, policy_path)  # a bad copy fails here, before any rollout
     key = _key(policy_path, attention_path)
-    loaded = _LOADED.get(key) or _load(str(policy_path), attention_path, policy)
+    loaded = _LOADED.get(key) or _load(str(policy_path), attention_path, policy,
+                                       with_perception=with_perception)
     if loaded.attention_model is not None:
         vectors = loaded.attention_model.config.num_vectors
         if vectors != policy.config.num_vectors:
             raise ValueError(f"attention file {attention_path} has {vectors} vector(s); the "
                              f"policy {policy_path} was trained on {policy.config.num_vectors}")
-    _LOADED[key] = loaded
+    if with_perception or attention_path is None:
+        _LOADED[key] = loaded
     return loaded
