@@ -42,6 +42,7 @@ import time
 from pathlib import Path
 
 from drake_objattn.errors import float_tuple
+from drake_objattn.provenance import portable_path
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -151,7 +152,7 @@ def main() -> None:
             row["teacher_step_ms"] = teacher_step_ms(rig, context)
         rows.append(row)
     k = sum(r["success"] for r in rows)
-    result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
+    result = {"benchmark": "expert_sweep", "scenario": portable_path(args.scenario_file),
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
               "teacher": args.teacher,
               "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),

@@ -18,7 +18,11 @@ from pathlib import Path
 _RECORDED: dict = {}
 
 
-def _portable(arg: str) -> str:
+def portable_path(arg) -> str:
+    """`arg` as it may be written down: an absolute path relative to the
+    working folder when it lies inside it, else its last component (no
+    machine's folders in what is saved or printed)."""
+    arg = str(arg)
     if os.path.isabs(arg):
         try:
             rel = os.path.relpath(arg)
@@ -30,7 +34,7 @@ def _portable(arg: str) -> str:
 
 def record_command(argv: list[str], program: str = "objattn") -> None:
     """Remembers `program argv...` as this process's command."""
-    _RECORDED["command"] = shlex.join([program, *(_portable(a) for a in argv)])
+    _RECORDED["command"] = shlex.join([program, *(portable_path(a) for a in argv)])
     _RECORDED.pop("commit", None)
 
 

@@ -115,6 +115,10 @@ def require_browser() -> None:
     pytest.skip(msg)
 
 
+#: Seconds a page may take to load, or a script to finish, on a loaded machine.
+PAGE_TIMEOUT_S = 120.0
+
+
 def screenshot_html(html_path, png_path, *, width: int = 800, height: int = 600,
                     wait_s: float = 1.0, timeout_s: float = 60.0,
                     require_webgl: bool = True) -> Path:
@@ -149,8 +153,10 @@ def screenshot_html(html_path, png_path, *, width: int = 800, height: int = 600,
         except WebDriverException as e:
             raise BrowserError(f"could not start headless chromium: {e.msg}") from e
         try:
-            driver.set_page_load_timeout(timeout_s)
-            driver.set_script_timeout(timeout_s)
+            # The page and script limits stay generous whatever the WebGL
+            # wait: a loaded machine loads even a blank page slowly.
+            driver.set_page_load_timeout(max(timeout_s, PAGE_TIMEOUT_S))
+            driver.set_script_timeout(max(timeout_s, PAGE_TIMEOUT_S))
             # The viewport itself is width x height (a window size may include
             # browser decorations); selenium passes this DevTools command on.
             driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", {

@@ -15,7 +15,28 @@ def _mesh_cache(tmp_path_factory):
     from drake_objattn.cache_paths import foreign_dir
 
     os.environ.setdefault("DRAKE_OBJATTN_FOREIGN", str(foreign_dir()))
-    os.environ.setdefault("DRAKE_OBJATTN_CACHE", str(tmp_path_factory.mktemp("cache")))
+    os.environ.setdefault("DRAKE_OBJATTN_CACHE", str(_shared_dir(tmp_path_factory, "cache")))
+
+
+def _shared_dir(tmp_path_factory, name: str) -> Path:
+    """A scratch folder of this test run that pytest-xdist's workers share
+    (their base folders are siblings), so a mesh one worker decomposed is
+    not decomposed again by the other; the cache writes atomically."""
+    base = tmp_path_factory.getbasetemp()
+    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / name
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread_per_xdist_worker():
+    """Under pytest-xdist (the README's test command runs one worker per
+    core) each worker keeps torch to one intra-op thread, so the workers do
+    not fight over the cores; a test that sets threads restores them."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import torch
+
+        torch.set_num_threads(1)
 
 
 def require_foreign_meshes(path: Path | None = None) -> None:
@@ -46,3 +67,14 @@ def ray_or_skip() -> None:
             pytest.fail("ray is not importable under CI=true: scripts/setup.sh installs "
                         ".[test,distributed]")
         pytest.skip("ray is not installed (pip install .[distributed])")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (`--dist loadgroup`) each test file runs in one
+    worker, as `--dist loadfile` would, so a module-scoped fixture (the
+    bad-input cases, a trained model, a built diagram) is computed once, not
+    once per worker; files that must share a worker name a common
+    `xdist_group` (the Ray tests)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

@@ -1,5 +1,6 @@
 """Bad input, as a new user gives it: every case runs `objattn` as a
-subprocess and must end with a one-line error naming the key or file (exit
+process of its own (a real subprocess, or one forked from a server that
+imported the heavy modules once: tests/cli_runner.py) and must end with a one-line error naming the key or file (exit
 code 2, argparse's convention), or with the documented safe result, and never
 with a Python traceback. The cases run in parallel (a few at a time): most
 stop before pydrake or torch is imported.
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 POUR = (ROOT / "diagrams" / "pour.yaml").read_text()
@@ -432,7 +434,15 @@ def _write_stale_checkpoint(demos: Path, checkpoint: Path, *, steps: int) -> Non
                     checkpoint_path=checkpoint, resume=False)
 
 
-def _run(case: Case, tmp: Path, env: dict) -> tuple:
+#: Cases run as real subprocesses (`python -m drake_objattn.cli`), the way a
+#: user starts them; the others in processes forked from a server that
+#: imported pydrake and torch once (tests/cli_runner.py), which behave the
+#: same (test_forked_runs_match_real_subprocesses) at a fraction of the CPU.
+COMPARED = ("nan-plant-time-step", "paper-table-unknown-row", "ctrl-c-simulate")
+REAL_SUBPROCESS = (*COMPARED, "ctrl-c-train-attention")
+
+
+def _run_subprocess(case: Case, tmp: Path, env: dict) -> tuple:
     argv = [a.replace("{tmp}", str(tmp)) for a in case.argv]
     cmd = [sys.executable, "-m", "drake_objattn.cli", *argv]
     start = time.perf_counter()
@@ -463,12 +473,31 @@ def _run(case: Case, tmp: Path, env: dict) -> tuple:
     return proc.returncode, out, err_path.read_text(), time.perf_counter() - start
 
 
+def _run_forked(case: Case, tmp: Path, env: dict, *, tag: str = "") -> tuple:
+    argv = [a.replace("{tmp}", str(tmp)) for a in case.argv]
+    out_path, err_path = tmp / f"{case.id}{tag}.stdout", tmp / f"{case.id}{tag}.stderr"
+    start = time.perf_counter()
+    code = run_cli(argv, cwd=ROOT, env=env, out_path=out_path, err_path=err_path,
+                   interrupt_after=case.interrupt_after)
+    return code, out_path.read_text(), err_path.read_text(), time.perf_counter() - start
+
+
+def _run(case: Case, tmp: Path, env: dict) -> tuple:
+    if case.id in REAL_SUBPROCESS:
+        return _run_subprocess(case, tmp, env)
+    return _run_forked(case, tmp, env)
+
+
+def _case_env(tmp: Path) -> dict:
+    return {**os.environ, "PYTHONPATH": str(ROOT), "DRAKE_OBJATTN_CACHE": str(tmp / "cache"),
+            "OMP_NUM_THREADS": "1", "COLUMNS": "200"}
+
+
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bad_input")
     _write_fixtures(tmp)
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "DRAKE_OBJATTN_CACHE": str(tmp / "cache"),
-           "OMP_NUM_THREADS": "1", "COLUMNS": "200"}
+    env = _case_env(tmp)
     start = time.perf_counter()
     with ThreadPoolExecutor(WORKERS) as pool:
         futures = {c.id: pool.submit(_run, c, tmp, env) for c in CASES}
@@ -503,3 +532,19 @@ def test_debug_shows_the_traceback(tmp_path):
                            "--scenario_text", "camera: {fps: 0}"], cwd=ROOT,
                           env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True)
     assert proc.returncode == 1 and "Traceback" in proc.stderr and "camera.fps" in proc.stderr
+
+
+def test_forked_runs_match_real_subprocesses(results):
+    """The forked runner is faithful: the cases run as real subprocesses give
+    the same exit code and the same error line when forked."""
+    tmp, out = results
+    cases = {c.id: c for c in CASES}
+    for case_id in COMPARED:
+        code, _, stderr, _ = _run_forked(cases[case_id], tmp, _case_env(tmp), tag=".forked")
+        real_code, _, real_stderr, _ = out[case_id]
+
+        def error_line(text):
+            return [ln for ln in text.replace("\r", "\n").splitlines()
+                    if "error:" in ln or "interrupted:" in ln]
+
+        assert (code, error_line(stderr)) == (real_code, error_line(real_stderr)), case_id

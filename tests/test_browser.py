@@ -6,7 +6,6 @@ Browser tests skip when chromium, chromedriver or selenium is missing,
 unless CI is set (CI=true), in which case they fail.
 """
 
-import time
 
 import numpy as np
 import pytest
@@ -45,15 +44,12 @@ def test_meshcat_box_screenshot_not_blank(meshcat, tmp_path):
     html.write_text(meshcat.StaticHtml())
     meshcat.Delete()
     png = tmp_path / "box.png"
-    t0 = time.monotonic()
     assert screenshot_html(html, png, width=W, height=H) == png
-    dt = time.monotonic() - t0
     rgb = load_rgb(png)
     assert rgb.shape == (H, W, 3)
     stats = blank_stats(rgb)
     assert not image_is_blank(rgb), stats
     assert _red_pixels(rgb) >= 100, f"red box not visible: {_red_pixels(rgb)} red pixels, {stats}"
-    assert dt < 20, f"screenshot too slow: {dt:.1f}s"
 
 
 def test_multibody_recording_screenshot(meshcat, tmp_path):

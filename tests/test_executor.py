@@ -11,6 +11,9 @@ from conftest import ray_or_skip
 from drake_objattn import executor, executor_spawn
 from drake_objattn.executor import JobFailure, map_jobs
 
+#: With tests/test_ray_cluster.py in one pytest-xdist worker (the Ray tests).
+pytestmark = pytest.mark.xdist_group("ray")
+
 
 def square_and_pid(x):
     return x * x, os.getpid()

@@ -8,8 +8,13 @@ from __future__ import annotations
 
 import sys
 
+import pytest
 
 from conftest import ROOT, ray_or_skip
+
+#: One pytest-xdist worker runs every Ray test: two local Ray clusters at once
+#: would contend for the same ports and cores.
+pytestmark = pytest.mark.xdist_group("ray")
 
 #: A resource only the second node has: the rollouts must run there.
 PIN = "objattn_second_node"
