@@ -22,7 +22,13 @@ with the shipped vision policy and its attention, timed per stage:
   the closed loop recorded (replayed at the policy's rate), minus the
   Counterbalance's own time there;
 * the rest (total CPU minus all of the above): the diagram's Python/C++
-  event dispatch, ports, caching.
+  event dispatch, ports, caching;
+* contact (`contact`): the plant-only run again, sampled at the control
+  rate (untimed): point contacts per step by pair of bodies, the CPU time
+  of the plant's geometry query (the one its contact model calls) at those
+  states times the steps per simulated second, the proximity geometries per
+  body and the collision candidates (pairs not filtered) per pair of bodies.
+  The plant step less the query is the discrete solver and the dynamics.
 
 Every figure is per simulated second; `os.getloadavg()` is recorded, since
 the machine is shared.
@@ -86,7 +92,8 @@ def install_timers(timer: StageTimer) -> None:
     for module, cls, methods, stage in [*PY_SYSTEMS, SAMPLER]:
         klass = getattr(importlib.import_module(module), cls)
         for name in methods:
-            setattr(klass, name, timer.wrap(stage, getattr(klass, name)))
+            if hasattr(klass, name):  # a system built from Drake's own has none
+                setattr(klass, name, timer.wrap(stage, getattr(klass, name)))
 
 
 def render_cost(loop, simulator, *, repeats: int = 6) -> dict:
@@ -188,6 +195,7 @@ def main() -> None:
         recorded.append(np.array(torque_port.Eval(simulator.get_context()), copy=True))
     simulator.AdvanceTo(args.duration)
     total_cpu, total_wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    steps_taken = simulator.get_num_steps_taken()
     py_cpu, py_wall, py_calls = dict(timer.cpu), dict(timer.wall), dict(timer.calls)
 
     render = render_cost(loop, simulator)
@@ -203,8 +211,9 @@ def main() -> None:
         camera_kind = "on demand (CameraSampler, until latched)"
 
     # Plant alone: the same world, no camera events, the recorded torques.
-    plant_cpu, plant_wall, plant_counterbalance = plant_only(episode, recorded, args.duration,
-                                                             timer)
+    plant_cpu, plant_wall, plant_counterbalance, plant_sim = plant_only(
+        episode, recorded, args.duration, timer)
+    contact = contact_split(plant_sim, args.duration, episode.plant_time_step)
     plant_step_cpu = plant_cpu - plant_counterbalance
 
     per_s = 1000.0 / args.duration
@@ -240,15 +249,18 @@ def main() -> None:
         "plant_only": {"cpu_ms_per_sim_s": round(plant_cpu * per_s, 1),
                        "wall_ms_per_sim_s": round(plant_wall * per_s, 1),
                        "counterbalance_cpu_ms_per_sim_s": round(plant_counterbalance * per_s, 1)},
+        "contact": contact,
+        "simulator_steps_per_sim_s": round(steps_taken / args.duration, 1),
         "build_cpu_s": round(build_cpu, 2),
+        "made_by": made_by(),
     }
     print(json.dumps(result, indent=None if args.json else 2))
 
 
 def plant_only(episode, torques, duration: float, timer: StageTimer):
-    """(cpu s, wall s, counterbalance cpu s) of the world without camera,
-    perception or policy, the arm torques replayed from `torques` (zero-order
-    hold at the control rate)."""
+    """(cpu s, wall s, counterbalance cpu s, (diagram, parts)) of the world
+    without camera, perception or policy, the arm torques replayed from
+    `torques` (zero-order hold at the control rate)."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -271,7 +283,77 @@ def plant_only(episode, torques, duration: float, timer: StageTimer):
     c0, w0 = time.process_time(), time.perf_counter()
     simulator.AdvanceTo(duration)
     return (time.process_time() - c0, time.perf_counter() - w0,
-            timer.cpu.get("counterbalance", 0.0))
+            timer.cpu.get("counterbalance", 0.0), (diagram, parts))
+
+
+def _body_group(plant, inspector, geometry_id) -> str:
+    """The body a geometry is on, the almonds as one group."""
+    name = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).name()
+    return "almond" if name.startswith("almond") else name
+
+
+def contact_split(plant_sim, duration: float, time_step: float, *, samples: int = 100) -> dict:
+    """Contacts and geometry-query cost of the plant-only run, replayed
+    untimed and sampled `samples` times (see the module docstring)."""
+    from collections import Counter
+
+    from pydrake.geometry import HydroelasticContactRepresentation, Role
+    from pydrake.multibody.plant import ContactModel
+    from pydrake.systems.analysis import Simulator
+
+    diagram, parts = plant_sim
+    plant, scene_graph = parts.plant, parts.scene_graph
+    inspector = scene_graph.model_inspector()
+    geometries = Counter(_body_group(plant, inspector, g)
+                         for g in inspector.GetAllGeometryIds(Role.kProximity))
+    candidates = Counter("/".join(sorted((_body_group(plant, inspector, a),
+                                          _body_group(plant, inspector, b))))
+                         for a, b in inspector.GetCollisionCandidates())
+    hydroelastic = plant.get_contact_model() != ContactModel.kPoint
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    context = simulator.get_context()
+    query_port = scene_graph.get_query_output_port()
+    scene_context = scene_graph.GetMyContextFromRoot(context)
+    pairs, counts, query_cpu = Counter(), [], []
+    for k in range(1, samples + 1):
+        simulator.AdvanceTo(k * duration / samples)
+        query = query_port.Eval(scene_context)
+        c0 = time.process_time()
+        points = (query.ComputeContactSurfacesWithFallback(
+            HydroelasticContactRepresentation.kPolygon)[1] if hydroelastic
+            else query.ComputePointPairPenetration())
+        query_cpu.append(time.process_time() - c0)
+        counts.append(len(points))
+        for p in points:
+            pairs["/".join(sorted((_body_group(plant, inspector, p.id_A),
+                                   _body_group(plant, inspector, p.id_B))))] += 1
+    steps_per_s = 1.0 / time_step
+    return {
+        "contact_model": str(plant.get_contact_model()).split(".")[-1],
+        "discrete_contact_approximation": str(
+            plant.get_discrete_contact_approximation()).split(".")[-1],
+        "point_contacts_per_step_mean": round(float(np.mean(counts)), 2),
+        "point_contacts_per_step_max": int(max(counts)),
+        "point_contacts_per_step_by_pair": {k: round(v / samples, 2)
+                                            for k, v in sorted(pairs.items(), key=lambda x: -x[1])},
+        "geometry_query_cpu_ms_per_sim_s": round(float(np.mean(query_cpu)) * steps_per_s * 1000, 1),
+        "proximity_geometries": sum(geometries.values()),
+        "proximity_geometries_by_body": dict(sorted(geometries.items(), key=lambda x: -x[1])),
+        "collision_candidates": sum(candidates.values()),
+        "collision_candidates_by_pair": dict(sorted(candidates.items(),
+                                                    key=lambda x: -x[1])[:12]),
+    }
+
+
+def made_by() -> dict:
+    """The command that printed this (as scripts/reproduce_speed.sh runs it)
+    and the checkout's commit."""
+    from drake_objattn.provenance import _portable, checkout_commit
+
+    command = " ".join(["python", "benchmarks/" + Path(__file__).name,
+                        *(_portable(a) for a in sys.argv[1:])])
+    return {"command": command, "commit": checkout_commit()}
 
 
 if __name__ == "__main__":
