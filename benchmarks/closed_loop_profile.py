@@ -349,11 +349,9 @@ def contact_split(plant_sim, duration: float, time_step: float, *, samples: int 
 def made_by() -> dict:
     """The command that printed this (as scripts/reproduce_speed.sh runs it)
     and the checkout's commit."""
-    from drake_objattn.provenance import _portable, checkout_commit
+    from drake_objattn.provenance import script_made_by
 
-    command = " ".join(["python", "benchmarks/" + Path(__file__).name,
-                        *(_portable(a) for a in sys.argv[1:])])
-    return {"command": command, "commit": checkout_commit()}
+    return script_made_by(__file__, sys.argv[1:])
 
 
 if __name__ == "__main__":

@@ -13,7 +13,10 @@ every engine are checked to be identical.
 Without --policy an untrained 4x80 network (seeded) drives the arm with
 small torques (--torque_scale): the cost of perception, attention and policy
 does not depend on the weights; large random torques would add contact work. The attention is
-attention/pour_brown.pt.
+attention/pour_brown.pt; with --policy, the one the policy file names (the sweep:
+`--policy policies/sweep.pt --scenario_file diagrams/sweep.yaml`). The figures are
+wall time (realtime_factor) and CPU time (realtime_factor_cpu: what the loop
+costs, whatever else the machine runs; the load average is recorded).
 """
 
 import argparse
@@ -33,7 +36,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "pour.yaml")
-    parser.add_argument("--attention", type=Path, default=ROOT / "attention" / "pour_brown.pt")
+    parser.add_argument("--attention", type=Path, default=None,
+                        help="attention file (default: the one --policy names, else "
+                             "attention/pour_brown.pt)")
     parser.add_argument("--policy", type=Path, default=None)
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--torque_scale", type=float, default=0.05,
@@ -54,17 +59,20 @@ def main() -> None:
     from drake_objattn.attention.model import load_attention
     from drake_objattn.attention.pipeline import perception_for
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
-    from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, load_policy
+    from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet
     from drake_objattn.scenario import load_scenario
 
     scenario = load_scenario(filename=args.scenario_file)
     if args.policy:
-        policy = load_policy(args.policy)
+        from drake_objattn.tasks.loaded_policy import load_policy_for
+
+        loaded = load_policy_for(args.policy, scenario, args.attention)
+        policy, attention, perception = loaded.policy, loaded.attention_model, loaded.perception
     else:
         policy = PolicyNet(PolicyConfig(num_vectors=1), generator=torch.Generator().manual_seed(0))
         policy.set_normalization(np.zeros(24), np.ones(24), np.full(7, args.torque_scale))
-    attention = load_attention(args.attention)
-    perception = perception_for(attention)
+        attention = load_attention(args.attention or ROOT / "attention" / "pour_brown.pt")
+        perception = perception_for(attention)
 
     def run(lazy: bool):
         loop = MakeClosedLoopDiagram(scenario, perception=perception,
@@ -92,13 +100,17 @@ def main() -> None:
         "realtime_factor": round(args.duration / wall, 3),
         "realtime_factor_cpu": round(args.duration / cpu, 3),
         "policy": str(args.policy) if args.policy else "untrained (seeded)",
+        "task": scenario.task,
         "camera_hz": scenario.camera.fps,
         "policy_hz": 20.0,
         "terminated": bool(loop.diagram.GetOutputPort("policy.terminated").Eval(context)[0]),
-        "goal_realtime_factor": 2.0,
+        "goal_realtime_factor": 4.0,
         "baseline_lazy_perception_off": baseline,
         "loadavg": [round(v, 2) for v in os.getloadavg()],
     }
+    from drake_objattn.provenance import script_made_by
+
+    result["made_by"] = script_made_by(__file__, sys.argv[1:])
     if args.rollouts > 0:
         result["throughput"] = throughput(args, scenario)
     print(json.dumps(result, indent=None if args.json else 2))

@@ -60,3 +60,17 @@ def made_by() -> dict | None:
     if "commit" not in _RECORDED:
         _RECORDED["commit"] = checkout_commit()
     return {"command": _RECORDED["command"], "commit": _RECORDED["commit"]}
+
+
+def script_made_by(script: str | Path, argv: list[str]) -> dict:
+    """{"command", "commit"} of a repository script run as `python SCRIPT
+    argv...` (a benchmark printing a result JSON): the script by its path in
+    the checkout, the arguments as portable as record_command keeps them."""
+    root = Path(__file__).resolve().parent.parent
+    path = Path(script).resolve()
+    try:
+        name = path.relative_to(root).as_posix()
+    except ValueError:
+        name = path.name
+    return {"command": shlex.join(["python", name, *(_portable(a) for a in argv)]),
+            "commit": checkout_commit()}

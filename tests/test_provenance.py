@@ -86,7 +86,9 @@ def test_every_result_json_names_the_command_and_commit_that_made_it():
     for text in (ROOT / "scripts").glob("*.sh"):
         for line in text.read_text().splitlines():
             if line.strip().startswith("$P ") or line.strip().startswith(".venv/bin/python "):
-                scripted.add("python " + line.strip().split(" ", 1)[1])
+                # the command, without the file its output is redirected to
+                command = re.sub(r"\s+>\s*\S+$", "", line.strip().split(" ", 1)[1])
+                scripted.add("python " + command)
     for path in files:
         data = json.loads((ROOT / path).read_text())
         if path.startswith("docs/results/rows/"):

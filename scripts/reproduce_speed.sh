@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Prints the closed loop's speed figures into docs/results/speed/ (docs/speed.md
+# reads them): where the CPU time of one closed-loop pour goes per simulated
+# second (plant step, contact, render, perception, policy, the diagram's
+# overhead), and the real-time factor of the pour and of the sweep with the
+# shipped policies (camera 10 Hz, policy 20 Hz). CPU figures are what the
+# benchmarks record; the machine's load average sits beside them, since on a
+# shared machine the wall time, and less so the CPU time, depend on it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+P=.venv/bin/python
+mkdir -p docs/results/speed
+$P benchmarks/closed_loop_profile.py --json --policy policies/pour.pt > docs/results/speed/profile_after.json
+$P benchmarks/closed_loop_speed.py --policy policies/pour.pt --rollouts 0 --json > docs/results/speed/closed_loop_speed_pour.json
+$P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --attention attention/sweep_orange_dustpan.pt --rollouts 0 --json > docs/results/speed/closed_loop_speed_sweep.json
