@@ -133,7 +133,11 @@ def MakeClosedLoopDiagram(scenario, *, perception, attention_model, policy,
         builder.ExportOutput(attention.get_nu_output_port(), "attention.nu")
         builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
                              "perception.object_hypotheses")
-    torque = TorqueOutput.AddToBuilder(builder=builder, effort_limits=parts.world.pr2.effort_limits)
+    # The command changes only at the policy's updates: the non-finite check
+    # runs then, not at every plant step.
+    period, offset = mlp.update_times
+    torque = TorqueOutput.AddToBuilder(builder=builder, effort_limits=parts.world.pr2.effort_limits,
+                                       check_period=period, check_offset=offset)
     builder.Connect(mlp.get_torque_command_output_port(), torque.get_torque_command_input_port())
     builder.Connect(torque.get_actuation_output_port(), parts.actuation_input)
     builder.ExportOutput(torque.get_terminated_output_port(), "policy.terminated")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder
 
 
-class Counterbalance(LeafSystem):
+class Counterbalance(Diagram):
     """tau_cb(q) = -tau_g(q) of a controller plant (see world/counterbalance.py).
 
     .. pydrake_system::
@@ -21,30 +20,30 @@ class Counterbalance(LeafSystem):
     ``arm_state`` is (q, v) of the 7 right-arm joints; ``torque`` (7,) [N m]
     is added to the commanded torque outside the effort limits. Direct
     feedthrough (a statics term, like a spring), evaluated only from q.
+
+    A Diagram around Drake's InverseDynamics in gravity-compensation mode
+    (C++): the plant steps 200 times per simulated second and evaluates this
+    torque at each step, which as a Python output calculation cost more than
+    the rest of the arm's statics (benchmarks/closed_loop_profile.py). The
+    torque is the same number, -CalcGravityGeneralizedForces(q), bit for bit.
     """
 
     def __init__(self, *, controller_plant, arm_instance):
         super().__init__()
-        self._plant = controller_plant
-        self._arm = arm_instance
-        self._nq = controller_plant.num_positions(arm_instance)
-        if self._nq != 7 or controller_plant.num_positions() != 7:
+        nq = controller_plant.num_positions(arm_instance)
+        if nq != 7 or controller_plant.num_positions() != 7:
             raise ValueError(
                 f"the controller plant must have exactly the 7 arm positions, "
                 f"got {controller_plant.num_positions()}")
-        self._arm_state_port = self.DeclareVectorInputPort("arm_state", 2 * self._nq)
-        # Scratch plant context in a cache entry (all state stays in the Context).
-        model_context = controller_plant.CreateDefaultContext()
-        self._scratch = self.DeclareCacheEntry(
-            description="controller plant scratch context",
-            value_producer=ValueProducer(
-                allocate=AbstractValue.Make(model_context).Clone,
-                calc=lambda context, value: None),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
-        self._torque_port = self.DeclareVectorOutputPort(
-            "torque", self._nq, self._calc_torque,
-            prerequisites_of_calc={self._arm_state_port.ticket()})
+        self._plant = controller_plant  # InverseDynamics keeps a pointer to it
+        builder = DiagramBuilder()
+        gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
+            controller_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+        arm_state = builder.ExportInput(gravity.get_input_port_estimated_state(), "arm_state")
+        torque = builder.ExportOutput(gravity.get_output_port_generalized_force(), "torque")
+        builder.BuildInto(self)
+        self._arm_state_port = self.get_input_port(arm_state)
+        self._torque_port = self.get_output_port(torque)
 
     @staticmethod
     def AddToBuilder(*, builder, scenario, name="counterbalance"):
@@ -60,10 +59,3 @@ class Counterbalance(LeafSystem):
 
     def get_torque_output_port(self):
         return self._torque_port
-
-    def _calc_torque(self, context, output: BasicVector):
-        x = self._arm_state_port.Eval(context)
-        scratch = self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-        self._plant.SetPositions(scratch, x[: self._nq])
-        tau_g = self._plant.CalcGravityGeneralizedForces(scratch)
-        output.SetFromVector(-np.asarray(tau_g))

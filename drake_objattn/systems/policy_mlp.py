@@ -38,6 +38,7 @@ class PolicyMlp(LeafSystem):
         if period <= 0:
             raise ValueError(f"period={period!r} must be > 0")
         self._policy = policy
+        self._period, self._offset = float(period), float(offset)
         self._m = int(policy.config.num_vectors)
         self._features_port = self.DeclareVectorInputPort("robot_features", 20)
         self._nu_port = self.DeclareVectorInputPort("nu", 5 * self._m)
@@ -46,6 +47,11 @@ class PolicyMlp(LeafSystem):
         self._torque_state = self.DeclareDiscreteState(policy.config.num_torques)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self._torque_port = self.DeclareStateOutputPort("torque_command", self._torque_state)
+
+    @property
+    def update_times(self) -> tuple[float, float]:
+        """(period, offset) [s] of the network's update: when the command changes."""
+        return self._period, self._offset
 
     def get_robot_features_input_port(self):
         return self._features_port

@@ -36,13 +36,23 @@ class TorqueOutput(LeafSystem):
     LinearGaussianController's ``action``) is caught at the very update time
     it turns non-finite.
 
+    With ``check_period`` the check is a periodic discrete update at
+    (``check_period``, ``check_offset``) instead of one per step: give it the
+    update times of the system that holds the command (the PolicyMlp's 20 Hz
+    and its offset), and the check still runs at the very time the command
+    changes (after that update, which is unrestricted), but 20 times per
+    simulated second instead of at each of the plant's 200 steps and the
+    other systems' events. The command must then change only at those times;
+    after a termination, each later check reports it again.
+
     Only the motor limits are enforced here. The counterbalance torque (the
     world's ``Counterbalance`` system, a spring on the real PR2) is added to
     the plant's actuation separately, beside the motors and outside these
     limits; do not route it through this system.
     """
 
-    def __init__(self, *, effort_limits=PR2_ARM_EFFORT_LIMITS):
+    def __init__(self, *, effort_limits=PR2_ARM_EFFORT_LIMITS, check_period: float | None = None,
+                 check_offset: float = 0.0):
         super().__init__()
         limits = np.asarray(effort_limits, dtype=float)
         if limits.shape != (7,):
@@ -50,10 +60,18 @@ class TorqueOutput(LeafSystem):
                 f"effort_limits={effort_limits!r} must have shape (7,), got {limits.shape}")
         if not np.all(np.isfinite(limits)) or np.any(limits <= 0):
             raise ValueError(f"effort_limits={effort_limits!r} must be finite and > 0")
+        if check_period is not None and not check_period > 0:
+            raise ValueError(f"check_period={check_period!r} must be > 0 (or None: every step)")
+        if check_period is not None and not 0 <= check_offset < check_period:
+            raise ValueError(f"check_offset={check_offset!r} must be in [0, {check_period!r})")
         self._limits = limits
         self._command_port = self.DeclareVectorInputPort("torque_command", 7)
         self._terminated_state = self.DeclareDiscreteState(1)
-        self.DeclarePerStepDiscreteUpdateEvent(self._check_command)
+        if check_period is None:
+            self.DeclarePerStepDiscreteUpdateEvent(self._check_command)
+        else:
+            self.DeclarePeriodicDiscreteUpdateEvent(check_period, check_offset,
+                                                    self._check_command)
         self._actuation_port = self.DeclareVectorOutputPort(
             "actuation", 7, self._calc_actuation,
             prerequisites_of_calc={
@@ -63,9 +81,11 @@ class TorqueOutput(LeafSystem):
             "terminated", self._terminated_state)
 
     @staticmethod
-    def AddToBuilder(*, builder, effort_limits=PR2_ARM_EFFORT_LIMITS, name="torque_output"):
+    def AddToBuilder(*, builder, effort_limits=PR2_ARM_EFFORT_LIMITS, name="torque_output",
+                     check_period: float | None = None, check_offset: float = 0.0):
         """Adds a TorqueOutput named `name` to `builder` and returns it."""
-        return builder.AddNamedSystem(name, TorqueOutput(effort_limits=effort_limits))
+        return builder.AddNamedSystem(name, TorqueOutput(
+            effort_limits=effort_limits, check_period=check_period, check_offset=check_offset))
 
     @property
     def effort_limits(self) -> np.ndarray:

@@ -36,11 +36,17 @@ class _HeldCommand(LeafSystem):
         state.get_mutable_discrete_state(self._held).SetFromVector(command)
 
 
-def _simulation(*, bad, t_bad=0.3, once=False, value=50.0):
+#: The two ways of checking the command: at every step, or at the update
+#: times of the system holding it (the source's 0.05 s, offset 0).
+CHECKS = [None, 0.05]
+
+
+def _simulation(*, bad, t_bad=0.3, once=False, value=50.0, check_period=None):
     builder = DiagramBuilder()
     source = builder.AddNamedSystem(
         "source", _HeldCommand(value=np.full(7, value), bad=bad, t_bad=t_bad, once=once))
-    system = TorqueOutput.AddToBuilder(builder=builder, effort_limits=LIMITS)
+    system = TorqueOutput.AddToBuilder(builder=builder, effort_limits=LIMITS,
+                                       check_period=check_period)
     builder.Connect(source.get_command_output_port(), system.get_torque_command_input_port())
     simulator = Simulator(builder.Build())
     simulator.Initialize()
@@ -94,9 +100,10 @@ def test_non_finite_command_gives_zero_torque_at_once(bad):
     assert not system.is_terminated(context)  # latched only by the per-step event
 
 
+@pytest.mark.parametrize("check_period", CHECKS)
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_simulator_stops_at_the_non_finite_command(bad):
-    simulator, system = _simulation(bad=bad, t_bad=0.3)
+def test_simulator_stops_at_the_non_finite_command(bad, check_period):
+    simulator, system = _simulation(bad=bad, t_bad=0.3, check_period=check_period)
     status = simulator.AdvanceTo(1.0)
     assert status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
     assert status.return_time() == pytest.approx(0.3)
@@ -110,8 +117,9 @@ def test_simulator_stops_at_the_non_finite_command(bad):
                                atol=0)
 
 
-def test_finite_commands_run_to_the_end():
-    simulator, system = _simulation(bad=np.nan, t_bad=10.0)
+@pytest.mark.parametrize("check_period", CHECKS)
+def test_finite_commands_run_to_the_end(check_period):
+    simulator, system = _simulation(bad=np.nan, t_bad=10.0, check_period=check_period)
     status = simulator.AdvanceTo(1.0)
     assert status.reason() == SimulatorStatus.ReturnReason.kReachedBoundaryTime
     context = system.GetMyContextFromRoot(simulator.get_context())
@@ -120,8 +128,9 @@ def test_finite_commands_run_to_the_end():
                                np.clip(np.full(7, 50.0), -LIMITS, LIMITS), atol=0)
 
 
-def test_termination_stays_latched_after_the_command_recovers():
-    simulator, system = _simulation(bad=np.nan, t_bad=0.3, once=True)
+@pytest.mark.parametrize("check_period", CHECKS)
+def test_termination_stays_latched_after_the_command_recovers(check_period):
+    simulator, system = _simulation(bad=np.nan, t_bad=0.3, once=True, check_period=check_period)
     assert simulator.AdvanceTo(1.0).return_time() == pytest.approx(0.3)
     # The source goes back to a finite command at 0.35; the latch holds.
     status = simulator.AdvanceTo(1.0)
@@ -151,3 +160,22 @@ def test_termination_stays_latched_after_the_command_recovers():
 def test_bad_effort_limits_raise(limits, match):
     with pytest.raises(ValueError, match=r"(?s)effort_limits=.*" + match):
         TorqueOutput(effort_limits=limits)
+
+
+def test_a_periodic_check_runs_only_at_its_update_times():
+    """A periodic check is one discrete update at its (period, offset); the
+    default is a per-step event (no periodic update)."""
+    timing = TorqueOutput(check_period=0.05, check_offset=4e-3
+                          ).GetUniquePeriodicDiscreteUpdateAttribute()
+    assert (timing.period_sec(), timing.offset_sec()) == (0.05, 4e-3)
+    assert TorqueOutput().GetUniquePeriodicDiscreteUpdateAttribute() is None  # per step
+
+
+@pytest.mark.parametrize("period, offset, match", [
+    (0.0, 0.0, r"check_period=0\.0 must be > 0"),
+    (0.05, 0.05, r"check_offset=0\.05 must be in \[0, 0\.05\)"),
+    (0.05, -1e-3, r"check_offset=-0\.001"),
+])
+def test_bad_check_times_raise(period, offset, match):
+    with pytest.raises(ValueError, match=match):
+        TorqueOutput(check_period=period, check_offset=offset)
