@@ -49,7 +49,7 @@ from drake_objattn.scenario import CameraConfig, LightingConfig, Scenario
 from drake_objattn.systems.counterbalance import Counterbalance
 from drake_objattn.world.counterbalance import payload_in_bottle
 from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
-from drake_objattn.world.scene import World, add_world
+from drake_objattn.world.scene import World, add_world, filter_table_contacts
 
 RENDERER_NAME = "objattn_vtk"
 
@@ -178,6 +178,7 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
     world = add_world(plant, scenario)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(world.pr2.arm_instance)]
     filter_collisions_within(plant, scene_graph, [*world.pr2.collision_bodies, *arm_bodies])
+    filter_table_contacts(plant, scene_graph, world)
     plant.Finalize()
     _set_default_arm_and_almonds(plant, world)
 

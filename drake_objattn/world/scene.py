@@ -70,6 +70,9 @@ class PlacedObject:
     cavity: ContainerCavity | None = None
     # The uniform scale of a procedural object (ObjectPlacement.scale).
     scale: float = 1.0
+    # Collision geometries (by primitive index) filtered against the table
+    # (a vessel's wall boxes between its supports: families/vessels.py).
+    off_table: tuple[int, ...] = ()
 
     def footprint_in_world(self, x: float, y: float, yaw: float) -> tuple[float, float]:
         """World centre of the footprint circle with the object at (x, y, yaw)."""
@@ -212,11 +215,34 @@ def add_world(plant: MultibodyPlant, scenario: Scenario) -> World:
             role=placement.role, body=body, X_WO=X_WO, radius=footprint[1],
             footprint_centre=tuple(float(v) for v in footprint[0]),
             origin_radius=origin_radius, scale=float(placement.scale),
-            cavity=item.cavity if placement.kind == "mesh" else None)
+            cavity=item.cavity if placement.kind == "mesh" else None,
+            off_table=(tuple(item.params.get("off_table", ())) if placement.kind != "mesh"
+                       else ()))
 
     held_body, mouth_frame, almonds, offsets = _add_held_object(plant, scenario, pr2)
     return World(pr2=pr2, table_top_z=top, objects=objects, held_body=held_body,
                  mouth_frame=mouth_frame, almonds=almonds, almond_offsets=offsets)
+
+
+def filter_table_contacts(plant: MultibodyPlant, scene_graph, world: World) -> None:
+    """Excludes the table's contact with each object's `off_table`
+    geometries (registered as "<name>_collision<i>", which the plant scopes
+    by the model instance; before Finalize)."""
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+    table = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))
+    inspector = scene_graph.model_inspector()
+    for placed in world.objects.values():
+        if not placed.off_table:
+            continue
+        names = {f"{placed.name}_collision{i}" for i in placed.off_table}
+        off = [g for g in plant.GetCollisionGeometriesForBody(placed.body)
+               if inspector.GetName(g).split("::")[-1] in names]
+        if len(off) != len(names):
+            raise ValueError(f"object {placed.name!r}: {len(names)} geometries to keep off "
+                             f"the table, {len(off)} found")
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(GeometrySet(off), GeometrySet(table)))
 
 
 def _draw_layout(scenario: Scenario, rng, top: float) -> list:

@@ -300,6 +300,16 @@ def _mug_handle(p: MugParams) -> tuple[trimesh.Trimesh | None, list[Primitive]]:
     return M.set_uvs(mesh, plain_uv), prims
 
 
+#: Every SUPPORT_STRIDE-th box of a vessel's wall (with the base cylinder)
+#: takes the table's contact; the boxes between are filtered against the
+#: table (ProceduralObject.params["off_table"], world/scene.py). A vessel
+#: standing on the table touched it with the cylinder and all 24 wall boxes:
+#: 25 of the 36 point contacts of a pour, on one flat face, the most of the
+#: contact solver's work (benchmarks/closed_loop_profile.py). The wall keeps
+#: every box for everything else (almonds, arm, bottle).
+SUPPORT_STRIDE = 4
+
+
 def _make_vessel(p: MugParams, name: str, family: str, rng: np.random.Generator) -> ProceduralObject:
     p.validate()
     prof, vs = _vessel_profile(p)
@@ -328,6 +338,9 @@ def _make_vessel(p: MugParams, name: str, family: str, rng: np.random.Generator)
         "base": p.base,
         "inner_radius": r0 - p.wall,
         "handle": p.handle,
+        # Indices into `collision` of the wall boxes that never take the
+        # table's contact (the base cylinder is index 0, the wall boxes 1..count).
+        "off_table": tuple(1 + k for k in range(count) if k % SUPPORT_STRIDE),
     }
     frames = {"opening": (0.0, 0.0, p.height), "cavity_bottom": (0.0, 0.0, p.base)}
     return build(name, family, visual, p.rgba, texture, collision, p.mass, frames=frames, params=params)
