@@ -21,25 +21,35 @@ from drake_objattn.tasks.success_cells import diverged_outcome
 
 def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
             duration: float | None = None, hold_below: float | None = None,
-            judge_attention: bool = True) -> dict:
+            judge_attention: bool = True, reuse: bool = False) -> dict:
     """One closed-loop episode; returns the outcome (pour: almond counts;
     sweep: where the orange ended, tasks/sweep/success.py), timing and nu.
     `hold_below`: the sweep's nu hold (closed_loop.MakeClosedLoopDiagram).
     `judge_attention` (a sweep with attention): the attention judged at every
-    control step along the rollout (`attention_along_rollout`)."""
+    control step along the rollout (`attention_along_rollout`).
+    `reuse` (without a Meshcat): the diagram this process built for another
+    placement of the scenario is reused (tasks/built_loops.py; the same
+    outcome as a diagram built for this one)."""
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
+    from drake_objattn.tasks.built_loops import closed_loop_and_context
     from drake_objattn.tasks.pour.conditions import target_container
     from drake_objattn.tasks.pour.success import count_almonds
     from drake_objattn.timing import CONTROL_DT, HORIZON
 
     duration = HORIZON * CONTROL_DT if duration is None else float(duration)
-    loop = MakeClosedLoopDiagram(scenario, perception=perception,
-                                 attention_model=attention_model, policy=policy, meshcat=meshcat,
-                                 hold_below=hold_below)
-    station = loop.station
-    simulator = Simulator(station.diagram)
+    if meshcat is None:
+        loop, station, context = closed_loop_and_context(
+            scenario, policy=policy, attention_model=attention_model, perception=perception,
+            hold_below=hold_below, reuse=reuse)
+        simulator = Simulator(station.diagram, context)
+    else:
+        loop = MakeClosedLoopDiagram(scenario, perception=perception,
+                                     attention_model=attention_model, policy=policy,
+                                     meshcat=meshcat, hold_below=hold_below)
+        station = loop.station
+        simulator = Simulator(station.diagram)
     if meshcat is not None:
         from drake_objattn.replay_view import frame_on_object
 
@@ -149,6 +159,25 @@ def replay_focus(scenario) -> str:
     return target_container(scenario).name
 
 
+#: run_rollout_job reuses the diagram its process built for another placement
+#: of the same scenario (tasks/built_loops.py); False builds one per rollout.
+REUSE_DIAGRAMS = True
+
+
+def one_torch_thread(torch) -> None:
+    """One intra-op and one inter-op torch thread in a rollout's process,
+    whatever the worker count: a rollout runs the network on one frame (nu
+    is latched) and the 4x80 policy at 20 Hz, too little to split, and the
+    workers already fill the cores (executor_spawn gives each one OpenMP
+    thread). One thread also keeps every engine's rows bit-identical."""
+    torch.set_num_threads(1)
+    if torch.get_num_interop_threads() != 1:
+        try:
+            torch.set_num_interop_threads(1)
+        except RuntimeError:  # the inter-op pool already started in this process
+            pass
+
+
 @dataclasses.dataclass(frozen=True)
 class RolloutJob:
     """One evaluation rollout, self-contained so that any worker can run it."""
@@ -172,7 +201,7 @@ def run_rollout_job(job: RolloutJob) -> dict:
     from drake_objattn.atomic_io import atomic_write
     from drake_objattn.tasks.loaded_policy import loaded_policy
 
-    torch.set_num_threads(1)
+    one_torch_thread(torch)
     loaded = loaded_policy(job.policy, job.attention)
     attention_model = loaded.attention_model
     meshcat = None
@@ -189,7 +218,7 @@ def run_rollout_job(job: RolloutJob) -> dict:
     try:
         outcome = rollout(job.scenario, policy=loaded.policy, attention_model=attention_model,
                           perception=loaded.perception, meshcat=meshcat,
-                          hold_below=job.hold_below)
+                          hold_below=job.hold_below, reuse=REUSE_DIAGRAMS)
     except RuntimeError as error:  # the simulation went non-finite: a failed rollout
         if "non-finite" not in str(error):
             raise
