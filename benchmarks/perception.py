@@ -1,11 +1,15 @@
 """Per-frame perception cost: backbone, region proposals and object featurising.
 
-    python benchmarks/perception.py --json [--reps 20] [--proposal_net PATH]
+    python benchmarks/perception.py --json [--reps 20] [--proposal_net PATH] [--clock wall]
 
 On a 320x240 frame (``skimage.data.coffee`` resized; random noise if
 scikit-image is missing) with 30 fixed random boxes (sides 16-100 px) it
-prints, for each variant (torch threads 1 / 2, ``inference_mode`` vs
-``no_grad``, channels_last, bf16 autocast, input scale):
+prints, for each variant (the stride-16 backbone ``plain`` or ``frozen``
+(perception/fused_backbone.py: BatchNorm folded, traced and frozen), torch
+threads 1 / 2, ``inference_mode`` vs ``no_grad``, channels_last, bf16
+autocast, input scale). The first row is what ``Perception`` runs by
+default (frozen, fp32, channels-last, 1 thread); the second the plain fp32
+network:
 
 * ``backbone_s16_ms`` -- stem + blocks up to the stride-16 stage (what the
   region proposer needs); ``backbone_full_ms`` -- the whole net incl. head;
@@ -19,9 +23,16 @@ prints, for each variant (torch threads 1 / 2, ``inference_mode`` vs
 * ``crop_over_shared`` (= crop_ms / shared_own_pass_ms; ``..._reused`` uses
   shared_ms), ``cos_crop_shared`` -- mean over boxes of cos(f_crop, f_shared);
 * ``total_ms`` = backbone_s16 + propose + shared (+ resume to 32 when the
-  default stage needs it); goal <= 20 ms.
+  default stage needs it); goal <= 12 ms.
 
-Timings are medians over ``--reps`` repetitions after warm-up.
+Then ``hypotheses_ms``: ``Perception.hypotheses`` of the frame (backbone,
+the shipped proposer with its NMS and part rule, f(o)), as a camera tick of
+the closed loop costs, for the default and the plain configurations.
+
+Timings are medians over ``--reps`` repetitions after warm-up, in CPU time
+of this process (``time.process_time``; ``--clock wall`` for wall time):
+the machine is shared, and CPU time moves less with its load (the load
+average is recorded). With 2 threads CPU time counts both.
 """
 
 from __future__ import annotations
@@ -29,6 +40,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -58,14 +70,19 @@ def frame_and_boxes(seed: int = 0):
     return rgb, boxes, source
 
 
+CLOCK = {"cpu": time.process_time, "wall": time.perf_counter}
+_clock = [time.process_time]
+
+
 def median_ms(fn, reps: int, warmup: int = 3) -> float:
+    clock = _clock[0]
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(reps):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return round(1e3 * float(np.median(times)), 2)
 
 
@@ -81,7 +98,7 @@ def load_proposer(path):
         "randomly initialised head (timing only)"
 
 
-def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf16,
+def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channels_last, bf16,
                 input_scale, stages, reps):
     import cv2
     import torch
@@ -90,6 +107,7 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
     from drake_objattn.perception.backbone_stages import feature_stages
     from drake_objattn.perception.featurizer import FeatureExtractor
     from drake_objattn.perception.featurizer_config import FeaturizerConfig
+    from drake_objattn.perception.fused_backbone import frozen_stride16
 
     torch.set_num_threads(threads)
     model = model.to(memory_format=torch.channels_last if channels_last
@@ -111,8 +129,13 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
             stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
         return stack
 
+    frozen = (frozen_stride16(model, tuple(x.shape[2:]), channels_last=channels_last)
+              if backbone == "frozen" else None)
+
     def s16():
         with ctx():
+            if frozen is not None:
+                return frozen(x)
             return feature_stages(model, x, stages=(16,))[16]
 
     def full():
@@ -125,7 +148,7 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
         with ctx():
             return feature_stages(model, f16, stages=(32,), from_stage=16)
 
-    row = {"threads": threads, "grad_mode": grad_mode, "channels_last": channels_last,
+    row = {"backbone": backbone, "threads": threads, "grad_mode": grad_mode, "channels_last": channels_last,
            "bf16": bf16, "input_scale": input_scale,
            "input_hw": [int(x.shape[2]), int(x.shape[3])],
            "stages": "+".join(str(k) for k in stages)}
@@ -168,6 +191,24 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
     return row
 
 
+def hypotheses_ms(rgb, reps: int) -> dict:
+    """CPU ms of Perception.hypotheses(rgb) (the shipped proposer) per configuration."""
+    import dataclasses
+
+    from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
+
+    default = PerceptionConfig()
+    configs = {"default (frozen fp32)": default,
+               "plain bf16 autocast": dataclasses.replace(default, fused_stride16=False),
+               "plain fp32": dataclasses.replace(default, fused_stride16=False, bf16=False)}
+    out = {}
+    for name, config in configs.items():
+        perception = Perception(config)
+        out[name] = {"ms": median_ms(lambda p=perception: p.hypotheses(rgb), reps),
+                     "boxes": int(len(perception.hypotheses(rgb).boxes))}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -175,7 +216,11 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=20)
     parser.add_argument("--proposal_net", type=Path, default=None)
     parser.add_argument("--quick", action="store_true", help="only the default variant")
+    parser.add_argument("--clock", choices=sorted(CLOCK), default="cpu",
+                        help="cpu: time.process_time (default); wall: time.perf_counter")
     args = parser.parse_args()
+    _clock[0] = CLOCK[args.clock]
+    load_before = [round(v, 2) for v in os.getloadavg()]
 
     import torch
 
@@ -187,11 +232,14 @@ def main() -> None:
     rgb, boxes, source = frame_and_boxes()
     net, net_info = load_proposer(args.proposal_net)
     default_stages = FeaturizerConfig().stages
-    base = dict(threads=1, grad_mode="inference_mode", channels_last=False, bf16=False,
-                input_scale=1.0, stages=default_stages)
-    variants = [base]
+    base = dict(backbone="plain", threads=1, grad_mode="inference_mode", channels_last=False,
+                bf16=False, input_scale=1.0, stages=default_stages)
+    default = {**base, "backbone": "frozen", "channels_last": True}
+    variants = [default, base]
     if not args.quick:
         variants += [
+            {**default, "threads": 2},
+            {**default, "channels_last": False},
             {**base, "threads": 2},
             {**base, "grad_mode": "no_grad"},
             {**base, "channels_last": True},
@@ -211,9 +259,12 @@ def main() -> None:
         log(json.dumps(row))
     torch.set_num_threads(1)
     result = {"benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}", "frame": source,
-              "num_boxes": NUM_BOXES, "proposer": net_info,
+              "num_boxes": NUM_BOXES, "proposer": net_info, "clock": args.clock,
               "default_stages": "+".join(str(k) for k in default_stages),
-              "goal_total_ms": 20.0, "goal_crop_over_shared": 5.0, "rows": rows}
+              "goal_total_ms": 12.0, "goal_crop_over_shared": 5.0, "rows": rows,
+              "hypotheses_ms": hypotheses_ms(rgb, args.reps),
+              "loadavg_before": load_before,
+              "loadavg_after": [round(v, 2) for v in os.getloadavg()]}
     print(json.dumps(result, indent=None if args.json else 1))
 
 
