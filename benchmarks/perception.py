@@ -209,6 +209,14 @@ def hypotheses_ms(rgb, reps: int) -> dict:
     return out
 
 
+def made_by() -> dict:
+    """This command (as scripts/speed_benchmarks.sh runs it) and the commit measured."""
+    from drake_objattn.provenance import checkout_commit
+
+    return {"command": " ".join(["python", f"benchmarks/{Path(__file__).name}", *sys.argv[1:]]),
+            "commit": checkout_commit()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -258,7 +266,8 @@ def main() -> None:
         rows.append(row)
         log(json.dumps(row))
     torch.set_num_threads(1)
-    result = {"benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}", "frame": source,
+    result = {"made_by": made_by(), "benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}",
+              "frame": source,
               "num_boxes": NUM_BOXES, "proposer": net_info, "clock": args.clock,
               "default_stages": "+".join(str(k) for k in default_stages),
               "goal_total_ms": 12.0, "goal_crop_over_shared": 5.0, "rows": rows,
