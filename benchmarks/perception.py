@@ -4,12 +4,13 @@
 
 On a 320x240 frame (``skimage.data.coffee`` resized; random noise if
 scikit-image is missing) with 30 fixed random boxes (sides 16-100 px) it
-prints, for each variant (the stride-16 backbone ``plain`` or ``frozen``
-(perception/fused_backbone.py: BatchNorm folded, traced and frozen), torch
-threads 1 / 2, ``inference_mode`` vs ``no_grad``, channels_last, bf16
-autocast, input scale). The first row is what ``Perception`` runs by
-default (frozen, fp32, channels-last, 1 thread); the second the plain fp32
-network:
+prints, for each variant (the stride-16 network ``eager`` or ``fast``
+(perception/fused_backbone.py: in bf16 the plain network traced, the same
+bits; in fp32 BatchNorm folded, traced and frozen), torch threads 1 / 2,
+``inference_mode`` vs ``no_grad``, channels_last, bf16 autocast, input
+scale). The first row is what ``Perception`` runs by default (fast, bf16,
+channels-last, 1 thread); the second the eager fp32 network (this
+benchmark's first row before the fast paths), the third the fast fp32 path:
 
 * ``backbone_s16_ms`` -- stem + blocks up to the stride-16 stage (what the
   region proposer needs); ``backbone_full_ms`` -- the whole net incl. head;
@@ -25,9 +26,11 @@ network:
 * ``total_ms`` = backbone_s16 + propose + shared (+ resume to 32 when the
   default stage needs it); goal <= 12 ms.
 
-Then ``hypotheses_ms``: ``Perception.hypotheses`` of the frame (backbone,
-the shipped proposer with its NMS and part rule, f(o)), as a camera tick of
-the closed loop costs, for the default and the plain configurations.
+Then ``hypotheses_ms``: ``Perception.backbone_maps`` and
+``Perception.hypotheses`` of the frame (backbone, the shipped proposer with
+its NMS and part rule, f(o): what a camera tick of the closed loop costs)
+for the default, eager bf16, fast fp32 and eager fp32 configurations,
+taking turns call by call.
 
 Timings are medians over ``--reps`` repetitions after warm-up, in CPU time
 of this process (``time.process_time``; ``--clock wall`` for wall time):
@@ -107,7 +110,7 @@ def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channel
     from drake_objattn.perception.backbone_stages import feature_stages
     from drake_objattn.perception.featurizer import FeatureExtractor
     from drake_objattn.perception.featurizer_config import FeaturizerConfig
-    from drake_objattn.perception.fused_backbone import frozen_stride16
+    from drake_objattn.perception.fused_backbone import frozen_stride16, traced_stride16
 
     torch.set_num_threads(threads)
     model = model.to(memory_format=torch.channels_last if channels_last
@@ -129,13 +132,16 @@ def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channel
             stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
         return stack
 
-    frozen = (frozen_stride16(model, tuple(x.shape[2:]), channels_last=channels_last)
-              if backbone == "frozen" else None)
+    fast = None
+    if backbone == "fast":
+        hw = tuple(x.shape[2:])
+        fast = (traced_stride16(model, hw, channels_last=channels_last) if bf16
+                else frozen_stride16(model, hw, channels_last=channels_last))
 
     def s16():
         with ctx():
-            if frozen is not None:
-                return frozen(x)
+            if fast is not None:
+                return fast(x)
             return feature_stages(model, x, stages=(16,))[16]
 
     def full():
@@ -192,21 +198,37 @@ def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channel
 
 
 def hypotheses_ms(rgb, reps: int) -> dict:
-    """CPU ms of Perception.hypotheses(rgb) (the shipped proposer) per configuration."""
+    """CPU ms of Perception.backbone_maps(rgb) and Perception.hypotheses(rgb)
+    (the shipped proposer with its NMS and part rule, f(o)) per
+    configuration, the configurations taking turns call by call (so a
+    change of the machine's load falls on all of them alike)."""
     import dataclasses
 
     from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
 
     default = PerceptionConfig()
-    configs = {"default (frozen fp32)": default,
-               "plain bf16 autocast": dataclasses.replace(default, fused_stride16=False),
-               "plain fp32": dataclasses.replace(default, fused_stride16=False, bf16=False)}
-    out = {}
-    for name, config in configs.items():
-        perception = Perception(config)
-        out[name] = {"ms": median_ms(lambda p=perception: p.hypotheses(rgb), reps),
-                     "boxes": int(len(perception.hypotheses(rgb).boxes))}
-    return out
+    configs = {"default (fast bf16)": default,
+               "eager bf16": dataclasses.replace(default, fast_stride16=False),
+               "fast fp32": dataclasses.replace(default, bf16=False),
+               "eager fp32": dataclasses.replace(default, fast_stride16=False, bf16=False)}
+    perceptions = {name: Perception(config) for name, config in configs.items()}
+    clock = _clock[0]
+    times = {name: {"backbone": [], "hypotheses": []} for name in configs}
+    for _ in range(3):  # warm-up (the traces are made on the first call)
+        for p in perceptions.values():
+            p.hypotheses(rgb)
+    for _ in range(reps):
+        for name, p in perceptions.items():
+            t = clock()
+            p.backbone_maps(rgb)
+            times[name]["backbone"].append(clock() - t)
+            t = clock()
+            p.hypotheses(rgb)
+            times[name]["hypotheses"].append(clock() - t)
+    return {name: {"backbone_ms": round(1e3 * float(np.median(t["backbone"])), 2),
+                   "hypotheses_ms": round(1e3 * float(np.median(t["hypotheses"])), 2),
+                   "boxes": int(len(perceptions[name].hypotheses(rgb).boxes))}
+            for name, t in times.items()}
 
 
 def made_by() -> dict:
@@ -240,14 +262,16 @@ def main() -> None:
     rgb, boxes, source = frame_and_boxes()
     net, net_info = load_proposer(args.proposal_net)
     default_stages = FeaturizerConfig().stages
-    base = dict(backbone="plain", threads=1, grad_mode="inference_mode", channels_last=False,
+    base = dict(backbone="eager", threads=1, grad_mode="inference_mode", channels_last=False,
                 bf16=False, input_scale=1.0, stages=default_stages)
-    default = {**base, "backbone": "frozen", "channels_last": True}
-    variants = [default, base]
+    default = {**base, "backbone": "fast", "channels_last": True, "bf16": True}
+    fast32 = {**base, "backbone": "fast", "channels_last": True}
+    variants = [default, base, fast32]
     if not args.quick:
         variants += [
             {**default, "threads": 2},
-            {**default, "channels_last": False},
+            {**fast32, "threads": 2},
+            {**fast32, "channels_last": False},
             {**base, "threads": 2},
             {**base, "grad_mode": "no_grad"},
             {**base, "channels_last": True},

@@ -13,9 +13,16 @@ an explicit pad). The same maps within float rounding
 `frozen_stride16(model, (H, W))` is that module traced for one input size
 and frozen with ``torch.jit.freeze`` (its pads become constants and the
 convolutions are fused with their ReLU6 and prepacked by oneDNN), in
-channels-last memory: measured on 320x240 frames at 1 thread
-(benchmarks/perception.py), less than half the CPU time of the plain fp32
-network and no more than its bf16 autocast, within float rounding of fp32.
+channels-last memory: the fp32 path (``PerceptionConfig.bf16=False``),
+within float rounding of the plain fp32 network in less than half its CPU
+time (benchmarks/perception.py).
+
+`traced_stride16(model, (H, W), bf16=True)` is the plain network (no
+folding) traced for one input size, under bf16 autocast: the same operations
+as the eager call, so bit for bit the same map (tested), without the Python
+of every module call and "SAME" pad. Freezing that trace would fold the
+BatchNorms in bf16 and change the map beyond bf16 rounding of the plain one
+(the folded bf16 weights round differently), so it is not frozen.
 
 The folded weights are a copy taken at construction: build it again after
 changing the model's weights.
@@ -29,7 +36,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["FusedStride16", "fold_batchnorm", "frozen_stride16"]
+__all__ = ["FusedStride16", "fold_batchnorm", "frozen_stride16", "traced_stride16"]
 
 
 def fold_batchnorm(conv: nn.Conv2d, bn: nn.BatchNorm2d) -> tuple[torch.Tensor, torch.Tensor]:
@@ -147,3 +154,38 @@ def frozen_stride16(model: nn.Module, image_hw: tuple[int, int], *,
         warnings.simplefilter("ignore", DeprecationWarning)
         traced = torch.jit.trace(fused, example, check_trace=False)
         return torch.jit.freeze(traced.eval())
+
+
+class _Stride16(nn.Module):
+    """stride16_features of a model (optionally under bf16 autocast), as a
+    module to trace; returns float32."""
+
+    def __init__(self, model: nn.Module, bf16: bool):
+        super().__init__()
+        self.model = model
+        self.bf16 = bf16
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        from drake_objattn.perception.backbone_stages import stride16_features
+
+        if self.bf16:
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                return stride16_features(self.model, x).float()
+        return stride16_features(self.model, x)
+
+
+def traced_stride16(model: nn.Module, image_hw: tuple[int, int], *, bf16: bool = True,
+                    channels_last: bool = True) -> torch.jit.ScriptModule:
+    """`stride16_features(model, x)` (under bf16 autocast with `bf16`, as
+    float32) traced on an (1, 3, H, W) input, not frozen: the same map as
+    the eager call. Call it only with inputs of that size and memory format."""
+    import warnings
+
+    height, width = (int(v) for v in image_hw)
+    example = torch.zeros((1, 3, height, width))
+    if channels_last:
+        example = example.contiguous(memory_format=torch.channels_last)
+    with torch.inference_mode(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        warnings.simplefilter("ignore", DeprecationWarning)  # as in frozen_stride16
+        return torch.jit.trace(_Stride16(model, bf16).eval(), example, check_trace=False)

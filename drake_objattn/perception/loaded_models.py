@@ -55,15 +55,14 @@ class PerceptionConfig:
     # Run the backbone in bfloat16 with channels-last tensors: about 2x faster
     # here (a CPU with AMX; bf16 alone, without channels-last, is slower);
     # features agree with fp32 to cos >= 0.998 (benchmarks/perception.py).
-    # With `fused_stride16` it applies to the featurizer's own passes only
-    # (crop and context f(o), stages deeper than 16).
     bf16: bool = True
-    # The stride-16 map (the proposals and shared f(o)) from the backbone with
-    # BatchNorm folded, traced and frozen for the frame size, fp32 and
-    # channels-last (perception/fused_backbone.py): within float rounding of
-    # the plain fp32 network, in less CPU time than its bf16 autocast
-    # (benchmarks/perception.py). False: the plain network (bf16 with `bf16`).
-    fused_stride16: bool = True
+    # The stride-16 map (the proposals and shared f(o)) from a network traced
+    # for the frame size (perception/fused_backbone.py): with bf16 the plain
+    # network traced, bit for bit the eager map; in fp32 the network with
+    # BatchNorm folded, traced and frozen, within float rounding of the eager
+    # map in less than half its CPU time (benchmarks/perception.py). False:
+    # the eager network (the reference those are tested against).
+    fast_stride16: bool = True
 
 
 #: The run-time perception of an attention file with depth occlusion on
@@ -122,7 +121,7 @@ class Perception:
         weights = (Path(config.proposer_weights) if config.proposer_weights
                    else region_proposer_path())
         self._torch = torch
-        self._frozen: dict = {}  # (H, W) -> the frozen stride-16 network of that frame size
+        self._fast: dict = {}  # (H, W) -> the traced stride-16 network of that frame size
         self.backbone = load_efficientnet_lite0(num_threads=config.num_threads)
         if config.bf16:
             self.backbone = self.backbone.to(memory_format=torch.channels_last)
@@ -154,21 +153,22 @@ class Perception:
         from drake_objattn.perception.backbone_stages import stride16_features
 
         x = preprocess_rgb(rgb)
-        if self.config.fused_stride16:
-            return {16: self._fused_stride16(x)}
+        if self.config.fast_stride16:
+            return {16: self._fast_stride16(x)}
         if self.config.bf16:
             x = x.contiguous(memory_format=self._torch.channels_last)
         with self._torch.inference_mode(), self._precision():
             return {16: stride16_features(self.backbone, x).float()}
 
-    def _fused_stride16(self, x):
-        from drake_objattn.perception.fused_backbone import frozen_stride16
+    def _fast_stride16(self, x):
+        from drake_objattn.perception.fused_backbone import frozen_stride16, traced_stride16
 
         size = (int(x.shape[2]), int(x.shape[3]))
-        if size not in self._frozen:
-            self._frozen[size] = frozen_stride16(self.backbone, size)
+        if size not in self._fast:
+            self._fast[size] = (traced_stride16(self.backbone, size) if self.config.bf16
+                                else frozen_stride16(self.backbone, size))
         with self._torch.inference_mode():
-            return self._frozen[size](x.contiguous(memory_format=self._torch.channels_last))
+            return self._fast[size](x.contiguous(memory_format=self._torch.channels_last))
 
     @property
     def uses_depth(self) -> bool:

@@ -1,6 +1,8 @@
-"""The backbone folded for inference (perception/fused_backbone.py) gives the
-plain network's stride-16 map within float rounding, and the Perception
-built on it the plain fp32 perception's hypotheses on a rendered pour frame."""
+"""The stride-16 networks traced for inference (perception/fused_backbone.py):
+the plain network traced under bf16 gives the eager map bit for bit, the
+folded fp32 network the eager fp32 map within float rounding; and the
+Perception built on them the eager perception's hypotheses on a rendered
+pour frame (the same bits by default)."""
 
 import dataclasses
 
@@ -10,7 +12,12 @@ import torch
 
 from drake_objattn.perception.backbone import load_efficientnet_lite0, preprocess_rgb
 from drake_objattn.perception.backbone_stages import stride16_features
-from drake_objattn.perception.fused_backbone import FusedStride16, fold_batchnorm, frozen_stride16
+from drake_objattn.perception.fused_backbone import (
+    FusedStride16,
+    fold_batchnorm,
+    frozen_stride16,
+    traced_stride16,
+)
 
 # |fp32 folded - fp32 plain| on maps reaching |32|: the folding's rounding.
 TOL = dict(rtol=1e-4, atol=2e-4)
@@ -58,6 +65,23 @@ def test_fused_and_frozen_maps_are_the_plain_map(model, coffee, hw):
     torch.testing.assert_close(frozen, plain, **TOL)
 
 
+@pytest.mark.parametrize("hw", [(240, 320), (239, 321)])
+def test_traced_bf16_map_is_the_eager_map_bit_for_bit(model, coffee, hw):
+    import copy
+
+    import cv2
+
+    rgb = cv2.resize(coffee, (hw[1], hw[0]), interpolation=cv2.INTER_AREA)
+    x = preprocess_rgb(rgb).contiguous(memory_format=torch.channels_last)
+    channels_last = copy.deepcopy(model).to(memory_format=torch.channels_last)
+    with torch.inference_mode():
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            eager = stride16_features(channels_last, x).float()
+        traced = traced_stride16(channels_last, hw)
+        assert torch.equal(traced(x), eager)
+        assert torch.equal(traced(x), eager)  # and again (a trace may re-optimise on run 2)
+
+
 def test_fusing_needs_eval_mode(model):
     model.train()
     try:
@@ -79,16 +103,23 @@ def pour_frame():
     return rgb
 
 
-def test_perception_on_the_frozen_map_gives_the_plain_fp32_hypotheses(pour_frame):
+def test_perception_on_the_traced_map_gives_the_eager_hypotheses(pour_frame):
     from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
 
     torch.set_num_threads(1)
     config = PerceptionConfig()
-    assert config.fused_stride16  # the default
-    fast = Perception(config).hypotheses(pour_frame)
-    plain = Perception(dataclasses.replace(config, fused_stride16=False, bf16=False)
-                       ).hypotheses(pour_frame)
-    assert len(fast.boxes) == len(plain.boxes) > 0
-    np.testing.assert_allclose(fast.boxes, plain.boxes, atol=1e-3)
-    np.testing.assert_allclose(fast.scores, plain.scores, atol=1e-5)
-    np.testing.assert_allclose(fast.features, plain.features, atol=1e-5)
+    assert config.fast_stride16 and config.bf16  # the default
+    for _ in range(2):  # bf16 (the default): the same bits, run after run
+        fast = Perception(config).hypotheses(pour_frame)
+        eager = Perception(dataclasses.replace(config, fast_stride16=False)).hypotheses(pour_frame)
+        assert len(fast.boxes) == len(eager.boxes) > 0
+        for a, b in ((fast.boxes, eager.boxes), (fast.scores, eager.scores),
+                     (fast.features, eager.features)):
+            np.testing.assert_array_equal(a, b)
+    fp32 = dataclasses.replace(config, bf16=False)
+    fast = Perception(fp32).hypotheses(pour_frame)
+    eager = Perception(dataclasses.replace(fp32, fast_stride16=False)).hypotheses(pour_frame)
+    assert len(fast.boxes) == len(eager.boxes) > 0
+    np.testing.assert_allclose(fast.boxes, eager.boxes, atol=1e-3)
+    np.testing.assert_allclose(fast.scores, eager.scores, atol=1e-5)
+    np.testing.assert_allclose(fast.features, eager.features, atol=1e-5)
