@@ -1,11 +1,16 @@
 """Per-frame perception cost: backbone, region proposals and object featurising.
 
-    python benchmarks/perception.py --json [--reps 20] [--proposal_net PATH]
+    python benchmarks/perception.py --json [--reps 20] [--proposal_net PATH] [--clock wall]
 
 On a 320x240 frame (``skimage.data.coffee`` resized; random noise if
 scikit-image is missing) with 30 fixed random boxes (sides 16-100 px) it
-prints, for each variant (torch threads 1 / 2, ``inference_mode`` vs
-``no_grad``, channels_last, bf16 autocast, input scale):
+prints, for each variant (the stride-16 network ``eager`` or ``fast``
+(perception/fused_backbone.py: in bf16 the plain network traced, the same
+bits; in fp32 BatchNorm folded, traced and frozen), torch threads 1 / 2,
+``inference_mode`` vs ``no_grad``, channels_last, bf16 autocast, input
+scale). The first row is what ``Perception`` runs by default (fast, bf16,
+channels-last, 1 thread); the second the eager fp32 network (this
+benchmark's first row before the fast paths), the third the fast fp32 path:
 
 * ``backbone_s16_ms`` -- stem + blocks up to the stride-16 stage (what the
   region proposer needs); ``backbone_full_ms`` -- the whole net incl. head;
@@ -19,9 +24,18 @@ prints, for each variant (torch threads 1 / 2, ``inference_mode`` vs
 * ``crop_over_shared`` (= crop_ms / shared_own_pass_ms; ``..._reused`` uses
   shared_ms), ``cos_crop_shared`` -- mean over boxes of cos(f_crop, f_shared);
 * ``total_ms`` = backbone_s16 + propose + shared (+ resume to 32 when the
-  default stage needs it); goal <= 20 ms.
+  default stage needs it); goal <= 12 ms.
 
-Timings are medians over ``--reps`` repetitions after warm-up.
+Then ``hypotheses_ms``: ``Perception.backbone_maps`` and
+``Perception.hypotheses`` of the frame (backbone, the shipped proposer with
+its NMS and part rule, f(o): what a camera tick of the closed loop costs)
+for the default, eager bf16, fast fp32 and eager fp32 configurations,
+taking turns call by call.
+
+Timings are medians over ``--reps`` repetitions after warm-up, in CPU time
+of this process (``time.process_time``; ``--clock wall`` for wall time):
+the machine is shared, and CPU time moves less with its load (the load
+average is recorded). With 2 threads CPU time counts both.
 """
 
 from __future__ import annotations
@@ -29,6 +43,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -58,14 +73,19 @@ def frame_and_boxes(seed: int = 0):
     return rgb, boxes, source
 
 
+CLOCK = {"cpu": time.process_time, "wall": time.perf_counter}
+_clock = [time.process_time]
+
+
 def median_ms(fn, reps: int, warmup: int = 3) -> float:
+    clock = _clock[0]
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(reps):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return round(1e3 * float(np.median(times)), 2)
 
 
@@ -81,7 +101,7 @@ def load_proposer(path):
         "randomly initialised head (timing only)"
 
 
-def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf16,
+def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channels_last, bf16,
                 input_scale, stages, reps):
     import cv2
     import torch
@@ -90,6 +110,7 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
     from drake_objattn.perception.backbone_stages import feature_stages
     from drake_objattn.perception.featurizer import FeatureExtractor
     from drake_objattn.perception.featurizer_config import FeaturizerConfig
+    from drake_objattn.perception.fused_backbone import frozen_stride16, traced_stride16
 
     torch.set_num_threads(threads)
     model = model.to(memory_format=torch.channels_last if channels_last
@@ -111,8 +132,16 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
             stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
         return stack
 
+    fast = None
+    if backbone == "fast":
+        hw = tuple(x.shape[2:])
+        fast = (traced_stride16(model, hw, channels_last=channels_last) if bf16
+                else frozen_stride16(model, hw, channels_last=channels_last))
+
     def s16():
         with ctx():
+            if fast is not None:
+                return fast(x)
             return feature_stages(model, x, stages=(16,))[16]
 
     def full():
@@ -125,7 +154,7 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
         with ctx():
             return feature_stages(model, f16, stages=(32,), from_stage=16)
 
-    row = {"threads": threads, "grad_mode": grad_mode, "channels_last": channels_last,
+    row = {"backbone": backbone, "threads": threads, "grad_mode": grad_mode, "channels_last": channels_last,
            "bf16": bf16, "input_scale": input_scale,
            "input_hw": [int(x.shape[2]), int(x.shape[3])],
            "stages": "+".join(str(k) for k in stages)}
@@ -168,6 +197,48 @@ def run_variant(model, rgb, boxes, net, *, threads, grad_mode, channels_last, bf
     return row
 
 
+def hypotheses_ms(rgb, reps: int) -> dict:
+    """CPU ms of Perception.backbone_maps(rgb) and Perception.hypotheses(rgb)
+    (the shipped proposer with its NMS and part rule, f(o)) per
+    configuration, the configurations taking turns call by call (so a
+    change of the machine's load falls on all of them alike)."""
+    import dataclasses
+
+    from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
+
+    default = PerceptionConfig()
+    configs = {"default (fast bf16)": default,
+               "eager bf16": dataclasses.replace(default, fast_stride16=False),
+               "fast fp32": dataclasses.replace(default, bf16=False),
+               "eager fp32": dataclasses.replace(default, fast_stride16=False, bf16=False)}
+    perceptions = {name: Perception(config) for name, config in configs.items()}
+    clock = _clock[0]
+    times = {name: {"backbone": [], "hypotheses": []} for name in configs}
+    for _ in range(3):  # warm-up (the traces are made on the first call)
+        for p in perceptions.values():
+            p.hypotheses(rgb)
+    for _ in range(reps):
+        for name, p in perceptions.items():
+            t = clock()
+            p.backbone_maps(rgb)
+            times[name]["backbone"].append(clock() - t)
+            t = clock()
+            p.hypotheses(rgb)
+            times[name]["hypotheses"].append(clock() - t)
+    return {name: {"backbone_ms": round(1e3 * float(np.median(t["backbone"])), 2),
+                   "hypotheses_ms": round(1e3 * float(np.median(t["hypotheses"])), 2),
+                   "boxes": int(len(perceptions[name].hypotheses(rgb).boxes))}
+            for name, t in times.items()}
+
+
+def made_by() -> dict:
+    """This command (as scripts/speed_benchmarks.sh runs it) and the commit measured."""
+    from drake_objattn.provenance import checkout_commit
+
+    return {"command": " ".join(["python", f"benchmarks/{Path(__file__).name}", *sys.argv[1:]]),
+            "commit": checkout_commit()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -175,7 +246,11 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=20)
     parser.add_argument("--proposal_net", type=Path, default=None)
     parser.add_argument("--quick", action="store_true", help="only the default variant")
+    parser.add_argument("--clock", choices=sorted(CLOCK), default="cpu",
+                        help="cpu: time.process_time (default); wall: time.perf_counter")
     args = parser.parse_args()
+    _clock[0] = CLOCK[args.clock]
+    load_before = [round(v, 2) for v in os.getloadavg()]
 
     import torch
 
@@ -187,11 +262,16 @@ def main() -> None:
     rgb, boxes, source = frame_and_boxes()
     net, net_info = load_proposer(args.proposal_net)
     default_stages = FeaturizerConfig().stages
-    base = dict(threads=1, grad_mode="inference_mode", channels_last=False, bf16=False,
-                input_scale=1.0, stages=default_stages)
-    variants = [base]
+    base = dict(backbone="eager", threads=1, grad_mode="inference_mode", channels_last=False,
+                bf16=False, input_scale=1.0, stages=default_stages)
+    default = {**base, "backbone": "fast", "channels_last": True, "bf16": True}
+    fast32 = {**base, "backbone": "fast", "channels_last": True}
+    variants = [default, base, fast32]
     if not args.quick:
         variants += [
+            {**default, "threads": 2},
+            {**fast32, "threads": 2},
+            {**fast32, "channels_last": False},
             {**base, "threads": 2},
             {**base, "grad_mode": "no_grad"},
             {**base, "channels_last": True},
@@ -210,10 +290,14 @@ def main() -> None:
         rows.append(row)
         log(json.dumps(row))
     torch.set_num_threads(1)
-    result = {"benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}", "frame": source,
-              "num_boxes": NUM_BOXES, "proposer": net_info,
+    result = {"made_by": made_by(), "benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}",
+              "frame": source,
+              "num_boxes": NUM_BOXES, "proposer": net_info, "clock": args.clock,
               "default_stages": "+".join(str(k) for k in default_stages),
-              "goal_total_ms": 20.0, "goal_crop_over_shared": 5.0, "rows": rows}
+              "goal_total_ms": 12.0, "goal_crop_over_shared": 5.0, "rows": rows,
+              "hypotheses_ms": hypotheses_ms(rgb, args.reps),
+              "loadavg_before": load_before,
+              "loadavg_after": [round(v, 2) for v in os.getloadavg()]}
     print(json.dumps(result, indent=None if args.json else 1))
 
 
