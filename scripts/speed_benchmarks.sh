@@ -12,3 +12,4 @@ P=.venv/bin/python
 $P benchmarks/perception.py --json
 $P benchmarks/evaluate_throughput.py --json
 $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_before.json
+$P benchmarks/rollout_reuse.py --json
