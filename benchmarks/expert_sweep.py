@@ -149,6 +149,8 @@ def main() -> None:
         row = {"position": k, "layout": layout, **out.as_dict(), **at_push}
         if args.teacher == "replan":
             row["teacher_step_ms"] = teacher_step_ms(rig, context)
+        if rig.parts.dustpan_move is not None:
+            row["dustpan_move"] = rig.parts.dustpan_move.as_dict()
         rows.append(row)
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),

@@ -47,7 +47,9 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor, RgbdSensorDiscrete
 
 from drake_objattn.scenario import CameraConfig, LightingConfig, Scenario
 from drake_objattn.systems.counterbalance import Counterbalance
+from drake_objattn.systems.dustpan_mover import DustpanMover
 from drake_objattn.world.counterbalance import payload_in_bottle
+from drake_objattn.world.dustpan_move import world_dustpan_move
 from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
 from drake_objattn.world.scene import World, add_world
 
@@ -154,6 +156,8 @@ class WorldParts:
     actuation_input: object  # the input port taking the 7 arm torques
     meshcat_visualizer: MeshcatVisualizer | None
     scenario_camera_fps: float = 10.0
+    # The scenario's dustpan move (world/dustpan_move.DustpanMovePlan), if any.
+    dustpan_move: object = None
 
 
 def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
@@ -204,10 +208,15 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
         builder.Connect(counterbalance.get_torque_output_port(), to_generalized.get_input_port())
         builder.Connect(to_generalized.get_output_port(),
                         plant.get_applied_generalized_force_input_port())
+    move = world_dustpan_move(scenario, world)
+    if move is not None:
+        (pan,) = [o for o in world.objects.values() if o.kind == "dustpan" and o.role == "target"]
+        DustpanMover.AddToBuilder(builder=builder, plant=plant, dustpan=pan.body.name(), plan=move)
     return WorldParts(plant=plant, scene_graph=scene_graph, world=world, camera=camera,
                       camera_info=info,
                       actuation_input=plant.get_actuation_input_port(world.pr2.arm_instance),
-                      meshcat_visualizer=visualizer, scenario_camera_fps=scenario.camera.fps)
+                      meshcat_visualizer=visualizer, scenario_camera_fps=scenario.camera.fps,
+                      dustpan_move=move)
 
 
 def AddSampledCamera(builder: DiagramBuilder, parts: WorldParts, *, depth: bool = False):

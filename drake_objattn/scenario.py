@@ -36,6 +36,7 @@ from drake_objattn.scenario_schema import (
     OBJECT_KINDS,
     CameraConfig,
     ClutterConfig,
+    DustpanMove,
     HeldObjectConfig,
     LightingConfig,
     MeshFile,
@@ -63,7 +64,7 @@ from drake_objattn.scenario_validation import (
 __all__ = [
     "CONTAINER_COLUMNS", "CONTAINER_DECOMPOSITION", "MAX_ALMONDS", "MAX_CLUTTER", "MAX_DURATION",
     "MAX_IMAGE", "MAX_OBJECTS", "MESH_DECOMPOSITION", "OBJECT_KINDS", "ROLES", "TASKS",
-    "CameraConfig", "ClutterConfig", "HeldObjectConfig", "LightingConfig", "MeshFile",
+    "CameraConfig", "ClutterConfig", "DustpanMove", "HeldObjectConfig", "LightingConfig", "MeshFile",
     "ObjectPlacement", "PlacementRegion", "Pr2Config", "Scenario", "ScenarioError",
     "TableConfig", "check_against_schema", "check_ranges", "load_scenario", "parse_yaml",
     "resolve_path", "sample_xy_yaw", "validate_scenario",

@@ -236,6 +236,28 @@ class HeldObjectConfig:
 
 
 @dataclasses.dataclass
+class DustpanMove:
+    """The dustpan moved during the episode, as a person holding it would
+    (the paper's moving target): once, by a distance drawn from `distance`,
+    in a world-frame heading drawn from `direction_deg`, starting at a time
+    drawn from `time`, over `duration` along a minimum-jerk path, its yaw
+    held (world/dustpan_move.py, systems/dustpan_mover.py). The draw comes
+    from (random_seed, the dustpan's start pose), so each layout of one
+    scenario gets its own move and the same layout the same move."""
+
+    # (low, high) of the move's length [m].
+    distance: list[float] = field(default_factory=lambda: [0.05, 0.10])
+    # (low, high) of the move's start [s] from the episode's start.
+    time: list[float] = field(default_factory=lambda: [0.0, 2.5])
+    # (low, high) of the move's heading in the table plane [deg], world
+    # frame (0 = +x, away from the robot; 90 = +y, to its left).
+    direction_deg: list[float] = field(default_factory=lambda: [-180.0, 180.0])
+    # How long the move takes [s]; the hand then holds the pan still for
+    # HOLD_AFTER_S (world/dustpan_move.py) and lets go.
+    duration: float = 0.5
+
+
+@dataclasses.dataclass
 class Scenario:
     """Everything needed to build one world."""
 
@@ -254,6 +276,8 @@ class Scenario:
     held: HeldObjectConfig = field(default_factory=HeldObjectConfig)
     objects: list[ObjectPlacement] = field(default_factory=list)
     clutter: ClutterConfig = field(default_factory=ClutterConfig)
+    # When set (task sweep), the dustpan is moved once during the episode.
+    dustpan_move: DustpanMove | None = None
     # Directory of the YAML file (set by the loader; resolves relative paths).
     source_dir: str = ""
 

@@ -10,6 +10,7 @@ from drake_objattn.scenario_schema import (
     ScenarioError,
     resolve_path,
 )
+from drake_objattn.timing import EPISODE_S
 
 
 def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
@@ -86,6 +87,8 @@ def validate_scenario(scenario: Scenario, *, where: str = "<scenario>") -> None:
     if len(scenario.lighting.key_direction) != 3 or not any(scenario.lighting.key_direction):
         fail("lighting.key_direction", f"{scenario.lighting.key_direction!r} must be a nonzero 3-vector")
     check_ranges(scenario, fail)
+    if scenario.dustpan_move is not None:
+        check_dustpan_move(scenario, fail)
 
 
 #: Upper bounds on sizes, each with the reason given in its error message.
@@ -219,6 +222,36 @@ def check_ranges(scenario: Scenario, fail) -> None:
     for x, y in (region.low[:2], region.high[:2]):
         if not (top[0] <= x <= top[1] and top[2] <= y <= top[3]):
             fail("clutter.region", f"({x:g}, {y:g}) is off the table top")
+
+
+#: The longest dustpan move [m] and move duration [s] a scenario may ask for.
+MAX_DUSTPAN_MOVE = 0.30
+MAX_DUSTPAN_MOVE_S = 5.0
+
+
+def check_dustpan_move(scenario: Scenario, fail) -> None:
+    """dustpan_move: a sweep scenario with one dustpan, each (low, high) pair
+    ordered and in range."""
+    move = scenario.dustpan_move
+    pans = [o.name for o in scenario.objects if o.kind == "dustpan" and o.role == "target"]
+    if scenario.task != "sweep" or len(pans) != 1:
+        fail("dustpan_move", f"needs task: sweep with exactly one target dustpan, got task "
+                             f"{scenario.task!r} with {len(pans)} target dustpan(s)")
+    pairs = (("distance", move.distance, 0.0, MAX_DUSTPAN_MOVE, "m", True),
+             ("time", move.time, 0.0, EPISODE_S, "s", False),
+             ("direction_deg", move.direction_deg, -360.0, 360.0, "deg", False))
+    for name, pair, low, high, unit, low_open in pairs:
+        key = f"dustpan_move.{name}"
+        if len(pair) != 2:
+            fail(key, f"{pair!r} needs (low, high), got {len(pair)} number(s)")
+        for i, v in enumerate(pair):
+            if (v <= low if low_open else v < low) or v > high:
+                fail(f"{key}[{i}]", f"{v!r} must be in {'(' if low_open else '['}{low:g}, "
+                                    f"{high:g}] {unit}")
+        if pair[0] > pair[1]:
+            fail(key, f"low {pair[0]!r} exceeds high {pair[1]!r}")
+    if not 0.0 < move.duration <= MAX_DUSTPAN_MOVE_S:
+        fail("dustpan_move.duration", f"{move.duration!r} must be in (0, {MAX_DUSTPAN_MOVE_S:g}] s")
 
 
 def _table_top(scenario: Scenario) -> tuple[float, float, float, float]:

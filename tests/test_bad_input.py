@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 POUR = (ROOT / "diagrams" / "pour.yaml").read_text()
 POUR_FILE = str(ROOT / "diagrams" / "pour.yaml")
 SWEEP = str(ROOT / "diagrams" / "sweep.yaml")
+SWEEP_TEXT = (ROOT / "diagrams" / "sweep.yaml").read_text()
 POLICY = str(ROOT / "policies" / "pour.pt")
 NOVISION = str(ROOT / "policies" / "pour_novision.pt")
 SWEEP_POLICY = str(ROOT / "policies" / "sweep.pt")
@@ -263,6 +264,29 @@ CASES = [
          r"garbage\.obj: not a text \(UTF-8\) file"),
     Case("scenario-name-missing", ["robot-info", "--scenario_name", "nosuch"],
          r"pour\.yaml: no scenario named 'nosuch'"),
+    # The moving dustpan (scenario dustpan_move).
+    scene("dustpan-move-distance-order", SWEEP_TEXT + "dustpan_move: {distance: [0.2, 0.1]}",
+          r"dustpan_move\.distance: low 0\.2 exceeds high 0\.1"),
+    scene("dustpan-move-distance-zero", SWEEP_TEXT + "dustpan_move: {distance: [0, 0.1]}",
+          r"dustpan_move\.distance\[0\]: 0\.0 must be in \(0, 0\.3\] m"),
+    scene("dustpan-move-distance-far", SWEEP_TEXT + "dustpan_move: {distance: [0.05, 2]}",
+          r"dustpan_move\.distance\[1\]: 2\.0 must be in \(0, 0\.3\] m"),
+    scene("dustpan-move-distance-length", SWEEP_TEXT + "dustpan_move: {distance: [0.05]}",
+          r"dustpan_move\.distance: \[0\.05\] needs \(low, high\)"),
+    scene("dustpan-move-time-past-episode", SWEEP_TEXT + "dustpan_move: {time: [0, 9]}",
+          r"dustpan_move\.time\[1\]: 9\.0 must be in \[0, 5\] s"),
+    scene("dustpan-move-time-negative", SWEEP_TEXT + "dustpan_move: {time: [-1, 2]}",
+          r"dustpan_move\.time\[0\]: -1\.0 must be in \[0, 5\] s"),
+    scene("dustpan-move-direction", SWEEP_TEXT + "dustpan_move: {direction_deg: [0, 400]}",
+          r"dustpan_move\.direction_deg\[1\]: 400\.0 must be in \[-360, 360\] deg"),
+    scene("dustpan-move-duration-zero", SWEEP_TEXT + "dustpan_move: {duration: 0}",
+          r"dustpan_move\.duration: 0\.0 must be in \(0, 5\] s"),
+    scene("dustpan-move-nan", SWEEP_TEXT + "dustpan_move: {distance: [.nan, 0.1]}",
+          r"dustpan_move\.distance\[0\]: nan is not a finite"),
+    scene("dustpan-move-unknown-key", SWEEP_TEXT + "dustpan_move: {speed: 1}",
+          r"dustpan_move\.speed: unknown key \(known: distance, time, direction_deg, duration\)"),
+    scene("dustpan-move-on-pour", "dustpan_move: {}",
+          r"dustpan_move: needs task: sweep with exactly one target dustpan, got task 'pour'"),
     # Beyond the issue: artifacts and options.
     Case("eval-proposals-wrong-file", ["eval-proposals", "--weights", ATT_POUR, "--data_dir",
                                        "{tmp}/evp"], r"pour_brown\.pt' has format .*attention",

@@ -62,6 +62,10 @@ def rollout(scenario, *, policy, attention_model, perception, meshcat=None,
         fruit, pan = sweep_objects(scenario)
         counts = sweep_outcome(station.plant, plant_context, station.world, fruit=fruit,
                                dustpan=pan)
+        if scenario.dustpan_move is not None:
+            from drake_objattn.world.dustpan_move import world_dustpan_move
+
+            extra = {"dustpan_move": world_dustpan_move(scenario, station.world).as_dict()}
     else:
         mug = target_container(scenario).name
         counts = count_almonds(station.plant, plant_context, station.world, mug_name=mug,

@@ -29,6 +29,7 @@ class SweepOutcome:
     behind_lip_m: float  # depth/2 - x: > 0 once past the lip
     inside: bool
     to_pan_m: float = 0.0  # horizontal distance to the dustpan's footprint (0 over it)
+    pan_moved_m: float = 0.0  # how far the dustpan's origin ended from its start, in the plane
 
     @property
     def success(self) -> bool:
@@ -37,7 +38,8 @@ class SweepOutcome:
     def as_dict(self) -> dict:
         return {"success": self.success, "fruit_in_pan_m": np.round(self.fruit_in_pan, 4).tolist(),
                 "behind_lip_m": round(float(self.behind_lip_m), 4),
-                "to_pan_m": round(float(self.to_pan_m), 4)}
+                "to_pan_m": round(float(self.to_pan_m), 4),
+                "pan_moved_m": round(float(self.pan_moved_m), 4)}
 
 
 def dustpan_params(world, name: str) -> dict:
@@ -87,7 +89,9 @@ def sweep_outcome(plant, plant_context, world, *, fruit: str, dustpan: str) -> S
     p_D = X_WD.inverse().multiply(p_W)
     return SweepOutcome(fruit_in_pan=np.asarray(p_D), behind_lip_m=params["depth"] / 2 - p_D[0],
                         inside=in_dustpan(p_D, params, fruit_radius=lift),
-                        to_pan_m=distance_to_pan(p_D, params))
+                        to_pan_m=distance_to_pan(p_D, params),
+                        pan_moved_m=float(np.linalg.norm(
+                            X_WD.translation()[:2] - world.objects[dustpan].X_WO.translation()[:2])))
 
 
 def sweep_objects(scenario) -> tuple[str, str]:
