@@ -14,10 +14,13 @@ from drake_objattn.commands.arguments import (
 )
 from drake_objattn.errors import (
     UserError,
+    float_in,
     int_at_least,
     layer_widths,
     scale_list,
 )
+
+unit_interval = float_in(0.0, 1.0)
 
 
 def _task_scenario_default(args):
@@ -71,6 +74,10 @@ def cmd_train_policy(args) -> int:
         raise UserError(f"--task {args.task}: the scenario is a {scenario.task} scenario "
                         f"(task: {scenario.task!r}); give a {args.task} --scenario_file")
     check_task_scenario(scenario)
+    if args.method == "dagger":
+        return _train_dagger(args, scenario)
+    if args.beta_decay is not None:
+        raise UserError("--beta_decay: the teacher's share is DAgger's; give --method dagger")
     recipe = dict(TRAIN_DEFAULTS)
     if args.task == "sweep":
         from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
@@ -92,6 +99,31 @@ def cmd_train_policy(args) -> int:
 
         summary["plot"] = str(plot_gps_history(summary["history"], args.plot,
                                                title=f"MDGPS, {args.out}"))
+    print(json.dumps(summary, indent=None if args.json else 2))
+    return 0
+
+
+def _train_dagger(args, scenario) -> int:
+    """train-policy --method dagger (the sweep): tasks/sweep/train_dagger.py."""
+    if args.task != "sweep":
+        raise UserError(f"--method dagger: the re-planning teacher is the sweep's, not "
+                        f"--task {args.task}")
+    given = [f for f, on in (("--samples", args.samples is not None),
+                             ("--dynamics_mean_residual", bool(args.dynamics_mean_residual)),
+                             ("--plot", args.plot is not None)) if on]
+    if args.rawpixels is not None or given:
+        raise UserError(f"{(given or ['--rawpixels'])[0]}: not a DAgger option (--method "
+                        "dagger takes --attention or --no_vision, --conditions, --iterations, "
+                        "--beta_decay, --hidden, --first_train_steps, --train_steps)")
+    from drake_objattn.tasks.sweep.dagger import DAGGER_RECIPE
+    from drake_objattn.tasks.sweep.train_dagger import DaggerConfig, train_dagger
+
+    recipe = dict(DAGGER_RECIPE)
+    recipe.update({k: getattr(args, k) for k in recipe if getattr(args, k) is not None})
+    summary = train_dagger(scenario, out=args.out, attention=args.attention,
+                           config=DaggerConfig(**recipe), seed=args.seed, workers=args.workers,
+                           progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
+                           keep_iterations=args.keep_iterations)
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
 
@@ -172,6 +204,13 @@ def add_parsers(sub) -> None:
     p.add_argument("--attention", type=Path, default=None,
                    help="frozen attention file whose hard-argmax box nu the policy sees")
     p.add_argument("--no_vision", action="store_true", help="the baseline: nu left out")
+    p.add_argument("--method", choices=("mdgps", "dagger"), default="mdgps",
+                   help="mdgps (default): guided policy search with local controllers; "
+                        "dagger (--task sweep): the policy supervised by the re-planning "
+                        "teacher on the states it visits itself (tasks/sweep/dagger.py)")
+    p.add_argument("--beta_decay", type=unit_interval, default=None,
+                   help="--method dagger: the teacher's share of the applied torque in "
+                        "iteration i is beta_decay**i (default 0.5)")
     p.add_argument("--rawpixels", type=Path, default=None,
                    help="the raw-pixel baseline (Levine et al. 2016): this pretrain-rawpixels "
                         "file's frozen conv feature points in place of nu, a 2x40 network")
