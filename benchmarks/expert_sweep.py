@@ -86,6 +86,9 @@ def main() -> None:
                         help="plan: track the plan made once from the first poses "
                              "(tasks/sweep/expert.py); replan: re-aim the push from the true "
                              "state at every control step (tasks/sweep/replan.py)")
+    parser.add_argument("--max_turn_rate", type=float, default=None,
+                        help="replan teacher: cap the tool's commanded turn rate [rad/s] "
+                             "(ReplanGains.max_turn_rate; default: no cap)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     orange_error = tuple(args.orange_error)
@@ -131,7 +134,10 @@ def main() -> None:
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
         try:
             if args.teacher == "replan":
-                rig = build_replan_rig(episode)
+                from drake_objattn.tasks.sweep.replan import ReplanGains
+
+                rig = build_replan_rig(episode, gains=None if args.max_turn_rate is None else
+                                       ReplanGains(max_turn_rate=args.max_turn_rate))
             else:
                 rig = build_expert_rig(episode, None, clear_table=args.clear_table,
                                        orange_error=orange_error)
@@ -155,7 +161,7 @@ def main() -> None:
     k = sum(r["success"] for r in rows)
     result = {"benchmark": "expert_sweep", "scenario": str(args.scenario_file),
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
-              "teacher": args.teacher,
+              "teacher": args.teacher, "max_turn_rate": args.max_turn_rate,
               "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),
               "layouts": ("held_out" if args.training_layouts is None
                           else f"training layouts of {args.training_layouts}"),

@@ -102,6 +102,58 @@ def test_push_follows_the_orange_across(rig):
     np.testing.assert_allclose((target - target0)[:2] @ u, 0.03, atol=0.006)
 
 
+@pytest.mark.parametrize("turn_cap", [
+    pytest.param(None, marks=pytest.mark.xfail(strict=True, reason=(
+        "the shipped gains: the orange 3 cm to the push's left asks 5.6 rad/s of yaw, which "
+        "the damped least squares leak into the front edge: it accelerates to the right"))),
+    1.0])
+def test_the_torque_accelerates_the_brush_toward_the_orange(rig, turn_cap):
+    """The torque itself (what DAgger labels the policy's states with), not
+    only the command it is made from: the arm at the plan's state mid-push,
+    the orange 3 cm to the push's left and then to its right; the change of
+    torque, through the arm's own mass matrix (same q, v = 0: the change of
+    acceleration is M^-1 d tau), accelerates the brush's front edge to the
+    side the orange went, and the orange further along accelerates it along
+    the push."""
+    import dataclasses
+
+    system, plant = rig["system"], rig["parts"].plant
+    law = system.law
+    shipped = law.gains
+    if turn_cap is not None:
+        law.gains = dataclasses.replace(shipped, max_turn_rate=turn_cap)
+    try:
+        _torque_follows_the_orange(rig, law)
+    finally:
+        law.gains = shipped
+
+
+def _torque_follows_the_orange(rig, law):
+    system, plant = rig["system"], rig["parts"].plant
+    t = PUSH_START_S + 0.1
+    q = rig["plan"].trajectory.value(t).ravel()
+    i, _ = free_body_slice(plant, rig["parts"].world.objects["orange"].body.name())
+    x0 = np.array(rig["x"])
+    u = rig["plan"].targets["direction"]
+    left = np.array([-u[1], u[0]])
+    tau0, _, _ = _update(rig, t, x0)
+    law.plant.SetPositions(law._context, q)
+    law.plant.SetVelocities(law._context, np.zeros(7))
+    M = law.plant.CalcMassMatrix(law._context)
+    J = law.brush_pose(q)[2][3:]
+
+    def edge_acceleration(shift):
+        x = x0.copy()
+        x[i + 4:i + 6] += shift
+        tau, _, _ = _update(rig, t, x)
+        return J @ np.linalg.solve(M, tau - tau0)
+
+    for side in (+1.0, -1.0):
+        a = edge_acceleration(side * 0.03 * left)
+        assert side * (a[:2] @ left) > 0.1, a  # [m/s^2] toward the orange's side
+    assert edge_acceleration(0.03 * u)[:2] @ u > 0.0
+
+
 def test_before_the_push_the_plan_is_tracked(rig):
     """At the plan's own state before the push, the target is the plan's
     front edge whatever the orange does."""

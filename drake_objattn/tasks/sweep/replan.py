@@ -97,6 +97,12 @@ class ReplanGains:
     table_margin: float = 0.01  # arm links kept this far [m] off the table ...
     k_table: float = 5.0  # ... by bounding their approach speed to k_table x the gap [1/s]
     joint_margin: float = 0.1  # joints kept this far [rad] inside their limits, likewise
+    # The tool's commanded turn rate is capped here [rad/s]; the default is
+    # above k_rot x pi, so nothing is capped. Uncapped, a push line turned by
+    # an orange 3 cm to its left asks 5.6 rad/s of yaw, and the damped least
+    # squares leak that into the front edge, which then accelerates to the
+    # right (tests/systems/test_sweep_replanner.py); 1 rad/s turns it left.
+    max_turn_rate: float = 100.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -328,6 +334,9 @@ class SweepPushLaw:
         R_err = level_tool(yaw).multiply(R.inverse())
         aa = R_err.ToAngleAxis()
         omega = g.k_rot * aa.angle() * aa.axis()
+        turn = np.linalg.norm(omega)
+        if turn > g.max_turn_rate:
+            omega *= g.max_turn_rate / turn
         q_nom = self._traj.value(min(max(t, self.push_start), PUSH_END_S)).ravel()
         mu = g.posture_weight
         A = J.T @ J + mu * np.eye(7)
