@@ -331,7 +331,7 @@ CASES = [
          r"--method dagger: the re-planning teacher is the sweep's, not --task pour"),
     Case("train-policy-beta-without-dagger", ["train-policy", "--task", "sweep", "--no_vision",
                                               "--beta_decay", "0.5", "--out", "{tmp}/p.pt"],
-         r"--beta_decay: the teacher's share is DAgger's; give --method dagger"),
+         r"--beta_decay: a DAgger option; give --method dagger"),
     Case("train-policy-beta-range", ["train-policy", "--task", "sweep", "--method", "dagger",
                                      "--no_vision", "--beta_decay", "2", "--out", "{tmp}/p.pt"],
          r"--beta_decay: .*2 must be in \[0, 1\]"),

@@ -76,8 +76,9 @@ def cmd_train_policy(args) -> int:
     check_task_scenario(scenario)
     if args.method == "dagger":
         return _train_dagger(args, scenario)
-    if args.beta_decay is not None:
-        raise UserError("--beta_decay: the teacher's share is DAgger's; give --method dagger")
+    for flag in ("beta_decay", "noise"):
+        if getattr(args, flag) is not None:
+            raise UserError(f"--{flag}: a DAgger option; give --method dagger")
     recipe = dict(TRAIN_DEFAULTS)
     if args.task == "sweep":
         from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
@@ -114,12 +115,13 @@ def _train_dagger(args, scenario) -> int:
     if args.rawpixels is not None or given:
         raise UserError(f"{(given or ['--rawpixels'])[0]}: not a DAgger option (--method "
                         "dagger takes --attention or --no_vision, --conditions, --iterations, "
-                        "--beta_decay, --hidden, --first_train_steps, --train_steps)")
+                        "--beta_decay, --noise, --hidden, --first_train_steps, --train_steps)")
     from drake_objattn.tasks.sweep.dagger import DAGGER_RECIPE
     from drake_objattn.tasks.sweep.train_dagger import DaggerConfig, train_dagger
 
     recipe = dict(DAGGER_RECIPE)
-    recipe.update({k: getattr(args, k) for k in recipe if getattr(args, k) is not None})
+    recipe.update({k: getattr(args, k) for k in (*recipe, "noise")
+                   if getattr(args, k) is not None})
     summary = train_dagger(scenario, out=args.out, attention=args.attention,
                            config=DaggerConfig(**recipe), seed=args.seed, workers=args.workers,
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
@@ -211,6 +213,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--beta_decay", type=unit_interval, default=None,
                    help="--method dagger: the teacher's share of the applied torque in "
                         "iteration i is beta_decay**i (default 0.5)")
+    p.add_argument("--noise", type=unit_interval, default=None,
+                   help="--method dagger: perturb the applied torque by this share of each "
+                        "joint's effort limit (DART; default 0), the labels unperturbed")
     p.add_argument("--rawpixels", type=Path, default=None,
                    help="the raw-pixel baseline (Levine et al. 2016): this pretrain-rawpixels "
                         "file's frozen conv feature points in place of nu, a 2x40 network")

@@ -35,6 +35,8 @@ DAGGER_RECIPE = {"conditions": 32, "iterations": 4, "beta_decay": 0.5,
 #: none of GPS's (seed_offset 0, its spares 1000 k) and none of the
 #: evaluation's (drawn from the splits' own streams).
 DAGGER_SEED_OFFSET = 50000
+#: First entry of the DART noise's seeds (then the run's seed, the iteration, the layout).
+DAGGER_NOISE_STREAM = 59
 #: After the PolicyMlp's update (offset 4 ms) and before the plant's next step (5 ms).
 READ_OFFSET_S = 4.5e-3
 
@@ -47,9 +49,15 @@ class DaggerJob:
     weights: bytes  # the network (tasks/pour/sampling.network_weights)
     attention: str | None  # the attention file (None: the no-vision policy)
     beta: float  # the teacher's share of the applied torque
+    # DART (Laskey et al. 2017): the applied torque perturbed by N(0, (noise x
+    # each joint's effort limit)^2), drawn afresh each control step from
+    # noise_seed; the labels stay the teacher's torque. 0: no noise.
+    noise: float = 0.0
+    noise_seed: tuple = ()
 
 
-def dagger_rollout(scenario, *, net, attention_model, perception, beta: float) -> dict:
+def dagger_rollout(scenario, *, net, attention_model, perception, beta: float,
+                   noise: float = 0.0, noise_seed: tuple = ()) -> dict:
     """One closed-loop rollout driven by beta u* + (1 - beta) u_pi: {"obs":
     (T, obs_dim) the policy's observations, "labels": (T, 7) the teacher's
     torques there, "applied": (T, 7) the commanded torques (before the
@@ -67,6 +75,8 @@ def dagger_rollout(scenario, *, net, attention_model, perception, beta: float) -
 
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta={beta!r} must be in [0, 1]")
+    if not 0.0 <= noise <= 1.0:
+        raise ValueError(f"noise={noise!r} must be in [0, 1] (a share of the effort limits)")
     loop = MakeClosedLoopDiagram(scenario, perception=perception,
                                  attention_model=attention_model, policy=net)
     station, mlp = loop.station, loop.policy
@@ -84,6 +94,10 @@ def dagger_rollout(scenario, *, net, attention_model, perception, beta: float) -
     obs = np.zeros((HORIZON, net.config.obs_dim), np.float32)
     labels = np.zeros((HORIZON, 7), np.float32)
     applied = np.zeros((HORIZON, 7))
+    limits = np.asarray(station.world.pr2.effort_limits, float)
+    perturb = (np.random.default_rng([DAGGER_NOISE_STREAM, *map(int, noise_seed)])
+               .standard_normal((HORIZON, 7)) * noise * limits if noise > 0 else
+               np.zeros((HORIZON, 7)))
     simulator.Initialize()
     for k in range(HORIZON):
         t = k * CONTROL_DT
@@ -98,8 +112,8 @@ def dagger_rollout(scenario, *, net, attention_model, perception, beta: float) -
         u_star = law(t, x_arm[:7], x_arm[7:], centre, velocity, X_WD).torque
         labels[k] = u_star
         held = mlp_context.get_mutable_discrete_state(0)  # the PolicyMlp's one state: u_pi
-        applied[k] = beta * u_star + (1.0 - beta) * held.CopyToVector()
-        if beta > 0.0:
+        applied[k] = beta * u_star + (1.0 - beta) * held.CopyToVector() + perturb[k]
+        if beta > 0.0 or noise > 0.0:
             held.SetFromVector(applied[k])
     simulator.AdvanceTo(EPISODE_S)
     outcome = sweep_outcome(plant, plant_context, station.world, fruit=fruit, dustpan=pan)
@@ -124,7 +138,8 @@ def dagger_rollout_job(job: DaggerJob) -> dict:
         model, perception = attention_and_perception(job.attention)
     try:
         return dagger_rollout(job.scenario, net=network_from_weights(job.weights),
-                              attention_model=model, perception=perception, beta=job.beta)
+                              attention_model=model, perception=perception, beta=job.beta,
+                              noise=job.noise, noise_seed=job.noise_seed)
     except PlanningError as e:
         return {"unreachable": str(e)}
 

@@ -20,6 +20,7 @@ class DaggerConfig:
     conditions: int = 32  # layouts rolled out per iteration
     iterations: int = 4
     beta_decay: float = 0.5  # the teacher's share in iteration i: beta_decay ** i
+    noise: float = 0.0  # DART's torque noise, a share of the effort limits (dagger.DaggerJob)
     first_train_steps: int = 20000  # minibatch steps of the first fit
     train_steps: int = 5000  # of every later fit (warm-started)
     hidden: tuple = (160, 160, 160, 160)
@@ -31,6 +32,8 @@ class DaggerConfig:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         if not 0.0 <= self.beta_decay <= 1.0:
             raise ValueError(f"beta_decay={self.beta_decay!r} must be in [0, 1]")
+        if not 0.0 <= self.noise <= 1.0:
+            raise ValueError(f"noise={self.noise!r} must be in [0, 1]")
         if min(self.conditions, self.iterations, self.first_train_steps, self.train_steps,
                self.batch_size) < 1:
             raise ValueError(f"bad DaggerConfig {self!r}")
@@ -101,7 +104,9 @@ def train_dagger(scenario, *, out, attention=None, config: DaggerConfig | None =
         poses = iteration_layouts(scenario, config.conditions, it)
         weights = network_weights(net)
         jobs = [DaggerJob(sweep_scenario(scenario, p), weights,
-                          None if attention is None else str(attention), beta) for p in poses]
+                          None if attention is None else str(attention), beta,
+                          noise=config.noise, noise_seed=(seed, it, j))
+                for j, p in enumerate(poses)]
         t0 = time.perf_counter()
         rollouts = tqdm(total=len(jobs), desc=f"rollouts (beta {beta:.3g})", unit="rollout",
                         disable=not progress, leave=False)

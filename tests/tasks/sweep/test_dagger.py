@@ -75,6 +75,21 @@ def test_a_rollout_records_the_policys_own_observation_and_mixes_the_torque(layo
         dagger_rollout(layout, net=net, attention_model=None, perception=None, beta=1.5)
 
 
+def test_dart_noise_perturbs_the_applied_torque_from_its_seed_and_not_the_labels(layout):
+    from drake_objattn.tasks.sweep.dagger import DAGGER_NOISE_STREAM, dagger_rollout
+
+    net = _net(0)
+    noisy = dagger_rollout(layout, net=net, attention_model=None, perception=None, beta=1.0,
+                           noise=0.01, noise_seed=(3, 0, 0))
+    limits = np.array([30.0, 30.0, 30.0, 30.0, 30.0, 10.0, 10.0])
+    drawn = np.random.default_rng([DAGGER_NOISE_STREAM, 3, 0, 0]).standard_normal((100, 7))
+    np.testing.assert_allclose(noisy["applied"] - noisy["labels"], 0.01 * limits * drawn,
+                               atol=1e-4)
+    with pytest.raises(ValueError, match="noise=2"):
+        dagger_rollout(layout, net=net, attention_model=None, perception=None, beta=1.0,
+                       noise=2.0)
+
+
 def test_train_dagger_resumes_exactly_and_its_file_has_no_truth_input(scenario, tmp_path):
     from drake_objattn.gps.policy_net import ROBOT_FEATURES, load_policy
     from drake_objattn.tasks.sweep.train_dagger import (
