@@ -86,7 +86,9 @@ def render_markdown(table: dict) -> str:
         "each region from a seed stream that no other command uses by default and on which "
         "nothing was designed or tuned; clutter, distractors and the other mugs are drawn "
         "afresh at every placement (`--redraw_layout`). A cached row is reused only while "
-        "its command, the hashes of every file it reads and the code version are unchanged.",
+        "its command, the hashes of every file it reads and the code version are unchanged; "
+        "a row measured by an older code version on the same inputs is shown with that "
+        "version (\"older\") until `objattn paper-table` re-measures it.",
         "",
         "| row | paper | goal | measured: k/n = rate [95 % CI] | details | commit |",
         "|---|---|---|---|---|---|",
@@ -95,9 +97,10 @@ def render_markdown(table: dict) -> str:
         if r["status"] != "measured":
             lines.append(f"| {r['what']} | | | **{r['status']}** | {r['reason'] or ''} | |")
             continue
+        older = f" (code {r.get('code_version')}, older)" if r.get("older_code") else ""
         for c in r["cells"]:
             lines.append(f"| {c['label']} | {c['paper']} | {c['goal']} | {_fmt_cell(c)} | "
-                         f"{_extras(c)} | `{(r['commit'] or '')[:10]}` |")
+                         f"{_extras(c)} | `{(r['commit'] or '')[:10]}`{older} |")
     summary = table.get("summaries") or summaries(table)
     if summary:
         lines += ["", "## Per scene and method: the worst cell", "",

@@ -207,10 +207,14 @@ def paper_table(root: Path = Path("."), *, rows=None, force: bool = False, run=r
 
 
 def _all_entries(root: Path, fresh: dict) -> dict:
-    """Every row of ROWS: this run's entry, else its cached one, else not run."""
+    """Every row of ROWS: this run's entry, else its cached one, else the one
+    an older code version measured on the same inputs (marked `older_code`:
+    shown, never taken as cached), else not run."""
     out = {}
     for row in ROWS:
         entry = fresh.get(row.key) or cached(root, row)
+        if entry is None and (older := cached(root, row, any_code_version=True)):
+            entry = {**older, "older_code": True}
         out[row.key] = entry or {"row": row.key, "status": "not run",
                                  "reason": "not run yet (objattn paper-table --rows "
                                            f"{row.key})", "command": list(row.command)}
@@ -230,7 +234,9 @@ def write_outputs(root: Path, entries: dict) -> dict:
                      "status": e["status"], "reason": e.get("reason"),
                      "command": "python " + " ".join(row.command),
                      "commit": e.get("commit"), "wall_s": e.get("wall_s"),
-                     "seeds": e.get("seeds"), "cells": e.get("cells", [])})
+                     "seeds": e.get("seeds"), "cells": e.get("cells", []),
+                     "code_version": (e.get("code_version") or {}).get("drake_objattn"),
+                     "older_code": bool(e.get("older_code"))})
     measured = [r for r in rows if r["status"] == "measured"]
     table = {"benchmark": "paper_table", "split": SPLIT, "rows": rows,
              "rows_measured": len(measured), "rows_total": len(rows),

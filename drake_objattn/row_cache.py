@@ -224,9 +224,12 @@ def git_commit(root: Path) -> str:
     return head + ("+dirty" if dirty else "")
 
 
-def cached(root: Path, row: Row, inputs: dict | None = None) -> dict | None:
+def cached(root: Path, row: Row, inputs: dict | None = None, *,
+           any_code_version: bool = False) -> dict | None:
     """The row's cache entry while its command, input hashes (`inputs`, else
-    row_inputs) and code version are those of today; else None."""
+    row_inputs) and code version are those of today; else None. With
+    `any_code_version` an entry measured by another code version on the same
+    inputs is returned too (the table shows it as such until re-measured)."""
     path = root / ROWS_DIR / f"{row.key}.json"
     if not path.is_file():
         return None
@@ -236,6 +239,6 @@ def cached(root: Path, row: Row, inputs: dict | None = None) -> dict | None:
         return None
     if entry.get("command") != list(row.command):
         return None
-    if entry.get("code_version") != code_version():
+    if not any_code_version and entry.get("code_version") != code_version():
         return None
     return entry if entry.get("inputs") == (inputs or row_inputs(row, root)) else None

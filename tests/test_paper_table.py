@@ -132,7 +132,7 @@ def test_a_failing_row_is_shown_failed_and_the_table_goes_on(rows, tmp_path, mon
                                                    ).read_text()
 
 
-def test_a_changed_input_file_re_measures_the_row(tmp_path):
+def test_a_changed_input_file_re_measures_the_row(tmp_path, monkeypatch):
     """The cache is keyed by the hashes of the files a row reads: the policy
     its command names, the attention file the policy's metadata names, the
     scenario and the mesh folder the scenario names."""
@@ -169,6 +169,15 @@ def test_a_changed_input_file_re_measures_the_row(tmp_path):
     stale = {**entry, "code_version": {**entry["code_version"], "drake_objattn": "0.0.0"}}
     (tmp_path / pt.ROWS_DIR / "r.json").write_text(json.dumps(stale))
     assert pt.cached(tmp_path, row) is None
+    # ... but shown, marked with its version, until then (not with other inputs)
+    monkeypatch.setattr(pt, "ROWS", (row,))
+    table = pt.write_outputs(tmp_path, pt._all_entries(tmp_path, {}))
+    shown = table["rows"][0]
+    assert (shown["status"], shown["older_code"], shown["code_version"]) == \
+        ("measured", True, "0.0.0")
+    assert "(code 0.0.0, older)" in (tmp_path / "docs/results/paper_table.md").read_text()
+    (tmp_path / "policy.pt").write_bytes((tmp_path / "policy.pt").read_bytes() + b" ")
+    assert pt._all_entries(tmp_path, {})["r"]["status"] == "not run"
 
 
 def test_a_row_short_of_rollouts_or_with_a_failed_job_fails_loudly(tmp_path):
