@@ -28,6 +28,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
+
+from drake_objattn.provenance import script_made_by  # noqa: E402
+
 OUTCOME_KEYS = ("mug", "position", "in_mug", "spilled", "in_bottle", "success", "nu")
 
 
@@ -35,13 +38,6 @@ def outcomes(result: dict) -> list[dict]:
     """The rows' outcome fields (what must not change with speed work)."""
     return [{k: r[k] for k in OUTCOME_KEYS if k in r} for r in result["rollouts"]]
 
-
-def made_by() -> dict:
-    """This command (as scripts/speed_benchmarks.sh runs it) and the commit measured."""
-    from drake_objattn.provenance import checkout_commit
-
-    return {"command": " ".join(["python", f"benchmarks/{Path(__file__).name}", *sys.argv[1:]]),
-            "commit": checkout_commit()}
 
 
 def main() -> None:
@@ -72,7 +68,7 @@ def main() -> None:
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     n = len(result["rollouts"])
     out = {
-        "made_by": made_by(),
+        "made_by": script_made_by(__file__, sys.argv[1:]),
         "benchmark": "evaluate_throughput",
         "command": " ".join(command),
         "rollouts": n,

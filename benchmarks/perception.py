@@ -53,6 +53,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from drake_objattn.provenance import script_made_by  # noqa: E402
+
 WIDTH, HEIGHT, NUM_BOXES = 320, 240, 30
 
 
@@ -231,13 +233,6 @@ def hypotheses_ms(rgb, reps: int) -> dict:
             for name, t in times.items()}
 
 
-def made_by() -> dict:
-    """This command (as scripts/speed_benchmarks.sh runs it) and the commit measured."""
-    from drake_objattn.provenance import checkout_commit
-
-    return {"command": " ".join(["python", f"benchmarks/{Path(__file__).name}", *sys.argv[1:]]),
-            "commit": checkout_commit()}
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
@@ -290,7 +285,7 @@ def main() -> None:
         rows.append(row)
         log(json.dumps(row))
     torch.set_num_threads(1)
-    result = {"made_by": made_by(), "benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}",
+    result = {"made_by": script_made_by(__file__, sys.argv[1:]), "benchmark": "perception", "image": f"{WIDTH}x{HEIGHT}",
               "frame": source,
               "num_boxes": NUM_BOXES, "proposer": net_info, "clock": args.clock,
               "default_stages": "+".join(str(k) for k in default_stages),

@@ -25,13 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
-
-def made_by() -> dict:
-    """This command (as scripts/speed_benchmarks.sh runs it) and the commit measured."""
-    from drake_objattn.provenance import checkout_commit
-
-    return {"command": " ".join(["python", f"benchmarks/{Path(__file__).name}", *sys.argv[1:]]),
-            "commit": checkout_commit()}
+from drake_objattn.provenance import script_made_by  # noqa: E402
 
 
 def main() -> None:
@@ -68,7 +62,7 @@ def main() -> None:
                         == {k: v for k, v in rows["built"].items() if k not in timing}
                         for m in rows))
     built, reused = (float(np.median(cpu[m])) for m in ("built", "reused"))
-    out = {"made_by": made_by(), "benchmark": "rollout_reuse", "positions": len(jobs),
+    out = {"made_by": script_made_by(__file__, sys.argv[1:]), "benchmark": "rollout_reuse", "positions": len(jobs),
            "mug": args.mug, "cpu_s_built": round(built, 3), "cpu_s_reused": round(reused, 3),
            "saved_cpu_s": round(built - reused, 3),
            "cpu_s_each": {m: [round(v, 3) for v in cpu[m]] for m in cpu},

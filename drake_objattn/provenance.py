@@ -76,5 +76,5 @@ def script_made_by(script: str | Path, argv: list[str]) -> dict:
         name = path.relative_to(root).as_posix()
     except ValueError:
         name = path.name
-    return {"command": shlex.join(["python", name, *(_portable(a) for a in argv)]),
+    return {"command": shlex.join(["python", name, *(portable_path(a) for a in argv)]),
             "commit": checkout_commit()}

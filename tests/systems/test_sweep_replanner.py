@@ -117,7 +117,7 @@ def test_the_torque_accelerates_the_brush_toward_the_orange(rig, turn_cap):
     the push."""
     import dataclasses
 
-    system, plant = rig["system"], rig["parts"].plant
+    system = rig["system"]
     law = system.law
     shipped = law.gains
     if turn_cap is not None:
@@ -129,7 +129,7 @@ def test_the_torque_accelerates_the_brush_toward_the_orange(rig, turn_cap):
 
 
 def _torque_follows_the_orange(rig, law):
-    system, plant = rig["system"], rig["parts"].plant
+    plant = rig["parts"].plant
     t = PUSH_START_S + 0.1
     q = rig["plan"].trajectory.value(t).ravel()
     i, _ = free_body_slice(plant, rig["parts"].world.objects["orange"].body.name())

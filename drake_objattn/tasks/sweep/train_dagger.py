@@ -111,7 +111,7 @@ def train_dagger(scenario, *, out, attention=None, config: DaggerConfig | None =
         rollouts = tqdm(total=len(jobs), desc=f"rollouts (beta {beta:.3g})", unit="rollout",
                         disable=not progress, leave=False)
         results = executor.map_jobs(dagger_rollout_job, jobs, workers=workers,
-                                    on_done=lambda _: rollouts.update(1))
+                                    on_done=lambda _, bar=rollouts: bar.update(1))
         rollouts.close()
         failed = executor.failures(results)
         if failed:
