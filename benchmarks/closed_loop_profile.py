@@ -8,9 +8,10 @@ ObjectFeaturizer -> TaskAttention -> PolicyMlp 20 Hz -> TorqueOutput -> PR2)
 with the shipped vision policy and its attention, timed per stage:
 
 * the Python LeafSystems (RegionProposer, ObjectFeaturizer, TaskAttention,
-  PolicyMlp, RobotFeatures, TorqueOutput, Counterbalance): their calc and
+  PolicyMlp, RobotFeatures, TorqueOutput, and the Counterbalance while it
+  was one; it is now Drake's InverseDynamics and reads 0): their calc and
   update methods wrapped with timers (CPU time, `time.process_time`, which
-  other jobs on the machine do not inflate, and wall time);
+  other jobs on the machine inflate less than wall time, and wall time);
 * camera render: with the closed loop's on-demand camera, the CPU time of
   the CameraSampler's updates (each renders the colour image, until nu is
   latched); with a discrete camera (RgbdSensorDiscrete, C++, rendering
@@ -22,7 +23,10 @@ with the shipped vision policy and its attention, timed per stage:
   the closed loop recorded (replayed at the policy's rate), minus the
   Counterbalance's own time there;
 * the rest (total CPU minus all of the above): the diagram's Python/C++
-  event dispatch, ports, caching;
+  event dispatch, ports, caching, and whatever the plant costs more in the
+  closed loop than in its replay (on a busy machine the two runs see
+  different loads: a callgrind count of the closed loop puts 98 % of its
+  instructions in the plant's step, docs/speed.md);
 * contact (`contact`): the plant-only run again, sampled at the control
   rate (untimed): point contacts per step by pair of bodies, the CPU time
   of the plant's geometry query (the one its contact model calls) at those

@@ -1,6 +1,6 @@
 """Deep object-centric representations (Devin et al. 2018) in Drake."""
 
-__version__ = "0.1.0"
+__version__ = "0.1.1"
 
 # drake_objattn/Pour-v0 and drake_objattn/Sweep-v0 for gymnasium.make (the
 # entry points are strings: nothing heavy is imported until make).

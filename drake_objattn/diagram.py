@@ -52,6 +52,15 @@ from drake_objattn.world.pr2 import RIGHT_ARM_JOINTS, filter_collisions_within
 from drake_objattn.world.scene import World, add_world, filter_table_contacts
 
 RENDERER_NAME = "objattn_vtk"
+#: [m/s] The contact solver's friction regularization: slip below it is
+#: treated as stiction. Drake's default is 1e-4; at 1e-3 the solver needs 14.6
+#: Newton iterations per step of a pour instead of 16.7 (the almonds' sliding
+#: contacts set the count: 2 without them), 11 % fewer instructions, with the
+#: pour and sweep outcomes unchanged within their intervals
+#: (benchmarks/plant_instructions.py, docs/speed.md). Nothing here is held
+#: by friction (the bottle and brush are welded to the gripper); what rests
+#: on a slope may creep at up to this speed.
+STICTION_TOLERANCE = 1e-3
 
 
 def make_lights(lighting: LightingConfig) -> list:
@@ -168,7 +177,8 @@ def AddObjAttnWorld(builder: DiagramBuilder, scenario: Scenario, *,
     if camera not in (True, False, "discrete", "on_demand"):
         raise ValueError(f"camera={camera!r} must be True, False, 'discrete' or 'on_demand'")
     plant_config = MultibodyPlantConfig(time_step=scenario.plant_time_step,
-                                        discrete_contact_approximation="lagged")
+                                        discrete_contact_approximation="lagged",
+                                        stiction_tolerance=STICTION_TOLERANCE)
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")

@@ -1,0 +1,223 @@
+"""What the plant's step costs per variant of the contact model, in
+instructions (valgrind's callgrind), with the contact solver's iterations.
+
+    python benchmarks/plant_instructions.py --json [--variants shipped,all_wall_supports,...]
+        [--window 1.0,1.5]
+
+The closed-loop pour with the shipped policy (held-out position 0) is run
+once to record the arm torques at the control rate; then, per variant, the
+plant alone (no camera, no perception; the torques replayed, zero-order hold)
+is simulated under `valgrind --tool=callgrind` with the instrumentation on
+only inside `--window` [s]. Instructions do not depend on what else the
+machine runs (CPU time does, by a factor of two on a busy shared machine), so
+they compare variants measured hours apart. Per variant: instructions per
+simulated second of the window, plant steps, and the SAP solver's Newton
+iterations and line-search evaluations per step (callgrind's call counts of
+SapSolver::CalcSearchDirectionData and ::CalcCostAlongLine). The replay is
+open loop, so a variant that changes the physics sees a slightly different
+pour; the window's almond heights are printed beside.
+
+Variants: shipped (the world as it is), before (the world before the speed
+work: a vessel touching the table with all its wall boxes and Drake's
+default stiction tolerance, 1e-4 m/s), all_wall_supports (only the first of
+those: all wall boxes, as before world/families/vessels.SUPPORT_STRIDE),
+point (contact_model "point" in place of "hydroelastic_with_fallback": the
+same physics, no geometry has hydroelastic properties), similar and sap
+(discrete_contact_approximation in place of "lagged"), stiction_1e-4 and
+stiction_1e-3 (stiction_tolerance [m/s]), near_rigid_2
+(sap_near_rigid_threshold 2), no_almonds (the pour without its almonds: what
+they cost). Needs valgrind (apt).
+"""
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
+
+VARIANTS = ("shipped", "before", "all_wall_supports", "point", "similar", "sap",
+            "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "no_almonds")
+#: Callgrind function names whose call counts are reported.
+COUNTED = {"steps": "MultibodyPlant<double>::CalcStepUnrestricted",
+           "newton": "SapSolver<double>::CalcSearchDirectionData",
+           "line_search": "SapSolver<double>::CalcCostAlongLine"}
+
+
+def episode_scenario():
+    from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.pour.conditions import condition_scenario, heldout_positions
+
+    scenario = load_scenario(filename=ROOT / "diagrams" / "pour.yaml")
+    return condition_scenario(scenario, heldout_positions(scenario, 1)[0])
+
+
+def record_torques(duration: float) -> np.ndarray:
+    """(steps, 7) arm torques of the closed-loop pour, sampled after each
+    policy update."""
+    import torch
+    from pydrake.systems.analysis import Simulator
+
+    from drake_objattn.closed_loop import MakeClosedLoopDiagram
+    from drake_objattn.tasks.loaded_policy import load_policy_for
+    from drake_objattn.timing import CONTROL_DT
+
+    torch.set_num_threads(1)
+    episode = episode_scenario()
+    loaded = load_policy_for(ROOT / "policies" / "pour.pt", episode)
+    loop = MakeClosedLoopDiagram(episode, perception=loaded.perception,
+                                 attention_model=loaded.attention_model, policy=loaded.policy)
+    simulator = Simulator(loop.diagram)
+    simulator.Initialize()
+    port = loop.diagram.GetOutputPort("pr2.actuation_applied")
+    out = []
+    for k in range(int(round(duration / CONTROL_DT))):
+        simulator.AdvanceTo(k * CONTROL_DT + 0.0045)
+        out.append(np.array(port.Eval(simulator.get_context()), copy=True))
+    return np.array(out)
+
+
+def apply_variant(variant: str, episode):
+    """Patches the world builders for `variant` (in this child process only)."""
+    import drake_objattn.diagram as diagram
+    from drake_objattn.world.families import vessels
+
+    if variant in ("all_wall_supports", "before"):
+        vessels.SUPPORT_STRIDE = 1
+    if variant == "no_almonds":
+        episode.held.num_almonds = 0
+    changes = {"point": {"contact_model": "point"},
+               "similar": {"discrete_contact_approximation": "similar"},
+               "sap": {"discrete_contact_approximation": "sap"},
+               "stiction_1e-4": {"stiction_tolerance": 1e-4},
+               "stiction_1e-3": {"stiction_tolerance": 1e-3},
+               "before": {"stiction_tolerance": 1e-4},
+               "near_rigid_2": {"sap_near_rigid_threshold": 2.0}}.get(variant, {})
+    config = diagram.MultibodyPlantConfig
+
+    def patched(**kwargs):
+        made = config(**kwargs)
+        for name, value in changes.items():
+            setattr(made, name, value)
+        return made
+
+    diagram.MultibodyPlantConfig = patched
+
+
+def child(variant: str, torques_file: str, t0: float, t1: float) -> None:
+    """Runs under callgrind: the replayed plant, instrumented in [t0, t1]."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from drake_objattn import diagram as world_diagram
+    from drake_objattn.timing import CONTROL_DT
+
+    episode = episode_scenario()
+    apply_variant(variant, episode)
+    torques = np.load(torques_file)
+    builder = DiagramBuilder()
+    parts = world_diagram.AddObjAttnWorld(builder, episode, camera=False)
+    times = np.arange(len(torques) + 1) * CONTROL_DT + 0.004
+    values = np.array([*torques, torques[-1]]).T
+    source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(
+        np.concatenate([[0.0], times]), np.hstack([np.zeros((7, 1)), values]))))
+    builder.Connect(source.get_output_port(), parts.actuation_input)
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    simulator.AdvanceTo(t0)
+    pid = str(os.getpid())
+    subprocess.run(["callgrind_control", "-i", "on", pid], capture_output=True, check=False)
+    simulator.AdvanceTo(t1)
+    subprocess.run(["callgrind_control", "-i", "off", pid], capture_output=True, check=False)
+    plant_context = parts.plant.GetMyContextFromRoot(simulator.get_context())
+    heights = [round(float(parts.plant.EvalBodyPoseInWorld(plant_context, a).translation()[2]), 4)
+               for a in parts.world.almonds]
+    print("ALMOND_Z " + json.dumps(heights), flush=True)
+
+
+def parse_callgrind(path: Path) -> dict:
+    """Total instructions and the COUNTED functions' call counts."""
+    names, calls, current, total = {}, Counter(), None, 0
+    with open(path, errors="replace") as f:
+        for line in f:
+            m = re.match(r"^(fn|cfn)=\((\d+)\)(?: (.*))?", line)
+            if m:
+                kind, index, name = m.groups()
+                if name:
+                    names[index] = name
+                if kind == "cfn":
+                    current = index
+                continue
+            m = re.match(r"^calls=(\d+)", line)
+            if m and current is not None:
+                calls[current] += int(m.group(1))
+                continue
+            m = re.match(r"^totals: (\d+)", line)
+            if m:
+                total = int(m.group(1))
+    counts = {key: sum(n for i, n in calls.items() if sub in names.get(i, ""))
+              for key, sub in COUNTED.items()}
+    return {"instructions": total, **counts}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--variants", default="shipped,before,no_almonds",
+                        help=f"comma-separated, of {', '.join(VARIANTS)}")
+    parser.add_argument("--window", default="1.0,1.5", help="t0,t1 [s] of the instrumented run")
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--torques", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    t0, t1 = (float(v) for v in args.window.split(","))
+    if args.child:
+        child(args.child, args.torques, t0, t1)
+        return
+    variants = [v for v in args.variants.split(",") if v]
+    unknown = sorted(set(variants) - set(VARIANTS))
+    if unknown:
+        parser.error(f"--variants {unknown!r} not in {VARIANTS!r}")
+    if shutil.which("valgrind") is None:
+        parser.error("valgrind is not installed (apt-get install valgrind)")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        torques_file = Path(tmp) / "torques.npy"
+        np.save(torques_file, record_torques(duration=max(t1, 0.05) + 0.1))
+        for variant in variants:
+            out = Path(tmp) / f"callgrind.{variant}.out"
+            run = subprocess.run(
+                ["valgrind", "--tool=callgrind", "--instr-atstart=no",
+                 f"--callgrind-out-file={out}", sys.executable, __file__, "--child", variant,
+                 "--torques", str(torques_file), "--window", args.window],
+                capture_output=True, text=True, check=True)
+            heights = re.search(r"ALMOND_Z (\[.*\])", run.stdout)
+            counts = parse_callgrind(out)
+            steps = max(counts["steps"], 1)
+            rows.append({"variant": variant,
+                         "instructions_g_per_sim_s": round(counts["instructions"] / 1e9 / (t1 - t0), 3),
+                         "plant_steps": counts["steps"],
+                         "newton_iterations_per_step": round(counts["newton"] / steps, 2),
+                         "line_search_evaluations_per_step": round(counts["line_search"] / steps, 2),
+                         "almond_z_at_end": json.loads(heights.group(1)) if heights else None})
+    from drake_objattn.provenance import script_made_by
+
+    result = {"benchmark": "plant_instructions", "window_s": [t0, t1], "rows": rows,
+              "loadavg": [round(v, 2) for v in os.getloadavg()],
+              "made_by": script_made_by(__file__, sys.argv[1:])}
+    print(json.dumps(result, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()
