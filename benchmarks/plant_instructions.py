@@ -26,7 +26,11 @@ same physics, no geometry has hydroelastic properties), similar and sap
 (discrete_contact_approximation in place of "lagged"), stiction_1e-4 and
 stiction_1e-3 (stiction_tolerance [m/s]), near_rigid_2
 (sap_near_rigid_threshold 2), no_almonds (the pour without its almonds: what
-they cost). Needs valgrind (apt).
+they cost), closed_loop (the whole closed loop with the shipped policy,
+the plant not replayed: the shares of its instructions in the plant's step,
+the SAP solver, Python and the diagram's dependency tracking; callgrind's
+inclusive counts, the largest of a function's recursion levels). Needs
+valgrind (apt).
 """
 
 import argparse
@@ -46,7 +50,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 VARIANTS = ("shipped", "before", "all_wall_supports", "point", "similar", "sap",
-            "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "no_almonds")
+            "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "no_almonds", "closed_loop")
+#: Shares of the closed loop's instructions reported (callgrind_annotate's
+#: inclusive costs of these functions).
+SHARES = {"plant_step": "MultibodyPlant<double>::CalcStepUnrestricted(",
+          "sap_solver": "SapSolver<double>::SolveWithGuess(",
+          "python": "_PyEval_EvalFrameDefault",
+          "dependency_tracking": "DependencyTracker::NotifySubscribers("}
 #: Callgrind function names whose call counts are reported.
 COUNTED = {"steps": "MultibodyPlant<double>::CalcStepUnrestricted",
            "newton": "SapSolver<double>::CalcSearchDirectionData",
@@ -123,6 +133,8 @@ def child(variant: str, torques_file: str, t0: float, t1: float) -> None:
     from drake_objattn import diagram as world_diagram
     from drake_objattn.timing import CONTROL_DT
 
+    if variant == "closed_loop":
+        return closed_loop_child(t0, t1)
     episode = episode_scenario()
     apply_variant(variant, episode)
     torques = np.load(torques_file)
@@ -144,6 +156,40 @@ def child(variant: str, torques_file: str, t0: float, t1: float) -> None:
     heights = [round(float(parts.plant.EvalBodyPoseInWorld(plant_context, a).translation()[2]), 4)
                for a in parts.world.almonds]
     print("ALMOND_Z " + json.dumps(heights), flush=True)
+
+
+def closed_loop_child(t0: float, t1: float) -> None:
+    """The closed-loop pour, instrumented in [t0, t1]."""
+    import torch
+    from pydrake.systems.analysis import Simulator
+
+    from drake_objattn.closed_loop import MakeClosedLoopDiagram
+    from drake_objattn.tasks.loaded_policy import load_policy_for
+
+    torch.set_num_threads(1)
+    episode = episode_scenario()
+    loaded = load_policy_for(ROOT / "policies" / "pour.pt", episode)
+    loop = MakeClosedLoopDiagram(episode, perception=loaded.perception,
+                                 attention_model=loaded.attention_model, policy=loaded.policy)
+    simulator = Simulator(loop.diagram)
+    simulator.Initialize()
+    simulator.AdvanceTo(t0)
+    pid = str(os.getpid())
+    subprocess.run(["callgrind_control", "-i", "on", pid], capture_output=True, check=False)
+    simulator.AdvanceTo(t1)
+    subprocess.run(["callgrind_control", "-i", "off", pid], capture_output=True, check=False)
+
+
+def inclusive_shares(path: Path, total: int) -> dict:
+    """Share of `total` in each SHARES function (callgrind_annotate --inclusive)."""
+    text = subprocess.run(["callgrind_annotate", "--inclusive=yes", str(path)],
+                          capture_output=True, text=True, check=True).stdout
+    out = {}
+    for key, name in SHARES.items():
+        counts = [int(m.group(1).replace(",", "")) for line in text.splitlines()
+                  if name in line and (m := re.match(r"\s*([\d,]+)", line))]
+        out[key] = round(max(counts, default=0) / max(total, 1), 3)
+    return out
 
 
 def parse_callgrind(path: Path) -> dict:
@@ -205,6 +251,12 @@ def main() -> None:
             heights = re.search(r"ALMOND_Z (\[.*\])", run.stdout)
             counts = parse_callgrind(out)
             steps = max(counts["steps"], 1)
+            if variant == "closed_loop":
+                rows.append({"variant": variant,
+                             "instructions_g_per_sim_s": round(
+                                 counts["instructions"] / 1e9 / (t1 - t0), 3),
+                             "shares": inclusive_shares(out, counts["instructions"])})
+                continue
             rows.append({"variant": variant,
                          "instructions_g_per_sim_s": round(counts["instructions"] / 1e9 / (t1 - t0), 3),
                          "plant_steps": counts["steps"],
