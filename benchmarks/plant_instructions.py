@@ -25,8 +25,10 @@ point (contact_model "point" in place of "hydroelastic_with_fallback": the
 same physics, no geometry has hydroelastic properties), similar and sap
 (discrete_contact_approximation in place of "lagged"), stiction_1e-4 and
 stiction_1e-3 (stiction_tolerance [m/s]), near_rigid_2
-(sap_near_rigid_threshold 2), no_almonds (the pour without its almonds: what
-they cost), closed_loop (the whole closed loop with the shipped policy,
+(sap_near_rigid_threshold 2), penetration_5e-3 (penetration_allowance 5e-3
+m instead of 1e-3), almond_stiffness_1e4 (the almonds' point contact
+stiffness 1e4 N/m instead of Drake's default), no_almonds (the pour without
+its almonds: what they cost), closed_loop (the whole closed loop with the shipped policy,
 the plant not replayed: the shares of its instructions in the plant's step,
 the SAP solver, Python and the diagram's dependency tracking; callgrind's
 inclusive counts, the largest of a function's recursion levels). Needs
@@ -50,7 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 VARIANTS = ("shipped", "before", "all_wall_supports", "point", "similar", "sap",
-            "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "no_almonds", "closed_loop")
+            "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "penetration_5e-3",
+            "almond_stiffness_1e4", "no_almonds", "closed_loop")
 #: Shares of the closed loop's instructions reported (callgrind_annotate's
 #: inclusive costs of these functions).
 SHARES = {"plant_step": "MultibodyPlant<double>::CalcStepUnrestricted(",
@@ -111,7 +114,10 @@ def apply_variant(variant: str, episode):
                "stiction_1e-4": {"stiction_tolerance": 1e-4},
                "stiction_1e-3": {"stiction_tolerance": 1e-3},
                "before": {"stiction_tolerance": 1e-4},
-               "near_rigid_2": {"sap_near_rigid_threshold": 2.0}}.get(variant, {})
+               "near_rigid_2": {"sap_near_rigid_threshold": 2.0},
+               "penetration_5e-3": {"penetration_allowance": 5e-3}}.get(variant, {})
+    if variant == "almond_stiffness_1e4":
+        _soften_almonds(diagram, 1e4)
     config = diagram.MultibodyPlantConfig
 
     def patched(**kwargs):
@@ -121,6 +127,28 @@ def apply_variant(variant: str, episode):
         return made
 
     diagram.MultibodyPlantConfig = patched
+
+
+def _soften_almonds(diagram, stiffness: float) -> None:
+    """The almonds' spheres get point_contact_stiffness `stiffness` [N/m]
+    (Drake's default 1e6 per geometry) before the plant is finalized."""
+    from pydrake.geometry import ProximityProperties, Role, RoleAssign
+
+    filter_table = diagram.filter_table_contacts
+
+    def patched(plant, scene_graph, world):
+        filter_table(plant, scene_graph, world)
+        inspector = scene_graph.model_inspector()
+        for body in world.almonds:
+            for geometry in plant.GetCollisionGeometriesForBody(body):
+                props = ProximityProperties(inspector.GetProperties(geometry, Role.kProximity))
+                if props.HasProperty("material", "point_contact_stiffness"):
+                    props.UpdateProperty("material", "point_contact_stiffness", stiffness)
+                else:
+                    props.AddProperty("material", "point_contact_stiffness", stiffness)
+                scene_graph.AssignRole(plant.get_source_id(), geometry, props, RoleAssign.kReplace)
+
+    diagram.filter_table_contacts = patched
 
 
 def child(variant: str, torques_file: str, t0: float, t1: float) -> None:
