@@ -23,7 +23,8 @@ default stiction tolerance, 1e-4 m/s), all_wall_supports (only the first of
 those: all wall boxes, as before world/families/vessels.SUPPORT_STRIDE),
 point (contact_model "point" in place of "hydroelastic_with_fallback": the
 same physics, no geometry has hydroelastic properties), similar and sap
-(discrete_contact_approximation in place of "lagged"), stiction_1e-4 and
+(discrete_contact_approximation in place of "lagged"; tamsi too, whose
+solver may fail: the row then holds the error), stiction_1e-4 and
 stiction_1e-3 (stiction_tolerance [m/s]), near_rigid_2
 (sap_near_rigid_threshold 2), penetration_5e-3 (penetration_allowance 5e-3
 m instead of 1e-3), almond_stiffness_1e4 (the almonds' point contact
@@ -53,7 +54,7 @@ sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 VARIANTS = ("shipped", "before", "all_wall_supports", "point", "similar", "sap",
             "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "penetration_5e-3",
-            "almond_stiffness_1e4", "no_almonds", "closed_loop")
+            "almond_stiffness_1e4", "tamsi", "no_almonds", "closed_loop")
 #: Shares of the closed loop's instructions reported (callgrind_annotate's
 #: inclusive costs of these functions).
 SHARES = {"plant_step": "MultibodyPlant<double>::CalcStepUnrestricted(",
@@ -111,6 +112,7 @@ def apply_variant(variant: str, episode):
     changes = {"point": {"contact_model": "point"},
                "similar": {"discrete_contact_approximation": "similar"},
                "sap": {"discrete_contact_approximation": "sap"},
+               "tamsi": {"discrete_contact_approximation": "tamsi"},
                "stiction_1e-4": {"stiction_tolerance": 1e-4},
                "stiction_1e-3": {"stiction_tolerance": 1e-3},
                "before": {"stiction_tolerance": 1e-4},
@@ -275,7 +277,12 @@ def main() -> None:
                 ["valgrind", "--tool=callgrind", "--instr-atstart=no",
                  f"--callgrind-out-file={out}", sys.executable, __file__, "--child", variant,
                  "--torques", str(torques_file), "--window", args.window],
-                capture_output=True, text=True, check=True)
+                capture_output=True, text=True, check=False)
+            if run.returncode != 0:
+                errors = [line for line in run.stderr.splitlines() if "Error" in line]
+                rows.append({"variant": variant, "failed": errors[-1] if errors else
+                             run.stderr.strip().splitlines()[-1]})
+                continue
             heights = re.search(r"ALMOND_Z (\[.*\])", run.stdout)
             counts = parse_callgrind(out)
             steps = max(counts["steps"], 1)
