@@ -18,18 +18,19 @@ open loop, so a variant that changes the physics sees a slightly different
 pour; the window's almond heights are printed beside.
 
 Variants: shipped (the world as it is), before (the world before the speed
-work: a vessel touching the table with all its wall boxes and Drake's
-default stiction tolerance, 1e-4 m/s), all_wall_supports (only the first of
-those: all wall boxes, as before world/families/vessels.SUPPORT_STRIDE),
+work: a vessel touching the table with all its wall boxes, Drake's default
+stiction tolerance, 1e-4 m/s, and its default point stiffness for the
+almonds), all_wall_supports (only the first of those: all wall boxes, as
+before world/families/vessels.SUPPORT_STRIDE), almond_stiffness_default
+(only the last: world/scene.ALMOND_STIFFNESS not set),
 point (contact_model "point" in place of "hydroelastic_with_fallback": the
 same physics, no geometry has hydroelastic properties), similar and sap
 (discrete_contact_approximation in place of "lagged"; tamsi too, whose
 solver may fail: the row then holds the error), stiction_1e-4 and
 stiction_1e-3 (stiction_tolerance [m/s]), near_rigid_2
 (sap_near_rigid_threshold 2), penetration_5e-3 (penetration_allowance 5e-3
-m instead of 1e-3), almond_stiffness_1e4 (the almonds' point contact
-stiffness 1e4 N/m instead of Drake's default), no_almonds (the pour without
-its almonds: what they cost), closed_loop (the whole closed loop with the shipped policy,
+m instead of 1e-3), no_almonds (the pour without its almonds: what they
+cost), closed_loop (the whole closed loop with the shipped policy,
 the plant not replayed: the shares of its instructions in the plant's step,
 the SAP solver, Python and the diagram's dependency tracking; callgrind's
 inclusive counts, the largest of a function's recursion levels). Needs
@@ -53,8 +54,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 VARIANTS = ("shipped", "before", "all_wall_supports", "point", "similar", "sap",
-            "stiction_1e-4", "stiction_1e-3", "near_rigid_2", "penetration_5e-3",
-            "almond_stiffness_1e4", "tamsi", "no_almonds", "closed_loop")
+            "stiction_1e-4", "stiction_1e-3", "almond_stiffness_default", "near_rigid_2",
+            "penetration_5e-3", "tamsi", "no_almonds", "closed_loop")
 #: Shares of the closed loop's instructions reported (callgrind_annotate's
 #: inclusive costs of these functions).
 SHARES = {"plant_step": "MultibodyPlant<double>::CalcStepUnrestricted(",
@@ -103,10 +104,13 @@ def record_torques(duration: float) -> np.ndarray:
 def apply_variant(variant: str, episode):
     """Patches the world builders for `variant` (in this child process only)."""
     import drake_objattn.diagram as diagram
+    from drake_objattn.world import scene
     from drake_objattn.world.families import vessels
 
     if variant in ("all_wall_supports", "before"):
         vessels.SUPPORT_STRIDE = 1
+    if variant in ("almond_stiffness_default", "before"):
+        scene.ALMOND_STIFFNESS = None  # Drake's default
     if variant == "no_almonds":
         episode.held.num_almonds = 0
     changes = {"point": {"contact_model": "point"},
@@ -118,8 +122,6 @@ def apply_variant(variant: str, episode):
                "before": {"stiction_tolerance": 1e-4},
                "near_rigid_2": {"sap_near_rigid_threshold": 2.0},
                "penetration_5e-3": {"penetration_allowance": 5e-3}}.get(variant, {})
-    if variant == "almond_stiffness_1e4":
-        _soften_almonds(diagram, 1e4)
     config = diagram.MultibodyPlantConfig
 
     def patched(**kwargs):
@@ -129,28 +131,6 @@ def apply_variant(variant: str, episode):
         return made
 
     diagram.MultibodyPlantConfig = patched
-
-
-def _soften_almonds(diagram, stiffness: float) -> None:
-    """The almonds' spheres get point_contact_stiffness `stiffness` [N/m]
-    (Drake's default 1e6 per geometry) before the plant is finalized."""
-    from pydrake.geometry import ProximityProperties, Role, RoleAssign
-
-    filter_table = diagram.filter_table_contacts
-
-    def patched(plant, scene_graph, world):
-        filter_table(plant, scene_graph, world)
-        inspector = scene_graph.model_inspector()
-        for body in world.almonds:
-            for geometry in plant.GetCollisionGeometriesForBody(body):
-                props = ProximityProperties(inspector.GetProperties(geometry, Role.kProximity))
-                if props.HasProperty("material", "point_contact_stiffness"):
-                    props.UpdateProperty("material", "point_contact_stiffness", stiffness)
-                else:
-                    props.AddProperty("material", "point_contact_stiffness", stiffness)
-                scene_graph.AssignRole(plant.get_source_id(), geometry, props, RoleAssign.kReplace)
-
-    diagram.filter_table_contacts = patched
 
 
 def child(variant: str, torques_file: str, t0: float, t1: float) -> None:

@@ -18,7 +18,6 @@ $P benchmarks/closed_loop_speed.py --policy policies/pour.pt --rollouts 0 --json
 $P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --rollouts 0 --json > docs/results/speed/closed_loop_speed_sweep.json
 # The plant's instructions and contact-solver iterations per variant of the
 # contact model, and the closed loop's shares (valgrind's callgrind; ~25 min).
-$P benchmarks/plant_instructions.py --json --variants shipped,before,all_wall_supports,point,similar,sap,stiction_1e-4,near_rigid_2,no_almonds > docs/results/speed/plant_instructions.json
+$P benchmarks/plant_instructions.py --json --variants shipped,before,all_wall_supports,stiction_1e-4,almond_stiffness_default,point,similar,sap,near_rigid_2,no_almonds > docs/results/speed/plant_instructions.json
 $P benchmarks/plant_instructions.py --json --variants closed_loop --window 0.3,1.3 > docs/results/speed/plant_instructions_closed_loop.json
-$P benchmarks/plant_instructions.py --json --variants penetration_5e-3,almond_stiffness_1e4 > docs/results/speed/plant_instructions_contact_parameters.json
-$P benchmarks/plant_instructions.py --json --variants tamsi > docs/results/speed/plant_instructions_tamsi.json
+$P benchmarks/plant_instructions.py --json --variants penetration_5e-3,tamsi > docs/results/speed/plant_instructions_more.json

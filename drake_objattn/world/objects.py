@@ -113,18 +113,30 @@ def register_procedural_geometry(
     obj: ProceduralObject,
     *,
     X_BO: RigidTransform | None = None,
+    point_stiffness: float | None = None,
 ) -> None:
     """Registers `obj`'s visual mesh and collision primitives on `body`, the
     object frame O at X_BO in the body frame (identity by default), with the
-    object's own friction or DEFAULT_FRICTION."""
+    object's own friction or DEFAULT_FRICTION, and with `point_stiffness`
+    [N/m] the point contact stiffness of its primitives (else Drake's
+    default)."""
+    from pydrake.geometry import AddContactMaterial, ProximityProperties
+
     X_BO = X_BO or RigidTransform()
     friction = DEFAULT_FRICTION if obj.friction is None else CoulombFriction(*obj.friction)
     register_mesh_visual(plant, body, write_object_mesh(obj), name=f"{obj.name}_visual",
                          X_BG=X_BO)
+    material = friction
+    if point_stiffness is not None:
+        if not point_stiffness > 0:
+            raise ValueError(f"point_stiffness={point_stiffness!r} must be > 0")
+        material = ProximityProperties()
+        AddContactMaterial(dissipation=None, point_stiffness=point_stiffness,
+                           friction=friction, properties=material)
     for i, primitive in enumerate(obj.collision):
         shape, X_OG = _primitive_shape(primitive)
         plant.RegisterCollisionGeometry(body, X_BO @ X_OG, shape, f"{obj.name}_collision{i}",
-                                        friction)
+                                        material)
 
 
 def register_mesh_visual(plant: MultibodyPlant, body: RigidBody, mesh_path: Path, *,

@@ -41,6 +41,13 @@ X_TOOL_BOTTLE = RigidTransform([0.0, 0.0, -0.09])
 #: T): the bristles hang 6.25 cm below the grasp point, the head 13 cm ahead
 #: of it, the bristle line along T's y, so moving T forward sweeps.
 X_TOOL_SWEEPER = RigidTransform([0.1332, 0.0, -0.0625])
+#: [N/m] Point contact stiffness of an almond's sphere (Drake's default is 1e6
+#: per geometry). A 1.2 g sphere that stiff against the arm's bottle made the
+#: contact solver's problem badly conditioned: 14.5 Newton iterations per
+#: step of a pour, 5.7 at 1e4 (benchmarks/plant_instructions.py). At 1e4 an
+#: almond under the other seven sinks 10 um, and one landing at 1 m/s 0.35
+#: mm, against its 6 mm radius and the 5 mm walls.
+ALMOND_STIFFNESS = 1e4
 #: Minimum gap [m] between bounding circles of objects placed from regions.
 PLACEMENT_GAP = 0.01
 MAX_PLACEMENT_TRIES = 200
@@ -329,6 +336,6 @@ def _add_almonds(plant: MultibodyPlant, scenario: Scenario, bottle) -> list[Rigi
         almond = shapes.make_almond(radius=held.almond_radius, mass=held.almond_mass,
                                     name=f"almond{i}")
         body = plant.AddRigidBody(f"almond{i}", instance, spatial_inertia_of(almond))
-        register_procedural_geometry(plant, body, almond)
+        register_procedural_geometry(plant, body, almond, point_stiffness=ALMOND_STIFFNESS)
         bodies.append(body)
     return bodies

@@ -10,7 +10,7 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_objattn.scenario import load_scenario
-from drake_objattn.world import scene, shapes
+from drake_objattn.world import objects, scene, shapes
 from drake_objattn.world.families.base import build
 from drake_objattn.world.families.tools import SWEEPER_FRICTION
 from drake_objattn.world.objects import DEFAULT_FRICTION
@@ -50,3 +50,32 @@ def test_an_object_rejects_friction_that_is_not_static_over_dynamic_over_zero():
         with pytest.raises(ValueError, match="friction="):
             build(brush.name, brush.family, brush.visual, brush.rgba, brush.texture,
                          brush.collision, brush.mass, friction=bad)
+
+
+def test_the_almonds_are_softer_than_the_rest_and_keep_the_default_friction():
+    """Only the almonds carry a point contact stiffness (scene.ALMOND_STIFFNESS);
+    every other geometry keeps Drake's default."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    world = scene.add_world(plant, load_scenario(filename=ROOT / "diagrams" / "pour.yaml"))
+    plant.Finalize()
+    inspector = scene_graph.model_inspector()
+    almonds = {g for body in world.almonds for g in plant.GetCollisionGeometriesForBody(body)}
+    assert len(almonds) == len(world.almonds) > 0
+    for geometry in inspector.GetAllGeometryIds(Role.kProximity):
+        props = inspector.GetProperties(geometry, Role.kProximity)
+        has = props.HasProperty("material", "point_contact_stiffness")
+        assert has == (geometry in almonds), inspector.GetName(geometry)
+        if has:
+            assert props.GetProperty("material", "point_contact_stiffness") == scene.ALMOND_STIFFNESS
+            mu = props.GetProperty("material", "coulomb_friction")
+            assert mu.static_friction() == DEFAULT_FRICTION.static_friction()
+
+
+def test_a_stiffness_must_be_positive():
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
+    almond = shapes.make_almond(name="almond")
+    body = plant.AddRigidBody("almond", objects.spatial_inertia_of(almond))
+    with pytest.raises(ValueError, match=r"point_stiffness=0\.0 must be > 0"):
+        objects.register_procedural_geometry(plant, body, almond, point_stiffness=0.0)
