@@ -53,9 +53,9 @@ from drake_objattn.world.scene import World, add_world, filter_table_contacts
 
 RENDERER_NAME = "objattn_vtk"
 #: [m/s] The contact solver's friction regularization: slip below it is
-#: treated as stiction. Drake's default is 1e-4; at 1e-3 the solver needs 14.6
-#: Newton iterations per step of a pour instead of 16.7 (the almonds' sliding
-#: contacts set the count: 2 without them), 11 % fewer instructions, with the
+#: treated as stiction. Drake's default is 1e-4; at 1e-3 the solver needs 6.2
+#: Newton iterations per step of a pour instead of 13.1 (the almonds' sliding
+#: contacts set the count: 2 without them), 41 % fewer instructions, with the
 #: pour and sweep outcomes unchanged within their intervals
 #: (benchmarks/plant_instructions.py, docs/speed.md). Nothing here is held
 #: by friction (the bottle and brush are welded to the gripper); what rests

@@ -43,8 +43,8 @@ X_TOOL_BOTTLE = RigidTransform([0.0, 0.0, -0.09])
 X_TOOL_SWEEPER = RigidTransform([0.1332, 0.0, -0.0625])
 #: [N/m] Point contact stiffness of an almond's sphere (Drake's default is 1e6
 #: per geometry). A 1.2 g sphere that stiff against the arm's bottle made the
-#: contact solver's problem badly conditioned: 14.5 Newton iterations per
-#: step of a pour, 5.7 at 1e4 (benchmarks/plant_instructions.py). At 1e4 an
+#: contact solver's problem badly conditioned: 14.9 Newton iterations per
+#: step of a pour, 6.2 at 1e4 (benchmarks/plant_instructions.py). At 1e4 an
 #: almond under the other seven sinks 10 um, and one landing at 1 m/s 0.35
 #: mm, against its 6 mm radius and the 5 mm walls.
 ALMOND_STIFFNESS = 1e4

@@ -305,8 +305,9 @@ def _mug_handle(p: MugParams) -> tuple[trimesh.Trimesh | None, list[Primitive]]:
 #: table (ProceduralObject.params["off_table"], world/scene.py). A vessel
 #: standing on the table touched it with the cylinder and all 24 wall boxes:
 #: 25 of the 36 point contacts of a pour's step, all on one flat face; with 7
-#: the plant's step takes 19 % fewer instructions and the pour's outcomes are
-#: unchanged (benchmarks/plant_instructions.py, docs/speed.md). The wall keeps
+#: the plant's step takes 8 % fewer instructions (more while the contact
+#: solver iterated more) and the pour's outcomes are unchanged
+#: (benchmarks/plant_instructions.py, docs/speed.md). The wall keeps
 #: every box for everything else (almonds, arm, bottle).
 SUPPORT_STRIDE = 4
 
