@@ -16,6 +16,14 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 P=.venv/bin/python
 mkdir -p docs/results/speed
+if [ "${SPEED_BEFORE:-0}" = 1 ]; then
+  # The *_before.json files of the evaluation and perception benchmarks: these
+  # benchmark scripts run against the package of the commit before the speed
+  # work (their made_by names it; the throughput benchmark did not exist there).
+  $P benchmarks/perception.py --json > docs/results/speed/perception_before.json
+  $P benchmarks/evaluate_throughput.py --json > docs/results/speed/evaluate_throughput_before.json
+  exit 0
+fi
 $P benchmarks/closed_loop_profile.py --json --policy policies/pour.pt > docs/results/speed/profile_after.json
 $P benchmarks/closed_loop_speed.py --policy policies/pour.pt --rollouts 0 --json > docs/results/speed/closed_loop_speed_pour.json
 $P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --rollouts 0 --json > docs/results/speed/closed_loop_speed_sweep.json
