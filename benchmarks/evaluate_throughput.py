@@ -87,8 +87,28 @@ def main() -> None:
     if args.compare is not None:
         reference = json.loads(args.compare.read_text())["outcomes"]
         out["outcomes_identical_to"] = {"file": str(args.compare),
-                                        "identical": reference == out["outcomes"]}
+                                        "identical": reference == out["outcomes"],
+                                        **paired_outcomes(reference, out["outcomes"])}
     print(json.dumps(out, indent=None if args.json else 1))
+
+
+def paired_outcomes(before: list, after: list) -> dict:
+    """Success counts and almonds in the mug of two runs over the same
+    placements: each run's k/n and the mean of the per-placement difference
+    in the mug (after - before), with a normal 95 % interval."""
+    import numpy as np
+
+    pairs = [(b, a) for b, a in zip(before, after)
+             if (b["mug"], b["position"]) == (a["mug"], a["position"])]
+    diff = np.array([a["in_mug"] - b["in_mug"] for b, a in pairs], float)
+    half = 1.96 * diff.std(ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
+    return {"paired": len(pairs),
+            "success_before": sum(bool(b["success"]) for b, _ in pairs),
+            "success_after": sum(bool(a["success"]) for _, a in pairs),
+            "in_mug_before_mean": round(float(np.mean([b["in_mug"] for b, _ in pairs])), 3),
+            "in_mug_after_mean": round(float(np.mean([a["in_mug"] for _, a in pairs])), 3),
+            "in_mug_difference_mean_ci95": [round(float(diff.mean() - half), 3),
+                                            round(float(diff.mean() + half), 3)]}
 
 
 if __name__ == "__main__":
