@@ -66,6 +66,10 @@ def _child(argv: list, cwd: str, env: dict, out_path: str, err_path: str) -> Non
     elif not isinstance(code, int):
         print(code, file=sys.stderr)
         code = 1
+    sys.stdout.flush(), sys.stderr.flush()
+    # The exit code also goes to a file: the forkserver passes a child's
+    # status back over a pipe, and a status lost there reads as 255.
+    Path(err_path + ".code").write_text(str(code))
     sys.exit(code)
 
 
@@ -79,6 +83,7 @@ def run_cli(argv: list, *, cwd: Path, env: dict, out_path: Path, err_path: Path,
     process = _context().Process(target=_child, daemon=False,
                                  args=(list(argv), str(cwd), dict(env), str(out_path),
                                        str(err_path)))
+    Path(str(err_path) + ".code").unlink(missing_ok=True)
     process.start()
     if interrupt_after is not None:
         deadline = time.monotonic() + 200
@@ -93,4 +98,9 @@ def run_cli(argv: list, *, cwd: Path, env: dict, out_path: Path, err_path: Path,
         process.kill()  # no orphan left training after a failed case
         process.join()
         raise TimeoutError(f"objattn {' '.join(argv)} ran past {timeout} s")
-    return process.exitcode
+    code_file = Path(str(err_path) + ".code")
+    if code_file.is_file():  # the code the command exited with, as it said it
+        code = int(code_file.read_text())
+        code_file.unlink()
+        return code
+    return process.exitcode  # killed before it could say (negative: the signal)
