@@ -76,15 +76,14 @@ def episode_scenario():
     return condition_scenario(scenario, heldout_positions(scenario, 1)[0])
 
 
-def record_torques(duration: float) -> np.ndarray:
-    """(steps, 7) arm torques of the closed-loop pour, sampled after each
-    policy update."""
+def closed_loop_pour():
+    """(simulator, diagram): the closed-loop pour of the shipped policy,
+    initialised, on one torch thread."""
     import torch
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
     from drake_objattn.tasks.loaded_policy import load_policy_for
-    from drake_objattn.timing import CONTROL_DT
 
     torch.set_num_threads(1)
     episode = episode_scenario()
@@ -93,7 +92,16 @@ def record_torques(duration: float) -> np.ndarray:
                                  attention_model=loaded.attention_model, policy=loaded.policy)
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
-    port = loop.diagram.GetOutputPort("pr2.actuation_applied")
+    return simulator, loop.diagram
+
+
+def record_torques(duration: float) -> np.ndarray:
+    """(steps, 7) arm torques of the closed-loop pour, sampled after each
+    policy update."""
+    from drake_objattn.timing import CONTROL_DT
+
+    simulator, diagram = closed_loop_pour()
+    port = diagram.GetOutputPort("pr2.actuation_applied")
     out = []
     for k in range(int(round(duration / CONTROL_DT))):
         simulator.AdvanceTo(k * CONTROL_DT + 0.0045)
@@ -170,19 +178,7 @@ def child(variant: str, torques_file: str, t0: float, t1: float) -> None:
 
 def closed_loop_child(t0: float, t1: float) -> None:
     """The closed-loop pour, instrumented in [t0, t1]."""
-    import torch
-    from pydrake.systems.analysis import Simulator
-
-    from drake_objattn.closed_loop import MakeClosedLoopDiagram
-    from drake_objattn.tasks.loaded_policy import load_policy_for
-
-    torch.set_num_threads(1)
-    episode = episode_scenario()
-    loaded = load_policy_for(ROOT / "policies" / "pour.pt", episode)
-    loop = MakeClosedLoopDiagram(episode, perception=loaded.perception,
-                                 attention_model=loaded.attention_model, policy=loaded.policy)
-    simulator = Simulator(loop.diagram)
-    simulator.Initialize()
+    simulator, _ = closed_loop_pour()
     simulator.AdvanceTo(t0)
     pid = str(os.getpid())
     subprocess.run(["callgrind_control", "-i", "on", pid], capture_output=True, check=False)
