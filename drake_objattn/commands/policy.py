@@ -270,7 +270,7 @@ def add_parsers(sub) -> None:
                    help="start at this held-out position of the same draw (e.g. 16 with "
                         "--positions 32: layouts the paper table's 16 do not include)")
     p.add_argument("--redraw_layout", action="store_true",
-                   help="draw the other objects (distractor mugs, clutter) afresh at each "
+                   help="draw the other objects (distractors, clutter) afresh at each "
                         "position, from the position's own seed (default: one layout)")
     p.add_argument("--split", choices=("heldout", "test"), default="heldout",
                    help="which placements: heldout (default; for design, tuning and "

@@ -80,7 +80,7 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
                               replay_dir=replay_dir, overlay=overlay, progress=progress,
                               workers=workers, hold_below=hold_below,
                               first_position=first_position, training_layouts=training_layouts,
-                              split=split)
+                              split=split, redraw_layout=redraw_layout)
     if training_layouts:
         raise ValueError("--training_layouts: only the sweep evaluates on its training layouts; "
                          "leave it out for a pour scenario")
