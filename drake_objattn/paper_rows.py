@@ -217,14 +217,17 @@ def attention_cells(variants: dict) -> Callable[[dict], list]:
 
 
 def sweep_cells(label: str, paper: str, goal: str, series: str = "") -> Callable[[dict], list]:
-    """The sweep's evaluate JSON: every cell it reports."""
+    """The sweep's evaluate JSON: every cell it reports (one per fruit variant
+    and, with several, the whole as "all")."""
     def parse(result: dict) -> list:
         return [_cell(f"{label}" + ("" if len(result["cells"]) == 1 else f" ({name})"),
                       paper, goal, c["k"], c["n"], c["ci95"],
                       **({"series": series} if series else {}),
                       **({"attention_frames": c["attention_frames"]}
                          if c.get("attention_frames") else {}))
-                for name, c in result["cells"].items()]
+                for name, c in {**result["cells"],
+                                **({"all": result["overall"]} if "overall" in result
+                                   else {})}.items()]
     return parse
 
 
@@ -336,6 +339,26 @@ def _four_mug_rows() -> tuple:
     return tuple(rows)
 
 
+def _citrus_sweep_rows() -> list:
+    """The paper's citrus sweep: the sweep policy with the citrus-broadened
+    attention sweeps a lemon or a lime alone, among an apple, an apricot and
+    the purple cup (which the paper's policy ignored), and among the orange
+    and green cups (which confused it); distractors drawn afresh per layout."""
+    scenes = (("sweep_citrus", "diagrams/eval_sweep_citrus.yaml", "alone", "", "measured"),
+              ("sweep_citrus_distractors", "diagrams/eval_sweep_citrus_distractors.yaml",
+               "among an apple, an apricot and the purple cup", "robust", ">= 0.75"),
+              ("sweep_citrus_cups", "diagrams/eval_sweep_citrus_cups.yaml",
+               "among the orange and green cups", "confused", "measured"))
+    return [Row(key, f"sweep citrus, ours, {what}",
+                _evaluate("--policy", "policies/sweep.pt", "--attention",
+                          "attention/sweep_citrus_dustpan.pt", "--scenario_file", scene,
+                          "--redraw_layout"),
+                sweep_cells(f"sweep citrus, ours, {what}", paper, goal, "ours"),
+                needs=("policies/sweep.pt", "attention/sweep_citrus_dustpan.pt"),
+                group="citrus")
+            for key, scene, what, paper, goal in scenes]
+
+
 ROWS = (
     *_per_mug_rows(),
     Row("pour_mesh_mugs", "pour, ours, our mugs loaded as container meshes",
@@ -364,4 +387,5 @@ ROWS = (
                          "fruit:lime": ("citrus attention: lime", "qualitative", ">= 0.9"),
                          "fruit:orange": ("citrus attention: orange", "qualitative", "")}),
         needs=("attention/sweep_citrus_dustpan.pt",), group="citrus"),
+    *_citrus_sweep_rows(),
 )
