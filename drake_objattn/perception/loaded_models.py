@@ -56,12 +56,13 @@ class PerceptionConfig:
     # here (a CPU with AMX; bf16 alone, without channels-last, is slower);
     # features agree with fp32 to cos >= 0.998 (benchmarks/perception.py).
     bf16: bool = True
-    # The stride-16 map (the proposals and shared f(o)) from a network traced
-    # for the frame size (perception/fused_backbone.py): with bf16 the plain
-    # network traced, bit for bit the eager map; in fp32 the network with
-    # BatchNorm folded, traced and frozen, within float rounding of the eager
-    # map in less than half its CPU time (benchmarks/perception.py). False:
-    # the eager network (the reference those are tested against).
+    # The stride-16 map (the proposals and shared f(o)) from a network built
+    # for the frame size: with bf16 the eager network's arithmetic op for op
+    # without its overheads (perception/bf16_stride16.py), bit for bit the
+    # eager map; in fp32 the network with BatchNorm folded, traced and frozen
+    # (perception/fused_backbone.py), within float rounding of the eager map
+    # in less than half its CPU time (benchmarks/perception.py). False: the
+    # eager network (the reference those are tested against).
     fast_stride16: bool = True
 
 
@@ -114,6 +115,7 @@ class Perception:
         from drake_objattn.perception.backbone import load_efficientnet_lite0
         from drake_objattn.perception.featurizer import FeatureExtractor
         from drake_objattn.perception.featurizer_config import FeaturizerConfig
+        from drake_objattn.perception.freed_memory import keep_freed_memory
         from drake_objattn.perception.proposal_net import load_proposal_net
         from drake_objattn.resources import region_proposer_path
 
@@ -121,7 +123,8 @@ class Perception:
         weights = (Path(config.proposer_weights) if config.proposer_weights
                    else region_proposer_path())
         self._torch = torch
-        self._fast: dict = {}  # (H, W) -> the traced stride-16 network of that frame size
+        self._fast: dict = {}  # (H, W) -> the fast stride-16 network of that frame size
+        keep_freed_memory()  # every frame's activations reuse the last frame's memory
         self.backbone = load_efficientnet_lite0(num_threads=config.num_threads)
         if config.bf16:
             self.backbone = self.backbone.to(memory_format=torch.channels_last)
@@ -152,21 +155,29 @@ class Perception:
         from drake_objattn.perception.backbone import preprocess_rgb
         from drake_objattn.perception.backbone_stages import stride16_features
 
-        x = preprocess_rgb(rgb)
         if self.config.fast_stride16:
-            return {16: self._fast_stride16(x)}
+            return {16: self._fast_stride16(rgb)}
+        x = preprocess_rgb(rgb)
         if self.config.bf16:
             x = x.contiguous(memory_format=self._torch.channels_last)
         with self._torch.inference_mode(), self._precision():
             return {16: stride16_features(self.backbone, x).float()}
 
-    def _fast_stride16(self, x):
-        from drake_objattn.perception.fused_backbone import frozen_stride16, traced_stride16
+    def _fast_stride16(self, rgb):
+        from drake_objattn.perception.backbone import preprocess_rgb
+        from drake_objattn.perception.bf16_stride16 import Bf16Stride16
+        from drake_objattn.perception.fused_backbone import frozen_stride16
 
+        size = (int(rgb.shape[0]), int(rgb.shape[1])) if isinstance(rgb, np.ndarray) else None
+        if self.config.bf16:
+            if size not in self._fast:
+                preprocess_rgb(rgb)  # its errors for a bad frame
+                self._fast[size] = Bf16Stride16(self.backbone, size)
+            return self._fast[size](rgb)
+        x = preprocess_rgb(rgb)
         size = (int(x.shape[2]), int(x.shape[3]))
         if size not in self._fast:
-            self._fast[size] = (traced_stride16(self.backbone, size) if self.config.bf16
-                                else frozen_stride16(self.backbone, size))
+            self._fast[size] = frozen_stride16(self.backbone, size)
         with self._torch.inference_mode():
             return self._fast[size](x.contiguous(memory_format=self._torch.channels_last))
 

@@ -1,8 +1,9 @@
 """The stride-16 networks traced for inference (perception/fused_backbone.py):
 the plain network traced under bf16 gives the eager map bit for bit, the
 folded fp32 network the eager fp32 map within float rounding; and the
-Perception built on them the eager perception's hypotheses on a rendered
-pour frame (the same bits by default)."""
+Perception built on its fast stride-16 networks (bf16, the default:
+perception/bf16_stride16.py; fp32: the folded, frozen trace) the eager
+perception's hypotheses on a rendered pour frame (the same bits in bf16)."""
 
 import dataclasses
 
@@ -103,7 +104,7 @@ def pour_frame():
     return rgb
 
 
-def test_perception_on_the_traced_map_gives_the_eager_hypotheses(pour_frame):
+def test_perception_on_the_fast_map_gives_the_eager_hypotheses(pour_frame):
     from drake_objattn.perception.loaded_models import Perception, PerceptionConfig
 
     torch.set_num_threads(1)
