@@ -4,13 +4,15 @@
 
 On a 320x240 frame (``skimage.data.coffee`` resized; random noise if
 scikit-image is missing) with 30 fixed random boxes (sides 16-100 px) it
-prints, for each variant (the stride-16 network ``eager`` or ``fast``
-(perception/fused_backbone.py: in bf16 the plain network traced, the same
-bits; in fp32 BatchNorm folded, traced and frozen), torch threads 1 / 2,
-``inference_mode`` vs ``no_grad``, channels_last, bf16 autocast, input
-scale). The first row is what ``Perception`` runs by default (fast, bf16,
-channels-last, 1 thread); the second the eager fp32 network (this
-benchmark's first row before the fast paths), the third the fast fp32 path:
+prints, for each variant (the stride-16 network ``eager`` or ``fast``: in
+bf16 with channels-last perception/bf16_stride16.py from the uint8 frame,
+the same bits as eager, in bf16 without channels-last the plain network
+traced, in fp32 BatchNorm folded, traced and frozen
+(perception/fused_backbone.py); torch threads 1 / 2, ``inference_mode`` vs
+``no_grad``, channels_last, bf16 autocast, input scale). The first row is
+what ``Perception`` runs by default (fast, bf16, channels-last, 1 thread);
+the second the eager fp32 network (this benchmark's first row before the
+fast paths), the third the fast fp32 path:
 
 * ``backbone_s16_ms`` -- stem + blocks up to the stride-16 stage (what the
   region proposer needs); ``backbone_full_ms`` -- the whole net incl. head;
@@ -26,11 +28,20 @@ benchmark's first row before the fast paths), the third the fast fp32 path:
 * ``total_ms`` = backbone_s16 + propose + shared (+ resume to 32 when the
   default stage needs it); goal <= 12 ms.
 
-Then ``hypotheses_ms``: ``Perception.backbone_maps`` and
+Then ``bf16_paths_ms``: the stride-16 map by the eager bf16 network, the
+bf16 trace (the default before), Bf16Stride16 with plain and with
+oneDNN-reordered weights (the default), taking turns call by call, each
+with whether its map is the eager map bit for bit. And ``hypotheses_ms``:
+``Perception.backbone_maps`` and
 ``Perception.hypotheses`` of the frame (backbone, the shipped proposer with
 its NMS and part rule, f(o): what a camera tick of the closed loop costs)
 for the default, eager bf16, fast fp32 and eager fp32 configurations,
 taking turns call by call.
+
+Like a ``Perception``, the benchmark first keeps freed memory in the
+process (perception/freed_memory.py; ``--malloc_default`` leaves glibc's
+malloc as it is for the rows and ``bf16_paths_ms``, to measure that lever;
+``hypotheses_ms`` builds Perceptions, which set it).
 
 Timings are medians over ``--reps`` repetitions after warm-up, in CPU time
 of this process (``time.process_time``; ``--clock wall`` for wall time):
@@ -110,6 +121,7 @@ def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channel
 
     from drake_objattn.perception.backbone import preprocess_rgb
     from drake_objattn.perception.backbone_stages import feature_stages
+    from drake_objattn.perception.bf16_stride16 import Bf16Stride16
     from drake_objattn.perception.featurizer import FeatureExtractor
     from drake_objattn.perception.featurizer_config import FeaturizerConfig
     from drake_objattn.perception.fused_backbone import frozen_stride16, traced_stride16
@@ -134,13 +146,19 @@ def run_variant(model, rgb, boxes, net, *, backbone, threads, grad_mode, channel
             stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
         return stack
 
-    fast = None
+    fast = fast_bf16 = None
     if backbone == "fast":
         hw = tuple(x.shape[2:])
-        fast = (traced_stride16(model, hw, channels_last=channels_last) if bf16
-                else frozen_stride16(model, hw, channels_last=channels_last))
+        if bf16 and channels_last:  # what Perception runs, from the uint8 frame
+            fast_bf16 = Bf16Stride16(model, hw)
+        elif bf16:
+            fast = traced_stride16(model, hw, channels_last=False)
+        else:
+            fast = frozen_stride16(model, hw, channels_last=channels_last)
 
     def s16():
+        if fast_bf16 is not None:
+            return fast_bf16(img)
         with ctx():
             if fast is not None:
                 return fast(x)
@@ -234,6 +252,56 @@ def hypotheses_ms(rgb, reps: int) -> dict:
 
 
 
+def bf16_paths_ms(model, rgb, reps: int) -> dict:
+    """CPU ms of the stride-16 map of the frame by the bf16 paths, taking
+    turns call by call, each from the uint8 frame: the eager network under
+    autocast, the plain network traced under autocast (the default before
+    Bf16Stride16), Bf16Stride16 without and with oneDNN's reordered weights
+    (the default); and whether each map is the eager map bit for bit."""
+    import torch
+
+    from drake_objattn.perception.backbone import preprocess_rgb
+    from drake_objattn.perception.backbone_stages import stride16_features
+    from drake_objattn.perception.bf16_stride16 import Bf16Stride16
+    from drake_objattn.perception.fused_backbone import traced_stride16
+
+    torch.set_num_threads(1)
+    model = model.to(memory_format=torch.channels_last)
+    hw = rgb.shape[:2]
+    traced = traced_stride16(model, hw)
+    unpacked, packed = Bf16Stride16(model, hw, packed=False), Bf16Stride16(model, hw)
+
+    def channels_last(frame):
+        return preprocess_rgb(frame).contiguous(memory_format=torch.channels_last)
+
+    def eager(frame):
+        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16):
+            return stride16_features(model, channels_last(frame)).float()
+
+    def run_traced(frame):
+        with torch.inference_mode():
+            return traced(channels_last(frame))
+
+    paths = {"eager bf16": eager, "traced bf16 (before)": run_traced,
+             "Bf16Stride16, plain weights": unpacked, "Bf16Stride16 (default)": packed}
+    reference = eager(rgb)
+    clock = _clock[0]
+    times = {name: [] for name in paths}
+    for _ in range(3):
+        for path in paths.values():
+            path(rgb)
+    for _ in range(reps):
+        for name, path in paths.items():
+            t = clock()
+            path(rgb)
+            times[name].append(clock() - t)
+    model.to(memory_format=torch.contiguous_format)
+    return {name: {"ms": round(1e3 * float(np.median(times[name])), 2),
+                   "eager_bits": bool(torch.equal(path(rgb).view(torch.int32),
+                                                  reference.view(torch.int32)))}
+            for name, path in paths.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -243,9 +311,17 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="only the default variant")
     parser.add_argument("--clock", choices=sorted(CLOCK), default="cpu",
                         help="cpu: time.process_time (default); wall: time.perf_counter")
+    parser.add_argument("--malloc_default", action="store_true",
+                        help="leave glibc's malloc thresholds alone (Perception raises them: "
+                             "perception/freed_memory.py), to measure what that saves")
     args = parser.parse_args()
     _clock[0] = CLOCK[args.clock]
     load_before = [round(v, 2) for v in os.getloadavg()]
+    if not args.malloc_default:  # as a Perception does when it is built
+        from drake_objattn.perception.freed_memory import keep_freed_memory
+        freed_memory_kept = keep_freed_memory()
+    else:
+        freed_memory_kept = False
 
     import torch
 
@@ -290,6 +366,8 @@ def main() -> None:
               "num_boxes": NUM_BOXES, "proposer": net_info, "clock": args.clock,
               "default_stages": "+".join(str(k) for k in default_stages),
               "goal_total_ms": 12.0, "goal_crop_over_shared": 5.0, "rows": rows,
+              "keep_freed_memory": freed_memory_kept,
+              "bf16_paths_ms": bf16_paths_ms(model, rgb, args.reps),
               "hypotheses_ms": hypotheses_ms(rgb, args.reps),
               "loadavg_before": load_before,
               "loadavg_after": [round(v, 2) for v in os.getloadavg()]}
