@@ -10,6 +10,7 @@ from drake_objattn.perception.boxes import (
     DELTA_CLAMP,
     box_area,
     box_iou,
+    box_iou_np,
     clip_boxes,
     decode_deltas,
     encode_deltas,
@@ -221,3 +222,33 @@ def test_validate_boxes_errors_name_the_box(boxes, match):
 def test_validate_boxes_custom_name():
     with pytest.raises(ValueError, match=r"gt\[0\] = "):
         validate_boxes(np.array([[5, 5, 1, 1]]), 320, 240, name="gt")
+
+
+def _box_iou_np_as_before(a, b):
+    """box_iou_np as it was written before its per-coordinate rewrite."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=-1)
+    area_a = np.prod(a[:, 2:] - a[:, :2], axis=-1)
+    area_b = np.prod(b[:, 2:] - b[:, :2], axis=-1)
+    return inter / (area_a[:, None] + area_b[None, :] - inter)
+
+
+def test_box_iou_np_gives_the_bits_of_the_formula_before():
+    rng = np.random.default_rng(3)
+    for n, m in [(300, 300), (30, 7), (1, 5)]:
+        xy, wh = rng.uniform(0, 300, (n, 2)), rng.uniform(0, 100, (n, 2))
+        a = np.concatenate([xy, xy + wh], 1).astype(np.float32)
+        xy, wh = rng.uniform(0, 300, (m, 2)), rng.uniform(0, 100, (m, 2))
+        b = np.concatenate([xy, xy + wh], 1).astype(np.float32)
+        b[0] = a[0]  # the same box
+        a[-1] = [5, 5, 5, 9]  # zero width: 0 / 0 against itself
+        b[-1] = a[-1]
+        for x, y in ((a, b), (a, a), (b, a)):
+            with np.errstate(invalid="ignore"):
+                got, want = box_iou_np(x, y), _box_iou_np_as_before(x, y)
+            assert got.shape == want.shape == (len(x), len(y))
+            np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    assert box_iou_np(np.zeros((0, 4)), a).shape == (0, len(a))
