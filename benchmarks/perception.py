@@ -36,7 +36,8 @@ with whether its map is the eager map bit for bit. And ``hypotheses_ms``:
 ``Perception.hypotheses`` of the frame (backbone, the shipped proposer with
 its NMS and part rule, f(o): what a camera tick of the closed loop costs)
 for the default, eager bf16, fast fp32 and eager fp32 configurations,
-taking turns call by call.
+taking turns call by call; for the default also its NMS with box voting on
+the frame's candidate boxes (``nms_with_voting_ms``).
 
 Like a ``Perception``, the benchmark first keeps freed memory in the
 process (perception/freed_memory.py; ``--malloc_default`` leaves glibc's
@@ -245,10 +246,25 @@ def hypotheses_ms(rgb, reps: int) -> dict:
             t = clock()
             p.hypotheses(rgb)
             times[name]["hypotheses"].append(clock() - t)
-    return {name: {"backbone_ms": round(1e3 * float(np.median(t["backbone"])), 2),
-                   "hypotheses_ms": round(1e3 * float(np.median(t["hypotheses"])), 2),
-                   "boxes": int(len(perceptions[name].hypotheses(rgb).boxes))}
-            for name, t in times.items()}
+    result = {name: {"backbone_ms": round(1e3 * float(np.median(t["backbone"])), 2),
+                     "hypotheses_ms": round(1e3 * float(np.median(t["hypotheses"])), 2),
+                     "boxes": int(len(perceptions[name].hypotheses(rgb).boxes))}
+              for name, t in times.items()}
+    result["default (fast bf16)"].update(nms_with_voting(perceptions["default (fast bf16)"], rgb,
+                                                         reps))
+    return result
+
+
+def nms_with_voting(perception, rgb, reps: int) -> dict:
+    """CPU ms of the default perception's NMS with box voting on the frame's
+    candidate boxes (the proposal head's, before NMS), and their count."""
+    from drake_objattn.perception.proposal_filters import nms_with_voting as nms_voting
+
+    maps = perception.backbone_maps(rgb)
+    boxes, scores = perception.proposal_net.propose(maps[16], (rgb.shape[1], rgb.shape[0]))
+    ms = median_ms(lambda: nms_voting(boxes, scores, iou=perception.config.nms_iou,
+                                      top_n=perception.config.top_n), reps)
+    return {"candidates": int(len(boxes)), "nms_with_voting_ms": ms}
 
 
 
