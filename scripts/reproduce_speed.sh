@@ -28,6 +28,7 @@ $P benchmarks/closed_loop_profile.py --json --policy policies/pour.pt > docs/res
 $P benchmarks/closed_loop_speed.py --policy policies/pour.pt --rollouts 0 --json > docs/results/speed/closed_loop_speed_pour.json
 $P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --rollouts 0 --json > docs/results/speed/closed_loop_speed_sweep.json
 $P benchmarks/perception.py --json > docs/results/speed/perception_after.json
+$P benchmarks/perception_levers.py --json --processes 6 > docs/results/speed/perception_levers.json
 $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_before.json > docs/results/speed/evaluate_throughput_after.json
 $P benchmarks/rollout_reuse.py --json > docs/results/speed/rollout_reuse.json
 # The plant's instructions and contact-solver iterations per variant of the
