@@ -168,10 +168,14 @@ class Perception:
         from drake_objattn.perception.bf16_stride16 import Bf16Stride16
         from drake_objattn.perception.fused_backbone import frozen_stride16
 
-        size = (int(rgb.shape[0]), int(rgb.shape[1])) if isinstance(rgb, np.ndarray) else None
         if self.config.bf16:
+            size = (tuple(int(v) for v in rgb.shape[:2])
+                    if isinstance(rgb, np.ndarray) and rgb.ndim == 3 else None)
             if size not in self._fast:
-                preprocess_rgb(rgb)  # its errors for a bad frame
+                preprocess_rgb(rgb)  # its one-line errors for a bad frame
+                if size is None:
+                    raise ValueError(f"backbone_maps takes one (H, W, 3) frame, got shape "
+                                     f"{rgb.shape}")
                 self._fast[size] = Bf16Stride16(self.backbone, size)
             return self._fast[size](rgb)
         x = preprocess_rgb(rgb)

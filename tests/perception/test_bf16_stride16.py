@@ -83,3 +83,17 @@ def test_bad_inputs_are_one_line_errors(model, coffee):
             Bf16Stride16(model, (240, 320))
     finally:
         model.eval()
+
+
+def test_perception_backbone_maps_bad_frames_are_one_line_errors(coffee):
+    from drake_objattn.perception.loaded_models import Perception
+
+    perception = Perception()
+    with pytest.raises(ValueError, match=r"one \(H, W, 3\) frame, got shape \(2, 240, 320, 3\)"):
+        perception.backbone_maps(np.stack([coffee, coffee]))
+    with pytest.raises(TypeError, match="dtype uint8"):
+        perception.backbone_maps(coffee.astype(np.float32))
+    with pytest.raises(ValueError, match="3 RGB channels"):
+        perception.backbone_maps(coffee[..., :2].copy())
+    maps = perception.backbone_maps(coffee)
+    assert set(maps) == {16} and maps[16].shape == (1, 112, 15, 20)
