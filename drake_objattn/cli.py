@@ -182,9 +182,11 @@ def _run(args, debug: bool) -> int:
 
     if debug:  # tracebacks shown: nothing is caught
         precheck(args)
+        _prestart(args)
         return args.func(args)
     try:
         precheck(args)
+        _prestart(args)
         return args.func(args)
     except KeyboardInterrupt:
         print(f"\nobjattn {args.command}: interrupted: {_interrupted_note(args)}", file=sys.stderr)
@@ -196,6 +198,14 @@ def _run(args, debug: bool) -> int:
         where = f"{e.filename}: " if getattr(e, "filename", None) else ""
         print(f"objattn {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
+
+
+def _prestart(args) -> None:
+    """A command's work that may start once its inputs passed `precheck`,
+    beside its own (evaluate: the rollout workers' start-up)."""
+    prestart = getattr(args, "prestart", None)
+    if prestart is not None:
+        prestart(args)
 
 
 def _one_line(error: BaseException) -> str:

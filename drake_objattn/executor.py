@@ -45,12 +45,13 @@ from drake_objattn.executor_ray import (
     shipped_runtime_env,
     shutdown_ray,
 )
+from drake_objattn.executor_spawn import prestart as spawn_prestart
 from drake_objattn.executor_spawn import shutdown_workers, spawn_map
 from drake_objattn.job_failure import JobFailure
 
 __all__ = [
     "EXECUTORS", "RAY_MISSING", "JobFailure", "configure", "current", "describe", "failures",
-    "file_key", "map_jobs", "ray_module", "shipped_runtime_env", "shutdown_ray",
+    "file_key", "map_jobs", "prestart", "ray_module", "shipped_runtime_env", "shutdown_ray",
     "shutdown_workers",
 ]
 
@@ -109,22 +110,43 @@ def failures(results) -> list[dict]:
     return [r.as_dict() for r in results if isinstance(r, JobFailure)]
 
 
+def _engine(executor: str | None, workers: int, n_jobs: int | None) -> str:
+    engine = executor or _ENGINE["executor"]
+    if engine == "auto":
+        engine = "inprocess" if workers == 1 or (n_jobs is not None and n_jobs <= 1) else "spawn"
+    return engine
+
+
+def prestart(workers: int, warm: Callable | None = None) -> None:
+    """Starts the `workers` processes of the spawn engine now (nothing for the
+    other engines, or one worker), each running `warm()` once (a module-level
+    function: the imports its jobs will need), so that they start up while
+    this process makes its jobs; a later `map_jobs(..., workers=workers)`
+    runs on them."""
+    if int(workers) != workers or workers < 1:
+        raise ValueError(f"workers={workers!r} must be a positive integer")
+    if _engine(None, workers, None) == "spawn":
+        spawn_prestart(int(workers), warm)
+
+
 def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callable | None = None,
              executor: str | None = None, address: str | None = None, retries: int = 1,
-             isolated: bool = False) -> list:
+             isolated: bool = False, groups: Iterable | None = None) -> list:
     """`[fn(job) for job in jobs]`, with `on_done(result)` after each finishes
     (in the order they finish). `executor`/`address` override `configure`.
     `isolated` (spawn only): the jobs run in processes started for this call
     and ended after it, not in the kept workers, for jobs that load a library
     no later job should share a process with (CoACD: a kept worker that had
-    run it failed in Drake's RegisterVisualGeometry with std::bad_cast)."""
+    run it failed in Drake's RegisterVisualGeometry with std::bad_cast).
+    `groups` (spawn only; one key per job): jobs of a group share what a
+    worker keeps (a built diagram), so a worker runs one group's jobs in turn
+    before it moves on (executor_spawn.GroupedQueue); the results are the
+    same, in the jobs' order."""
     jobs = list(jobs)
     if int(workers) != workers or workers < 1:
         raise ValueError(f"workers={workers!r} must be a positive integer")
-    engine = executor or _ENGINE["executor"]
     address = address if executor else _ENGINE["address"]
-    if engine == "auto":
-        engine = "inprocess" if workers == 1 or len(jobs) <= 1 else "spawn"
+    engine = _engine(executor, workers, len(jobs))
     if engine not in EXECUTORS:
         raise ValueError(f"executor {engine!r} must be one of {', '.join(EXECUTORS)}")
     if engine == "inprocess" or not jobs:
@@ -135,5 +157,6 @@ def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callabl
                 on_done(results[-1])
         return results
     if engine == "spawn":
-        return spawn_map(fn, jobs, int(workers), on_done, retries, isolated=isolated)
+        return spawn_map(fn, jobs, int(workers), on_done, retries, isolated=isolated,
+                         groups=None if groups is None else list(groups))
     return ray_map(fn, jobs, int(workers), on_done, retries, address, _ENGINE["resources"])

@@ -3,6 +3,13 @@ processes on this machine that knows which job each worker runs, so a worker
 that dies loses only its job (run again up to `retries` times, then a
 JobFailure). The workers are kept for the next call of the same process
 (ended at exit, or by `shutdown_workers`), unless the call is `isolated`.
+
+`prestart` starts the kept workers ahead of the jobs, each running a warm-up
+function (the imports its jobs need) while the caller goes on with its own
+checks. With `groups`, a worker runs the jobs of one group in turn (jobs
+that share what a worker keeps, e.g. a built diagram) and moves on to a
+group no other worker is on, then helps the group with the most jobs left
+(`GroupedQueue`). Neither changes a job's result, only where it runs.
 """
 
 from __future__ import annotations
@@ -15,7 +22,9 @@ from drake_objattn.job_failure import JobFailure, short_repr
 
 
 def _worker_loop(conn) -> None:
-    """A spawned worker: (index, fn, job) in, ('ok' | 'error', index, value) out."""
+    """A spawned worker: (index, fn, job) in, ('ok' | 'error', index, value) out;
+    ('warm', fn) in, fn() run and ('warm', None, None) out; None (or the
+    parent gone) ends it."""
     import signal
     import traceback
 
@@ -24,9 +33,16 @@ def _worker_loop(conn) -> None:
         try:
             message = conn.recv()
         except EOFError:
-            return
+            message = None
         if message is None:
-            return
+            _exit_now()
+        if message[0] == "warm":
+            try:
+                message[1]()
+            except Exception:  # noqa: BLE001 - a warm-up is an optimisation; the job reports
+                pass
+            conn.send(("warm", None, None))
+            continue
         index, fn, job = message
         try:
             conn.send(("ok", index, fn(job)))
@@ -38,22 +54,39 @@ def _worker_loop(conn) -> None:
                     f"{type(e).__name__}: {e}\n{traceback.format_exc()}")))
 
 
+def _exit_now() -> None:
+    """Ends a worker whose jobs are done at once: every result was sent and
+    every file a job wrote is closed, while the interpreter's own shutdown
+    (unloading torch, pydrake and their threads) takes 2-3 s of the
+    parent's exit, which waits for its workers."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
 #: The spawned workers of this process, kept between map_jobs calls (so a
 #: loop of calls, e.g. MDGPS's iterations, pays the imports and the model
 #: loads once per worker): connection -> [process, index of its job or None].
 _POOL: dict = {}
+#: Connections of kept workers whose warm-up (prestart) has not reported back.
+_WARMING: set = set()
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def shutdown_workers(pool: dict | None = None) -> None:
     """Ends the spawned workers kept by map_jobs (also done at exit), or
-    those of `pool`."""
+    those of `pool`. A worker still in its warm-up (started by `prestart`
+    for jobs that never came, e.g. after a bad input) is terminated."""
     pool = _POOL if pool is None else pool
-    for conn in list(pool):
-        try:
-            conn.send(None)
-        except OSError:
-            pass
+    for conn, (process, _) in list(pool.items()):
+        if conn in _WARMING and not _warm_reply(conn):
+            process.terminate()
+        else:
+            try:
+                conn.send(None)
+            except OSError:
+                pass
+        _WARMING.discard(conn)
         conn.close()
     for process, _ in list(pool.values()):
         process.join(timeout=2)
@@ -62,76 +95,147 @@ def shutdown_workers(pool: dict | None = None) -> None:
     pool.clear()
 
 
+def _warm_reply(conn) -> bool:
+    """Reads a warming worker's ('warm', ...) reply if it has come."""
+    try:
+        if conn.poll() and conn.recv()[0] == "warm":
+            _WARMING.discard(conn)
+            return True
+    except (EOFError, OSError):
+        pass
+    return False
+
+
 def _kill_workers(pool: dict) -> None:
     for conn, (process, _) in list(pool.items()):
         if process.is_alive():
             process.terminate()
+        _WARMING.discard(conn)
         conn.close()
     for process, _ in list(pool.values()):
         process.join(timeout=5)
     pool.clear()
 
 
-def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False):
-    import atexit
+def _start_worker(pool: dict):
+    """A new spawned worker in `pool`; its connection."""
     import multiprocessing
-    from multiprocessing.connection import wait
 
     ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    # Not daemonic: a job may start processes of its own (the convex
+    # decomposition runs CoACD in an isolated child, world/
+    # convex_decomposition.run_in_child), which a daemonic process may
+    # not. The workers still end with this process: shutdown_workers at
+    # exit, _kill_workers on an error or Ctrl-C.
+    process = ctx.Process(target=_worker_loop, args=(child,), daemon=False)
+    # One thread per worker for OpenMP/BLAS (as Ray gives its workers):
+    # `workers` processes with a thread pool each would oversubscribe the
+    # cores (the user's own settings are kept).
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        os.environ.setdefault(k, "1")
+    try:
+        process.start()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+    child.close()
+    pool[parent] = [process, None]
+    return parent
+
+
+def _kept_pool(workers: int) -> dict:
+    """The kept workers, without dead or surplus ones."""
+    import atexit
+
+    if not _POOL:
+        atexit.register(shutdown_workers)
+    for conn, (process, _) in list(_POOL.items()):
+        if not process.is_alive() or len(_POOL) > workers:
+            del _POOL[conn]
+            _WARMING.discard(conn)
+            conn.close()
+            if process.is_alive():
+                process.terminate()
+    return _POOL
+
+
+def prestart(workers: int, warm=None) -> None:
+    """Starts the kept workers now, up to `workers` of them, for map_jobs
+    calls to come; each new one runs `warm()` (a module-level function,
+    e.g. the imports its jobs need) while this process goes on. A failing
+    warm-up is ignored: the jobs report their own errors."""
+    pool = _kept_pool(workers)
+    while len(pool) < workers:
+        conn = _start_worker(pool)
+        if warm is not None:
+            conn.send(("warm", warm))
+            _WARMING.add(conn)
+
+
+class GroupedQueue:
+    """The jobs still to run, handed out so that a worker keeps to one group
+    (`groups[i]`: job i's group; None: in order). `take(last, others)` for a
+    worker whose last job was of group `last` while the other workers are on
+    the groups `others`: the next job of `last`; else the first job of a
+    group no worker is on; else the last job of the group with the most
+    jobs left (its worker goes on from the front)."""
+
+    def __init__(self, n: int, groups=None):
+        self._groups = list(groups) if groups is not None else [None] * n
+        if len(self._groups) != n:
+            raise ValueError(f"{len(self._groups)} groups for {n} jobs")
+        self._todo: dict = {}
+        for index, group in enumerate(self._groups):
+            self._todo.setdefault(group, deque()).append(index)
+
+    def __bool__(self) -> bool:
+        return any(self._todo.values())
+
+    def group(self, index: int):
+        return self._groups[index]
+
+    def put_back(self, index: int) -> None:
+        """A job to run again, first of its group."""
+        self._todo[self._groups[index]].appendleft(index)
+
+    def take(self, last=None, others=()) -> int:
+        left = {g: q for g, q in self._todo.items() if q}
+        if last in left:
+            return left[last].popleft()
+        for group, queue in left.items():
+            if group not in others:
+                return queue.popleft()
+        return max(left.values(), key=len).pop()
+
+
+def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False, groups=None):
+    from multiprocessing.connection import wait
+
     n = len(jobs)
-    todo = deque(range(n))
+    todo = GroupedQueue(n, groups)
     attempts = [0] * n
     results: list = [None] * n
     finished = 0
-    if isolated:
-        pool: dict = {}
-    else:
-        if not _POOL:
-            atexit.register(shutdown_workers)
-        for conn, (process, _) in list(_POOL.items()):  # drop dead or surplus kept workers
-            if not process.is_alive() or len(_POOL) > workers:
-                del _POOL[conn]
-                conn.close()
-                if process.is_alive():
-                    process.terminate()
-        pool = _POOL
-
-    def start_worker():
-        parent, child = ctx.Pipe()
-        # Not daemonic: a job may start processes of its own (the convex
-        # decomposition runs CoACD in an isolated child, world/
-        # convex_decomposition.run_in_child), which a daemonic process may
-        # not. The workers still end with this process: shutdown_workers at
-        # exit, _kill_workers on an error or Ctrl-C.
-        process = ctx.Process(target=_worker_loop, args=(child,), daemon=False)
-        # One thread per worker for OpenMP/BLAS (as Ray gives its workers):
-        # `workers` processes with a thread pool each would oversubscribe the
-        # cores (the user's own settings are kept).
-        saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-        for k in _THREAD_VARS:
-            os.environ.setdefault(k, "1")
-        try:
-            process.start()
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-        child.close()
-        pool[parent] = [process, None]
-        return parent
+    pool: dict = {} if isolated else _kept_pool(workers)
+    last_group: dict = {}  # connection -> the group of its last job
 
     def feed(conn):
         if todo:
-            index = todo.popleft()
+            others = {g for c, g in last_group.items() if c is not conn and c in pool}
+            index = todo.take(last_group.get(conn), others)
             attempts[index] += 1
             pool[conn][1] = index
+            last_group[conn] = todo.group(index)
             conn.send((index, fn, jobs[index]))
         else:
             pool[conn][1] = None
 
     try:
         while len(pool) < min(workers, n):
-            start_worker()
+            _start_worker(pool)
         for conn in list(pool)[:min(workers, n)]:
             feed(conn)
         while finished < n:
@@ -149,6 +253,9 @@ def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False):
                         message = conn.recv()
                     except (EOFError, OSError):
                         message = None
+                if message is not None and message[0] == "warm":
+                    _WARMING.discard(conn)  # its warm-up is done; the job runs now
+                    continue
                 if message is not None:
                     kind, index, value = message
                     if kind == "error":
@@ -163,11 +270,13 @@ def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False):
                     continue
                 # The worker died while running `index`.
                 del pool[conn]
+                last_group.pop(conn, None)
+                _WARMING.discard(conn)
                 conn.close()
                 reason = f"worker process died (exit code {process.exitcode})"
                 if attempts[index] <= retries:
                     print(f"objattn: job {index}: {reason}; running it again", file=sys.stderr)
-                    todo.appendleft(index)
+                    todo.put_back(index)
                 else:
                     print(f"objattn: job {index}: {reason} again; reported as failed",
                           file=sys.stderr)
@@ -177,7 +286,7 @@ def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False):
                     if on_done:
                         on_done(results[index])
                 if todo:
-                    feed(start_worker())
+                    feed(_start_worker(pool))
     except BaseException:
         # Ctrl-C or a job's exception: the workers ignore SIGINT; end them now.
         _kill_workers(pool)

@@ -105,6 +105,115 @@ def test_a_dying_worker_loses_only_its_job(engine, tmp_path, request, capfd):
     assert "job 1" in err and "running it again" in err and "reported as failed" in err
 
 
+def slow_to_shut_down(marker):
+    """Leaves its worker an interpreter shutdown that takes 5 s and writes `marker`
+    (as unloading torch and pydrake takes seconds)."""
+    import atexit
+    import time
+
+    def slow():
+        time.sleep(5)
+        Path(marker).touch()
+
+    atexit.register(slow)
+    return os.getpid()
+
+
+def test_workers_end_at_once_when_their_jobs_are_done(tmp_path):
+    marker = tmp_path / "interpreter_shut_down"
+    executor.shutdown_workers()
+    pids = {pid for pid in map_jobs(slow_to_shut_down, [str(marker)] * 2, workers=2,
+                                    executor="spawn")}
+    processes = [process for process, _ in executor_spawn._POOL.values()]
+    assert {p.pid for p in processes} == pids
+    executor.shutdown_workers()
+    for process in processes:
+        process.join(timeout=10)
+    # Ended by themselves (not terminated after the 2 s wait), without the slow shutdown.
+    assert [p.exitcode for p in processes] == [0, 0]
+    assert not marker.exists()
+
+
+_WARMED: dict = {}
+
+
+def warm_this_worker():
+    """A warm-up (executor.prestart): leaves a mark the jobs can see."""
+    _WARMED["pid"] = os.getpid()
+
+
+def warm_mark(_):
+    return os.getpid(), _WARMED.get("pid")
+
+
+def sleep_long():
+    import time
+
+    time.sleep(60)
+
+
+def test_prestarted_workers_run_their_warm_up_before_the_jobs():
+    executor.shutdown_workers()
+    executor.prestart(2, warm_this_worker)
+    started = {process.pid for process, _ in executor_spawn._POOL.values()}
+    assert len(started) == 2
+    rows = map_jobs(warm_mark, range(6), workers=2, executor="spawn")
+    assert {pid for pid, _ in rows} <= started  # the jobs ran on the prestarted workers
+    assert all(pid == warmed for pid, warmed in rows)  # each after its worker's warm-up
+    executor.shutdown_workers()
+    executor.prestart(1, warm_this_worker)  # one worker: in-process, nothing started
+    assert not executor_spawn._POOL
+
+
+def test_a_worker_still_warming_up_is_ended_at_shutdown():
+    import time
+
+    executor.shutdown_workers()
+    executor.prestart(2, sleep_long)  # jobs that never come (e.g. a bad input after)
+    processes = [process for process, _ in executor_spawn._POOL.values()]
+    start = time.monotonic()
+    executor.shutdown_workers()
+    for process in processes:
+        process.join(timeout=10)
+    assert not any(p.is_alive() for p in processes)
+    assert time.monotonic() - start < 10
+
+
+def group_and_value(job):
+    group, value = job
+    return group, value * 2
+
+
+def test_grouped_jobs_give_the_same_rows_in_order():
+    jobs = [(g, v) for g in "abc" for v in range(4)]
+    plain = map_jobs(group_and_value, jobs, workers=2, executor="spawn")
+    grouped = map_jobs(group_and_value, jobs, workers=2, executor="spawn",
+                       groups=[g for g, _ in jobs])
+    assert grouped == plain == [group_and_value(j) for j in jobs]
+
+
+def test_grouped_queue_keeps_a_worker_on_its_group_then_helps_the_longest():
+    queue = executor_spawn.GroupedQueue(7, ["a", "a", "a", "b", "b", "c", "c"])
+    assert queue.take(None, ()) == 0  # worker 1: the first group
+    assert queue.take(None, {"a"}) == 3  # worker 2: a group no one is on
+    assert queue.take("a", {"b"}) == 1  # each goes on with its own group
+    assert queue.take("b", {"a"}) == 4
+    assert queue.take("b", {"a"}) == 5  # b done: a group no one is on
+    assert queue.take("a", {"c"}) == 2
+    assert queue.take("a", {"c"}) == 6  # a done, c has the most left: its last job
+    assert not queue
+    queue = executor_spawn.GroupedQueue(4, ["a", "a", "a", "b"])
+    queue.take(None, ())
+    queue.take(None, {"a"})
+    assert queue.take("b", {"a"}) == 2  # b done, all others taken: a's last job
+    queue.put_back(3)  # a job whose worker died runs again first
+    assert queue.take("a", {"a"}) == 1 and queue.take("b", ()) == 3
+    plain = executor_spawn.GroupedQueue(3)  # no groups: in order
+    assert [plain.take(), plain.take(), plain.take()] == [0, 1, 2]
+    with pytest.raises(ValueError, match="2 groups for 3 jobs"):
+        executor_spawn.GroupedQueue(3, ["a", "b"])
+
+
 def test_an_exception_in_a_job_is_raised_as_before():
     with pytest.raises(ZeroDivisionError):
         map_jobs(divide_by, [1, 0, 2], workers=2, executor="spawn")

@@ -130,6 +130,20 @@ def _train_dagger(args, scenario) -> int:
     return 0
 
 
+def prestart_evaluate(args) -> None:
+    """Starts the rollout workers (their imports and models) while this
+    process loads the scenario and makes the jobs (executor.prestart)."""
+    if args.workers > 1:
+        import functools
+
+        from drake_objattn import executor
+        from drake_objattn.tasks.rollout import warm_rollout_worker
+
+        attention = None if args.attention is None else str(args.attention)
+        executor.prestart(args.workers, functools.partial(warm_rollout_worker,
+                                                          str(args.policy), attention))
+
+
 def cmd_evaluate(args) -> int:
     from drake_objattn.tasks.evaluate_policy import evaluate_policy
 
@@ -288,7 +302,7 @@ def add_parsers(sub) -> None:
                    help="write the success per mug as a bar chart (PNG) here")
     add_executor_args(p)
     add_report_args(p)
-    p.set_defaults(func=cmd_evaluate)
+    p.set_defaults(func=cmd_evaluate, prestart=prestart_evaluate)
 
     p = sub.add_parser("paper-table",
                        help="run the paper's experiments (training what is missing) and write "

@@ -128,7 +128,9 @@ def evaluate_policy(policy_path, scenario, *, mugs=None, positions: int = 8, att
         overlay=str(overlay) if overlay is not None and m == 0 and k == 0 else None)
         for m, mug in enumerate(mugs) for k, spot in enumerate(spots)]
     bar = tqdm(total=len(jobs), desc="evaluate", unit="rollout", disable=not progress)
-    rows = map_jobs(run_rollout_job, jobs, workers=workers, on_done=lambda _: bar.update(1))
+    # a worker runs one mug's rollouts in turn, on the diagram it built for the mug
+    rows = map_jobs(run_rollout_job, jobs, workers=workers, on_done=lambda _: bar.update(1),
+                    groups=[job.mug for job in jobs])
     bar.close()
     from drake_objattn import executor
 

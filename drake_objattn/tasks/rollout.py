@@ -182,6 +182,25 @@ def one_torch_thread(torch) -> None:
             pass
 
 
+def warm_rollout_worker(policy_path: str, attention: str | None = None) -> None:
+    """What a worker does before its first rollout job, ahead of it
+    (executor.prestart, while the parent makes the jobs): the imports of a
+    rollout, one torch thread, and the models of `policy_path` with its
+    attention (`attention`, else the file's own, resolved as
+    loaded_policy.load_policy_for does), kept for the jobs."""
+    import torch
+    from pydrake.systems.analysis import Simulator  # noqa: F401
+
+    import drake_objattn.closed_loop  # noqa: F401
+    import drake_objattn.tasks.pour.success  # noqa: F401
+    from drake_objattn.gps.policy_net import load_policy
+    from drake_objattn.tasks.loaded_policy import loaded_policy, policy_attention_path
+
+    one_torch_thread(torch)
+    policy = load_policy(policy_path)
+    loaded_policy(policy_path, policy_attention_path(policy, policy_path, attention))
+
+
 @dataclasses.dataclass(frozen=True)
 class RolloutJob:
     """One evaluation rollout, self-contained so that any worker can run it."""

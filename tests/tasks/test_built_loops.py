@@ -111,3 +111,20 @@ def test_a_world_drawn_around_the_target_is_never_reused(scenarios):
     welded = copy.deepcopy(first)
     welded.objects[0].welded = True
     assert built_loops.reuse_key(welded, models=(), hold_below=None) is None
+
+
+def test_a_warmed_up_worker_has_loaded_the_models_its_jobs_ask_for(monkeypatch, scenarios):
+    """rollout.warm_rollout_worker (executor.prestart's warm-up of `objattn
+    evaluate --workers N`) loads the policy and the attention file the
+    jobs name, so a job's loaded_policy finds them and loads nothing."""
+    from drake_objattn.tasks import loaded_policy as loaded_module
+
+    base, _ = scenarios
+    monkeypatch.setattr(loaded_module, "_LOADED", {})
+    rollout.warm_rollout_worker(POLICY)  # the attention named by the policy file
+    (warmed,) = loaded_module._LOADED.values()
+    job_attention = loaded_module.load_policy_for(POLICY, base, with_perception=False
+                                                  ).attention_path
+    monkeypatch.setattr(loaded_module, "_load", None)  # a job that loaded again would fail
+    assert loaded_module.loaded_policy(POLICY, job_attention) is warmed
+    assert warmed.perception is not None and warmed.attention_model is not None
