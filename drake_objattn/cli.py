@@ -212,5 +212,22 @@ def _one_line(error: BaseException) -> str:
     return " ".join(str(error).split()) or type(error).__name__
 
 
+def entry() -> None:
+    """The `objattn` command (and ``python -m drake_objattn.cli``): `main`,
+    then the process ends once its exit handlers ran (the kept workers
+    ended, logs flushed), without the interpreter's own teardown of torch
+    and pydrake, which takes another 0.5-1 s after the work is done."""
+    import atexit
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code if isinstance(code, int) else 0)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -107,3 +107,27 @@ def test_every_subcommand_has_its_function():
     (sub,) = [a for a in parser._actions if a.dest == "command"]
     missing = [name for name, p in sub.choices.items() if not callable(p.get_default("func"))]
     assert not missing and len(sub.choices) >= 14, missing
+
+
+def test_the_command_ends_after_its_exit_handlers_with_its_exit_code(tmp_path):
+    """cli.entry (`objattn`, `python -m drake_objattn.cli`) skips the
+    interpreter's teardown but not the exit handlers (the kept workers are
+    ended there), and keeps the exit code and every line printed."""
+    import subprocess
+    import sys
+
+    marker = tmp_path / "exit_handler_ran"
+    script = (f"import atexit, pathlib, sys\n"
+              f"atexit.register(pathlib.Path({str(marker)!r}).touch)\n"
+              "from drake_objattn import cli\n"
+              "sys.argv = ['objattn', *sys.argv[1:]]\n"
+              "print('before', flush=False)\n"
+              "cli.entry()\n"
+              "print('never printed')\n")
+    done = subprocess.run([sys.executable, "-c", script, "evaluate", "--policy",
+                           str(tmp_path / "missing.pt")], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 2
+    assert done.stdout == "before\n"
+    assert "objattn evaluate: error" in done.stderr and "missing.pt" in done.stderr
+    assert marker.exists()

@@ -22,7 +22,9 @@ import numpy as np
 
 from drake_objattn import resources
 from drake_objattn.perception.scene_shards import read_shard
-from drake_objattn.pretraining.scene_renderer import render_scene_set
+
+# The renderer (pydrake, torch) is imported where it is used: `objattn`'s
+# parser reads this module's defaults, and every command would pay its imports.
 
 #: The shipped weights (drake_objattn.resources); the default --out, so a
 #: rerun in a source checkout reproduces models/perception/region_proposer.pt.
@@ -117,6 +119,7 @@ def pretrain_proposals(
     from drake_objattn.perception.backbone import load_efficientnet_lite0
     from drake_objattn.perception.proposal_net import save_proposal_net
     from drake_objattn.perception.proposal_training import train_proposal_head
+    from drake_objattn.pretraining.scene_renderer import render_scene_set
     from drake_objattn.world.random_scenes import SceneSetConfig, scene_set_key
 
     torch.manual_seed(config.seed)
