@@ -18,8 +18,9 @@ clock as the workers' spawn and imports. Prints the breakdown:
   the jobs, the last result -> the command's end (`parent_after_jobs_s`);
 * each worker: spawned -> first job received, then its jobs' phases, and
   its idle time at the end (last result -> all results in);
-* the wall time, rollouts a minute, CPU of the parent (getrusage) and of
-  each worker up to its last job's end, and the load average.
+* the wall time, rollouts a minute, CPU of the parent and of the processes
+  it started (getrusage, once they ended; each worker's own up to its last
+  job's end), and the load average.
 
 Linux only (the process start times).
 """
@@ -159,13 +160,10 @@ def main() -> None:
     result = json.loads(out.getvalue())
     executor.shutdown_workers()
     marks["end"] = time.time() - _T0
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    cpu_parent = usage.ru_utime + usage.ru_stime
-    # the workers' own CPU up to their last job's end (their exit is not counted)
-    last = {}
-    for t in timings:
-        last[t["pid"]] = max(last.get(t["pid"], 0.0), t["process_cpu_s"])
-    cpu_workers = sum(last.values())
+    usage = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    # this process, and every process it started and waited for (the workers,
+    # a forkserver they were forked from)
+    cpu_parent, cpu_workers = (u.ru_utime + u.ru_stime for u in usage)
     n = len(result["rollouts"])
     print(json.dumps(summarise(marks, timings, n, cpu_parent, cpu_workers, load_before),
                      indent=None if args.json else 1))

@@ -117,16 +117,17 @@ def _engine(executor: str | None, workers: int, n_jobs: int | None) -> str:
     return engine
 
 
-def prestart(workers: int, warm: Callable | None = None) -> None:
+def prestart(workers: int, warm: Callable | None = None, preload: tuple = ()) -> None:
     """Starts the `workers` processes of the spawn engine now (nothing for the
     other engines, or one worker), each running `warm()` once (a module-level
-    function: the imports its jobs will need), so that they start up while
+    function: the models its jobs will need), so that they start up while
     this process makes its jobs; a later `map_jobs(..., workers=workers)`
-    runs on them."""
+    runs on them. `preload`: modules the workers import, imported once for
+    all of them (executor_spawn.prestart)."""
     if int(workers) != workers or workers < 1:
         raise ValueError(f"workers={workers!r} must be a positive integer")
     if _engine(None, workers, None) == "spawn":
-        spawn_prestart(int(workers), warm)
+        spawn_prestart(int(workers), warm, tuple(preload))
 
 
 def map_jobs(fn: Callable, jobs: Iterable, *, workers: int = 1, on_done: Callable | None = None,

@@ -5,8 +5,8 @@ JobFailure). The workers are kept for the next call of the same process
 (ended at exit, or by `shutdown_workers`), unless the call is `isolated`.
 
 `prestart` starts the kept workers ahead of the jobs, each running a warm-up
-function (the imports its jobs need) while the caller goes on with its own
-checks. With `groups`, a worker runs the jobs of one group in turn (jobs
+function (the models its jobs need) while the caller goes on with its own
+checks, forked from a server that imported the modules they need once. With `groups`, a worker runs the jobs of one group in turn (jobs
 that share what a worker keeps, e.g. a built diagram) and moves on to a
 group no other worker is on, then helps the group with the most jobs left
 (`GroupedQueue`). Neither changes a job's result, only where it runs.
@@ -70,6 +70,10 @@ def _exit_now() -> None:
 _POOL: dict = {}
 #: Connections of kept workers whose warm-up (prestart) has not reported back.
 _WARMING: set = set()
+#: How kept workers start: "spawn" (a fresh interpreter each), or "forkserver"
+#: once `prestart` was given modules to preload (each worker a fork of one
+#: server that imported them, so N workers pay the imports once).
+_START = {"method": "spawn"}
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -78,6 +82,8 @@ def shutdown_workers(pool: dict | None = None) -> None:
     those of `pool`. A worker still in its warm-up (started by `prestart`
     for jobs that never came, e.g. after a bad input) is terminated."""
     pool = _POOL if pool is None else pool
+    if pool is _POOL:
+        _prestarted()
     for conn, (process, _) in list(pool.items()):
         if conn in _WARMING and not _warm_reply(conn):
             process.terminate()
@@ -92,7 +98,20 @@ def shutdown_workers(pool: dict | None = None) -> None:
         process.join(timeout=2)
         if process.is_alive():
             process.terminate()
+            process.join(timeout=5)
     pool.clear()
+    if pool is _POOL and _START["method"] == "forkserver":
+        _stop_forkserver()
+
+
+def _stop_forkserver() -> None:
+    """Ends the forkserver the kept workers were forked from and waits for it,
+    so that no server outlives its workers and their CPU time (reaped by
+    the server) is counted among this process's children (getrusage)."""
+    from multiprocessing import forkserver
+
+    forkserver._forkserver._stop()  # noqa: SLF001 - the module's own stop, as at its exit
+    _START["method"] = "spawn"
 
 
 def _warm_reply(conn) -> bool:
@@ -117,11 +136,29 @@ def _kill_workers(pool: dict) -> None:
     pool.clear()
 
 
-def _start_worker(pool: dict):
-    """A new spawned worker in `pool`; its connection."""
+class _one_thread_environment:
+    """One thread per worker for OpenMP/BLAS (as Ray gives its workers):
+    `workers` processes with a thread pool each would oversubscribe the
+    cores (the user's own settings are kept). For the processes started
+    inside; this process's environment is as before afterwards."""
+
+    def __enter__(self):
+        self._saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+        for k in _THREAD_VARS:
+            os.environ.setdefault(k, "1")
+
+    def __exit__(self, *exc):
+        for k, v in self._saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+
+
+def _start_worker(pool: dict, method: str = "spawn"):
+    """A new worker in `pool`, started by `method` ("spawn" or "forkserver");
+    its connection."""
     import multiprocessing
 
-    ctx = multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context(method)
     parent, child = ctx.Pipe()
     # Not daemonic: a job may start processes of its own (the convex
     # decomposition runs CoACD in an isolated child, world/
@@ -129,18 +166,11 @@ def _start_worker(pool: dict):
     # not. The workers still end with this process: shutdown_workers at
     # exit, _kill_workers on an error or Ctrl-C.
     process = ctx.Process(target=_worker_loop, args=(child,), daemon=False)
-    # One thread per worker for OpenMP/BLAS (as Ray gives its workers):
-    # `workers` processes with a thread pool each would oversubscribe the
-    # cores (the user's own settings are kept).
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    for k in _THREAD_VARS:
-        os.environ.setdefault(k, "1")
-    try:
+    if method == "spawn":
+        with _one_thread_environment():
+            process.start()
+    else:  # forked from the server, with the server's environment (prestart)
         process.start()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
     child.close()
     pool[parent] = [process, None]
     return parent
@@ -150,6 +180,7 @@ def _kept_pool(workers: int) -> dict:
     """The kept workers, without dead or surplus ones."""
     import atexit
 
+    _prestarted()
     if not _POOL:
         atexit.register(shutdown_workers)
     for conn, (process, _) in list(_POOL.items()):
@@ -162,17 +193,55 @@ def _kept_pool(workers: int) -> dict:
     return _POOL
 
 
-def prestart(workers: int, warm=None) -> None:
+def prestart(workers: int, warm=None, preload: tuple = ()) -> None:
     """Starts the kept workers now, up to `workers` of them, for map_jobs
     calls to come; each new one runs `warm()` (a module-level function,
-    e.g. the imports its jobs need) while this process goes on. A failing
-    warm-up is ignored: the jobs report their own errors."""
+    e.g. the models its jobs need) while this process goes on. A failing
+    warm-up is ignored: the jobs report their own errors. With `preload`
+    (module names) and no kept worker yet, the workers are forked from a
+    forkserver that imported those modules once (where the platform has
+    one), instead of each importing them afresh."""
+    import multiprocessing
+    import threading
+
     pool = _kept_pool(workers)
-    while len(pool) < workers:
-        conn = _start_worker(pool)
-        if warm is not None:
-            conn.send(("warm", warm))
-            _WARMING.add(conn)
+    if (preload and not pool and _START["method"] == "spawn"
+            and "forkserver" in multiprocessing.get_all_start_methods()):
+        from multiprocessing import forkserver
+
+        if forkserver._forkserver._forkserver_pid is None:  # noqa: SLF001 - not started yet
+            multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
+            with _one_thread_environment():  # the server's, which its workers inherit
+                forkserver.ensure_running()
+            _START["method"] = "forkserver"
+    method, missing = _START["method"], workers - len(pool)
+
+    def start():
+        for _ in range(missing):
+            conn = _start_worker(pool, method)
+            if warm is not None:
+                conn.send(("warm", warm))
+                _WARMING.add(conn)
+
+    if method == "forkserver":
+        # A fork request waits for the server's imports: they run while this
+        # process goes on, and the pool is used only once they are done.
+        _PRESTARTING["thread"] = threading.Thread(target=start, daemon=True,
+                                                  name="objattn-prestart")
+        _PRESTARTING["thread"].start()
+    else:
+        start()
+
+
+#: The thread starting forkserver workers (prestart), joined before the pool is used.
+_PRESTARTING: dict = {"thread": None}
+
+
+def _prestarted() -> None:
+    """Waits for `prestart`'s workers to be started."""
+    thread, _PRESTARTING["thread"] = _PRESTARTING["thread"], None
+    if thread is not None:
+        thread.join()
 
 
 class GroupedQueue:
@@ -234,8 +303,9 @@ def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False, gr
             pool[conn][1] = None
 
     try:
+        method = "spawn" if isolated else _START["method"]
         while len(pool) < min(workers, n):
-            _start_worker(pool)
+            _start_worker(pool, method)
         for conn in list(pool)[:min(workers, n)]:
             feed(conn)
         while finished < n:
@@ -286,7 +356,7 @@ def spawn_map(fn, jobs, workers, on_done, retries, *, isolated: bool = False, gr
                     if on_done:
                         on_done(results[index])
                 if todo:
-                    feed(_start_worker(pool))
+                    feed(_start_worker(pool, method))
     except BaseException:
         # Ctrl-C or a job's exception: the workers ignore SIGINT; end them now.
         _kill_workers(pool)

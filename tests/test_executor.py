@@ -165,6 +165,32 @@ def test_prestarted_workers_run_their_warm_up_before_the_jobs():
     assert not executor_spawn._POOL
 
 
+def warm_mark_parent_and_threads(_):
+    import sys
+
+    return (os.getpid(), _WARMED.get("pid"), os.getppid(), os.environ.get("OMP_NUM_THREADS"),
+            "email.mime.text" in sys.modules)
+
+
+def test_prestarted_workers_are_forked_from_one_server_that_imported_their_modules():
+    from multiprocessing import forkserver
+
+    executor.shutdown_workers()
+    if forkserver._forkserver._forkserver_pid is not None:
+        pytest.skip("this process's forkserver was started by another test")
+    executor.prestart(2, warm_this_worker, preload=("email.mime.text",))
+    rows = map_jobs(warm_mark_parent_and_threads, range(4), workers=2, executor="spawn")
+    server = forkserver._forkserver._forkserver_pid
+    processes = [process for process, _ in executor_spawn._POOL.values()]
+    assert server is not None and {r[2] for r in rows} == {server}  # forked by the server
+    assert all(pid == warmed for pid, warmed, *_ in rows)  # after their warm-up
+    assert {r[3] for r in rows} == {"1"}  # one OpenMP thread, as a spawned worker has
+    assert all(r[4] for r in rows)  # the server's imports are the workers'
+    executor.shutdown_workers()
+    assert [p.exitcode for p in processes] == [0, 0]
+    assert forkserver._forkserver._forkserver_pid is None  # the server ended and was waited for
+
+
 def test_a_worker_still_warming_up_is_ended_at_shutdown():
     import time
 

@@ -137,11 +137,12 @@ def prestart_evaluate(args) -> None:
         import functools
 
         from drake_objattn import executor
-        from drake_objattn.tasks.rollout import warm_rollout_worker
+        from drake_objattn.tasks.rollout import WORKER_MODULES, warm_rollout_worker
 
         attention = None if args.attention is None else str(args.attention)
         executor.prestart(args.workers, functools.partial(warm_rollout_worker,
-                                                          str(args.policy), attention))
+                                                          str(args.policy), attention),
+                          preload=WORKER_MODULES)
 
 
 def cmd_evaluate(args) -> int:

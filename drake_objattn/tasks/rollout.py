@@ -182,17 +182,24 @@ def one_torch_thread(torch) -> None:
             pass
 
 
+#: The modules a rollout worker imports (executor.prestart's preload).
+WORKER_MODULES = ("torch", "pydrake.systems.analysis", "drake_objattn.closed_loop",
+                  "drake_objattn.tasks.pour.success", "drake_objattn.tasks.rollout",
+                  "drake_objattn.tasks.loaded_policy", "drake_objattn.gps.policy_net")
+
+
 def warm_rollout_worker(policy_path: str, attention: str | None = None) -> None:
     """What a worker does before its first rollout job, ahead of it
     (executor.prestart, while the parent makes the jobs): the imports of a
-    rollout, one torch thread, and the models of `policy_path` with its
-    attention (`attention`, else the file's own, resolved as
-    loaded_policy.load_policy_for does), kept for the jobs."""
-    import torch
-    from pydrake.systems.analysis import Simulator  # noqa: F401
+    rollout (WORKER_MODULES), one torch thread, and the models of
+    `policy_path` with its attention (`attention`, else the file's own,
+    resolved as loaded_policy.load_policy_for does), kept for the jobs."""
+    import importlib
 
-    import drake_objattn.closed_loop  # noqa: F401
-    import drake_objattn.tasks.pour.success  # noqa: F401
+    for module in WORKER_MODULES:
+        importlib.import_module(module)
+    import torch
+
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.tasks.loaded_policy import loaded_policy, policy_attention_path
 
