@@ -87,8 +87,9 @@ def timed_rollout_job(packed):
 
 
 def _patch_worker() -> None:
-    """Times loaded_policy, the diagram builds and closed_loop_and_context
-    (a build, or a kept diagram's fresh Context) in this worker."""
+    """Times loaded_policy, the diagram builds (a replay's, with its Meshcat,
+    apart) and closed_loop_and_context (a build, or a kept diagram's fresh
+    Context) in this worker."""
     from drake_objattn.tasks import built_loops, loaded_policy
 
     def timed(module, name, phase):
@@ -106,7 +107,8 @@ def _patch_worker() -> None:
     from drake_objattn import closed_loop
 
     timed(loaded_policy, "loaded_policy", lambda a, k: "load_models")
-    timed(closed_loop, "MakeClosedLoopDiagram", lambda a, k: "diagram_build")
+    timed(closed_loop, "MakeClosedLoopDiagram",
+          lambda a, k: "diagram_build" if k.get("meshcat") is None else "replay_diagram_build")
     timed(built_loops, "closed_loop_and_context", lambda a, k: "diagram_and_context")
 
 
@@ -180,6 +182,7 @@ def summarise(marks, timings, n, cpu_parent, cpu_workers, load_before) -> dict:
             w["spawned"] = t["process_start"]
         w["cpu_s"] = max(w.get("cpu_s", 0.0), t["process_cpu_s"])
         w["jobs"] += 1
+        w["diagram_builds"] = w.get("diagram_builds", 0) + ("diagram_build" in t["phases"])
         w["busy_s"] += t["end"] - t["start"]
         w["last_job_end"] = max(w["last_job_end"], t["end"])
         for k, v in t["phases"].items():
@@ -187,7 +190,7 @@ def summarise(marks, timings, n, cpu_parent, cpu_workers, load_before) -> dict:
     for w in workers.values():
         build = w["phases"].get("diagram_build", 0.0)
         if "diagram_and_context" in w["phases"]:  # a build's time is inside it
-            w["phases"]["context_s"] = w["phases"].pop("diagram_and_context") - build
+            w["phases"]["fresh_context"] = w["phases"].pop("diagram_and_context") - build
         w["other_s"] = w["busy_s"] - sum(w["phases"].values())
         w["idle_at_end_s"] = marks["jobs_done"] - w["last_job_end"]
         w["waiting_between_jobs_s"] = (w["last_job_end"] - w["first_job_start"]) - w["busy_s"]
