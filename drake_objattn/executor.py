@@ -21,7 +21,9 @@ per-process cache (e.g. tasks.loaded_policy.loaded_policy) loads a model once
 per worker, not once per job.
 
 Spawned workers are kept for the next call of the same process (ended at
-exit, or by `shutdown_workers`).
+exit, or by `shutdown_workers`). `prestart` starts them ahead of the jobs
+(their imports once, in a forkserver, and a warm-up each), and `groups`
+keeps a worker on the jobs that share what it keeps (executor_spawn.py).
 
 A worker process that dies (killed, crashed in native code) loses only the
 job it was running: that job is run again once (``retries=1``); if it dies

@@ -107,10 +107,19 @@ def shutdown_workers(pool: dict | None = None) -> None:
 def _stop_forkserver() -> None:
     """Ends the forkserver the kept workers were forked from and waits for it,
     so that no server outlives its workers and their CPU time (reaped by
-    the server) is counted among this process's children (getrusage)."""
+    the server) is counted among this process's children (getrusage). The
+    workers are gone by now; the server is terminated rather than left to
+    unload torch and pydrake (0.5-1 s)."""
+    import signal
     from multiprocessing import forkserver
 
-    forkserver._forkserver._stop()  # noqa: SLF001 - the module's own stop, as at its exit
+    server = forkserver._forkserver  # noqa: SLF001 - the module's own server and stop
+    if server._forkserver_pid is not None:  # noqa: SLF001
+        try:
+            os.kill(server._forkserver_pid, signal.SIGTERM)  # noqa: SLF001
+        except ProcessLookupError:
+            pass
+    server._stop()  # noqa: SLF001 - closes its pipe and waits for it
     _START["method"] = "spawn"
 
 
