@@ -161,6 +161,10 @@ def main() -> None:
         sys.exit(f"objattn evaluate failed ({code})")
     result = json.loads(out.getvalue())
     executor.shutdown_workers()
+    import multiprocessing
+
+    for process in multiprocessing.active_children():  # a worker terminated, not yet reaped
+        process.join()
     marks["end"] = time.time() - _T0
     usage = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     # this process, and every process it started and waited for (the workers,
