@@ -182,9 +182,11 @@ def _run(args, debug: bool) -> int:
 
     if debug:  # tracebacks shown: nothing is caught
         precheck(args)
+        _prestart(args)
         return args.func(args)
     try:
         precheck(args)
+        _prestart(args)
         return args.func(args)
     except KeyboardInterrupt:
         print(f"\nobjattn {args.command}: interrupted: {_interrupted_note(args)}", file=sys.stderr)
@@ -198,9 +200,34 @@ def _run(args, debug: bool) -> int:
         return 2
 
 
+def _prestart(args) -> None:
+    """A command's work that may start once its inputs passed `precheck`,
+    beside its own (evaluate: the rollout workers' start-up)."""
+    prestart = getattr(args, "prestart", None)
+    if prestart is not None:
+        prestart(args)
+
+
 def _one_line(error: BaseException) -> str:
     return " ".join(str(error).split()) or type(error).__name__
 
 
+def entry() -> None:
+    """The `objattn` command (and ``python -m drake_objattn.cli``): `main`,
+    then the process ends once its exit handlers ran (the kept workers
+    ended, logs flushed), without the interpreter's own teardown of torch
+    and pydrake, which takes another 0.5-1 s after the work is done."""
+    import atexit
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code if isinstance(code, int) else 0)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
