@@ -70,7 +70,7 @@ def test_evaluate_rolls_out_at_exactly_the_held_out_positions(scenario, monkeypa
     held-out position), in order, the mug fixed at that position."""
     jobs = []
 
-    def fake_map_jobs(fn, items, *, workers, on_done=None):
+    def fake_map_jobs(fn, items, *, workers, on_done=None, groups=None):
         jobs.extend(items)
         return [{"mug": j.mug, "position": j.position, "success": 1.0, "in_mug": 8,
                  "spilled": 0, "in_bottle": 0, "realtime_factor": 1.0} for j in items]
