@@ -73,7 +73,7 @@ _WARMING: set = set()
 #: How kept workers start: "spawn" (a fresh interpreter each), or "forkserver"
 #: once `prestart` was given modules to preload (each worker a fork of one
 #: server that imported them, so N workers pay the imports once).
-_START = {"method": "spawn"}
+_START = {"method": "spawn", "server": False}  # server: this module started the forkserver
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -83,7 +83,15 @@ def shutdown_workers(pool: dict | None = None) -> None:
     for jobs that never came, e.g. after a bad input) is terminated."""
     pool = _POOL if pool is None else pool
     if pool is _POOL:
+        thread = _PRESTARTING["thread"]
+        _PRESTARTING["cancelled"] = True
+        while thread is not None and thread.is_alive():
+            # Still waiting for the forkserver's imports (jobs that never came,
+            # e.g. a bad input): end the server, which fails that request.
+            _stop_forkserver()
+            thread.join(timeout=0.5)
         _prestarted()
+        _PRESTARTING["cancelled"] = False
     for conn, (process, _) in list(pool.items()):
         if conn in _WARMING and not _warm_reply(conn):
             process.terminate()
@@ -100,8 +108,9 @@ def shutdown_workers(pool: dict | None = None) -> None:
             process.terminate()
             process.join(timeout=5)
     pool.clear()
-    if pool is _POOL and _START["method"] == "forkserver":
+    if pool is _POOL and _START["server"]:
         _stop_forkserver()
+        _START["server"] = False
 
 
 def _stop_forkserver() -> None:
@@ -222,12 +231,17 @@ def prestart(workers: int, warm=None, preload: tuple = ()) -> None:
             multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
             with _one_thread_environment():  # the server's, which its workers inherit
                 forkserver.ensure_running()
-            _START["method"] = "forkserver"
+            _START.update(method="forkserver", server=True)
     method, missing = _START["method"], workers - len(pool)
 
     def start():
         for _ in range(missing):
-            conn = _start_worker(pool, method)
+            if _PRESTARTING["cancelled"]:
+                return
+            try:
+                conn = _start_worker(pool, method)
+            except (OSError, EOFError):  # the server was ended meanwhile (shutdown_workers)
+                return
             if warm is not None:
                 conn.send(("warm", warm))
                 _WARMING.add(conn)
@@ -243,7 +257,7 @@ def prestart(workers: int, warm=None, preload: tuple = ()) -> None:
 
 
 #: The thread starting forkserver workers (prestart), joined before the pool is used.
-_PRESTARTING: dict = {"thread": None}
+_PRESTARTING: dict = {"thread": None, "cancelled": False}
 
 
 def _prestarted() -> None:

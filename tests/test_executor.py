@@ -191,6 +191,29 @@ def test_prestarted_workers_are_forked_from_one_server_that_imported_their_modul
     assert forkserver._forkserver._forkserver_pid is None  # the server ended and was waited for
 
 
+def test_a_forkserver_still_importing_is_ended_at_shutdown(tmp_path, monkeypatch):
+    """A bad input found after prestart: the command ends without waiting for
+    the server's imports (here a module that takes 60 s to import)."""
+    import sys
+    import time
+    from multiprocessing import forkserver
+
+    executor.shutdown_workers()
+    if forkserver._forkserver._forkserver_pid is not None:
+        pytest.skip("this process's forkserver was started by another test")
+    (tmp_path / "slow_to_import_module.py").write_text("import time\ntime.sleep(60)\n")
+    monkeypatch.setattr(sys, "path", [str(tmp_path), *sys.path])
+    executor.prestart(2, warm_this_worker, preload=("slow_to_import_module",))
+    server = forkserver._forkserver._forkserver_pid
+    assert server is not None
+    start = time.monotonic()
+    executor.shutdown_workers()
+    assert time.monotonic() - start < 30
+    assert forkserver._forkserver._forkserver_pid is None and not executor_spawn._POOL
+    with pytest.raises(ChildProcessError):  # ended and waited for
+        os.waitpid(server, os.WNOHANG)
+
+
 def test_a_worker_still_warming_up_is_ended_at_shutdown():
     import time
 
