@@ -22,6 +22,9 @@ if [ "${SPEED_BEFORE:-0}" = 1 ]; then
   # work (their made_by names it; the throughput benchmark did not exist there).
   $P benchmarks/perception.py --json > docs/results/speed/perception_before.json
   $P benchmarks/evaluate_throughput.py --json > docs/results/speed/evaluate_throughput_before.json
+  # and at the commit before the evaluation workers' changes (prestart, mug groups)
+  $P benchmarks/evaluate_timeline.py --json > docs/results/speed/evaluate_timeline_before.json
+  $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_before.json > docs/results/speed/evaluate_throughput_workers_before.json
   exit 0
 fi
 $P benchmarks/closed_loop_profile.py --json --policy policies/pour.pt > docs/results/speed/profile_after.json
@@ -30,6 +33,9 @@ $P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file di
 $P benchmarks/perception.py --json > docs/results/speed/perception_after.json
 $P benchmarks/perception_levers.py --json --processes 6 > docs/results/speed/perception_levers.json
 $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_before.json > docs/results/speed/evaluate_throughput_after.json
+$P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_workers_before.json > docs/results/speed/evaluate_throughput_workers_after.json
+$P benchmarks/evaluate_timeline.py --json > docs/results/speed/evaluate_timeline_after.json
+$P benchmarks/outcome_settling.py --json > docs/results/speed/outcome_settling.json
 $P benchmarks/rollout_reuse.py --json > docs/results/speed/rollout_reuse.json
 # The plant's instructions and contact-solver iterations per variant of the
 # contact model, and the closed loop's shares (valgrind's callgrind; ~25 min).
