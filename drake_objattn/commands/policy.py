@@ -64,6 +64,9 @@ def cmd_train_policy(args) -> int:
     if args.redraw_layout and args.task != "pour":
         raise UserError(f"--redraw_layout: the conditions' own layouts are for --task pour, not "
                         f"{args.task}")
+    if args.object_state and (args.task != "sweep" or args.method == "dagger"):
+        raise UserError("--object_state: the local controllers that see the orange are MDGPS's "
+                        "for --task sweep")
     if tuple(args.mug_scales) != (1.0,) and args.task != "pour":
         raise UserError(f"--mug_scales: the scaled training mugs are for --task pour, not "
                         f"{args.task}")
@@ -94,7 +97,8 @@ def cmd_train_policy(args) -> int:
                            progress=not args.quiet, log=lambda m: print(m, file=sys.stderr),
                            workers=args.workers, mug_scales=args.mug_scales,
                            hidden=recipe["hidden"], keep_iterations=args.keep_iterations,
-                           redraw_layout=args.redraw_layout)
+                           redraw_layout=args.redraw_layout,
+                           object_state=args.object_state)
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -247,6 +251,11 @@ def add_parsers(sub) -> None:
                    help="pour: each condition's other objects and clutter drawn from a seed of "
                         "its own (the scenario's random_seed and the condition index), the odd "
                         "conditions the bare table (default: all share the scenario's layout)")
+    p.add_argument("--object_state", action="store_true",
+                   help="sweep: the local controllers act on the arm, the orange (centre, "
+                        "velocity) and the dustpan's pose (ground truth, training only), their "
+                        "cost re-aims the push at the orange (tasks/sweep/object_gps.py); the "
+                        "policy's inputs do not change (default: the arm alone)")
     p.add_argument("--keep_iterations", action="store_true",
                    help="also write the policy after every iteration (OUT's stem.itN.pt), to "
                         "rank the checkpoints with evaluate on layouts of their own")

@@ -240,10 +240,15 @@ class Mdgps:
             linearizations = self.problem.linearize_batch(
                 [(i, X.mean(axis=0), U.mean(axis=0)) for i, (X, U) in enumerate(samples)])
             t_lqr += time.perf_counter() - t0
+            if hasattr(self.problem, "fit_dynamics"):
+                # Rows of the model no simulator linearises (the sweep's
+                # orange), fitted to every condition's samples at once.
+                linearizations = self.problem.fit_dynamics(samples, linearizations)
         for i, (X, U) in enumerate(samples):
             cs = self.conditions[i]
             costs = np.array([self.problem.cost(i, X[s], U[s]).sum() for s in range(len(X))])
             info = {"condition": i, "cost": float(costs.mean())}
+            x0 = self.start_state(i)
             if i in diverged:
                 info["policy_diverged"] = int(diverged[i])
             if it > 0:
@@ -268,26 +273,26 @@ class Mdgps:
                         prev = None
                     else:
                         prev = self._expected_cost(cs.prev_F, cs.prev_f, cs.prev_dyn_cov,
-                                                   cs.prev_C, cs.prev_c, cs.prev_controller)
+                                                   cs.prev_C, cs.prev_c, cs.prev_controller, x0)
                         predicted = prev - cs.predicted_cost
                         actual_gain = prev - self._expected_cost(F, f, dyn_cov, C, c,
-                                                                 cs.controller)
+                                                                 cs.controller, x0)
                     cs.step_multiplier = adapt_step_multiplier(
                         cs.step_multiplier, predicted, actual_gain,
                         min_mult=cfg.min_step_multiplier, max_mult=cfg.max_step_multiplier)
                 epsilon = cfg.kl_step * cs.step_multiplier * T
                 new, eta, kl, lqr_info = kl_constrained_lqr(
-                    F, f, dyn_cov, C, c, p_bar, self.x0, 1e-6 * np.eye(len(self.x0)),
+                    F, f, dyn_cov, C, c, p_bar, x0, 1e-6 * np.eye(len(x0)),
                     epsilon=epsilon, min_cov=cfg.min_cov, condition=i)
-                mu, sigma = forward_pass(F, f, dyn_cov, new, self.x0, 1e-6 * np.eye(len(self.x0)))
+                mu, sigma = forward_pass(F, f, dyn_cov, new, x0, 1e-6 * np.eye(len(x0)))
                 cs.prev_F, cs.prev_f, cs.prev_dyn_cov, cs.prev_C, cs.prev_c = F, f, dyn_cov, C, c
                 cs.prev_controller = cs.controller
                 cs.predicted_cost = float(expected_cost(C, c, mu, sigma).sum())
                 if self.on_policy():
                     # Predicted true cost (constants of the expansion restored
                     # by anchoring on the policy's measured mean cost).
-                    mu_b, sigma_b = forward_pass(F, f, dyn_cov, p_bar, self.x0,
-                                                 1e-6 * np.eye(len(self.x0)))
+                    mu_b, sigma_b = forward_pass(F, f, dyn_cov, p_bar, x0,
+                                                 1e-6 * np.eye(len(x0)))
                     cs.predicted_cost = info["cost"] + cs.predicted_cost - float(
                         expected_cost(C, c, mu_b, sigma_b).sum())
                 cs.prev_sample_cost = info["cost"]
@@ -302,7 +307,10 @@ class Mdgps:
         t0 = time.perf_counter()
         obs, targets, precisions = labelled_states(
             samples, observed, [c.controller for c in self.conditions], augment=cfg.augment,
-            min_q=cfg.augment_min_q, min_v=cfg.augment_min_v, rng=self.rng)
+            min_q=cfg.augment_min_q, min_v=cfg.augment_min_v, rng=self.rng,
+            displaced=getattr(self.problem, "displaced_states", None),
+            floors=(self.problem.displacement_floors(cfg.augment_min_q, cfg.augment_min_v)
+                    if hasattr(self.problem, "displacement_floors") else None))
         if it == 0:
             self._set_normalization(obs, targets)
         if cfg.aggregate:
@@ -328,10 +336,18 @@ class Mdgps:
         self.iteration += 1
         return row
 
-    def _expected_cost(self, F, f, dyn_cov, C, c, controller) -> float:
+    def _expected_cost(self, F, f, dyn_cov, C, c, controller, x0) -> float:
         n = F.shape[1]
-        mu, sigma = forward_pass(F, f, dyn_cov, controller, self.x0, 1e-6 * np.eye(n))
+        mu, sigma = forward_pass(F, f, dyn_cov, controller, x0, 1e-6 * np.eye(n))
         return float(expected_cost(C, c, mu, sigma).sum())
+
+    def start_state(self, i: int) -> np.ndarray:
+        """Condition i's start state: the problem's `condition_x0(i)` where the
+        state holds more than the arm (the sweep's objects differ per
+        condition), else x0."""
+        if hasattr(self.problem, "condition_x0"):
+            return np.asarray(self.problem.condition_x0(i), float)
+        return self.x0
 
     def _set_normalization(self, obs, targets) -> None:
         mean, std = obs.mean(axis=0), obs.std(axis=0)

@@ -25,7 +25,7 @@ import torch
 
 
 def labelled_states(samples, observed, controllers, *, augment: int, min_q: float,
-                    min_v: float, rng: np.random.Generator):
+                    min_v: float, rng: np.random.Generator, displaced=None, floors=None):
     """(obs, targets, precisions) of one MDGPS iteration, concatenated over the
     conditions i, their samples s and the copies of each: `samples[i]` is
     (X (N, T, n), U), `observed[i][s]` the (o, do/dx) of sample s and
@@ -34,12 +34,18 @@ def labelled_states(samples, observed, controllers, *, augment: int, min_q: floa
     (the condition's samples' std per state entry, floored at `min_q` for the
     first half of x, the joint angles, and `min_v` for the second), labelled
     with the controller's action K_t (x + d) + k_t and its precision; the
-    copy's observation is o(x) + do/dx d."""
+    copy's observation is o(x) + do/dx d. `displaced` (n,) bool: only those
+    entries of x are displaced (None: all); `floors` (n,): the spread's
+    floor per entry (None: `min_q` for the first half of x, `min_v` for
+    the second)."""
     obs, targets, precisions = [], [], []
     for (X, _), seen, p in zip(samples, observed, controllers):
         n = X.shape[2]
-        spread = np.maximum(X.std(axis=0), np.concatenate([
-            np.full(n // 2, min_q), np.full(n - n // 2, min_v)]))
+        floor = (np.concatenate([np.full(n // 2, min_q), np.full(n - n // 2, min_v)])
+                 if floors is None else np.asarray(floors, float))
+        spread = np.maximum(X.std(axis=0), floor)
+        if displaced is not None:
+            spread = spread * np.asarray(displaced, bool)
         for s in range(len(X)):
             obs_t, D = seen[s]
             # The sample itself, then `augment` copies of it displaced by

@@ -20,8 +20,17 @@ from pathlib import Path
 import numpy as np
 
 
-def gps_problem_class(task: str):
-    """The GPS problem class of a task (ValueError naming the supported ones)."""
+def gps_problem_class(task: str, *, object_state: bool = False):
+    """The GPS problem class of a task (ValueError naming the supported ones);
+    `object_state` (sweep): the local controllers on the task state with the
+    orange and the dustpan (tasks/sweep/object_gps.py)."""
+    if object_state and task != "sweep":
+        raise ValueError(f"object_state: the local controllers see the orange in --task sweep, "
+                         f"not {task!r}")
+    if task == "sweep" and object_state:
+        from drake_objattn.tasks.sweep.object_gps import SweepObjectGpsProblem
+
+        return SweepObjectGpsProblem
     if task == "pour":
         from drake_objattn.tasks.pour.gps import PourGpsProblem
 
@@ -53,7 +62,8 @@ def iteration_path(out, iteration: int) -> Path:
 def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: int | None = None,
                  config=None, perception=None, progress: bool = True, log=print,
                  workers: int = 1, rawpixels=None, mug_scales=(1.0,), hidden=None,
-                 keep_iterations: bool = False, redraw_layout: bool = False) -> dict:
+                 keep_iterations: bool = False, redraw_layout: bool = False,
+                 object_state: bool = False) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
     `attention=None` trains the no-vision baseline (nu left out);
@@ -82,7 +92,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     from drake_objattn.gps.policy_net import PolicyConfig, PolicyNet, save_policy
     from drake_objattn.torch_io import save_payload, torch_load
 
-    problem_class = gps_problem_class(scenario.task)
+    problem_class = gps_problem_class(scenario.task, object_state=object_state)
     config = config or MdgpsConfig()
     seed = int(scenario.random_seed if seed is None else seed)
     torch.set_num_threads(1)  # measured faster than 2 for these small batches
@@ -116,10 +126,16 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     saved = state_path(out)
     meta = {"conditions": problem.describe(), "attention": None if attention is None else str(attention),
             "num_vectors": num_vectors, "hidden": list(policy_config.hidden)}
+    if object_state:
+        meta["object_state"] = True
     if raw is not None:
         meta["rawpixels"] = str(rawpixels)
     if saved.exists():
         state = torch_load(saved, what="GPS state")
+        if bool(state.get("meta", {}).get("object_state")) != bool(object_state):
+            raise ValueError(f"{saved}: the saved GPS state was made "
+                             f"{'with' if not object_state else 'without'} --object_state; "
+                             "delete it or give the same options")
         if state.get("meta", {}).get("conditions") != meta["conditions"]:
             raise ValueError(f"{saved}: the saved GPS state is for other conditions; delete it "
                              "or use the same scenario and --conditions")
@@ -188,7 +204,8 @@ def policy_extra(scenario, meta: dict, config, iterations: int, raw, *, no_visio
     seed = int(scenario.random_seed if seed is None else seed)
     extra = {"gps": {"seed": seed, "iterations": int(iterations), "conditions": meta["conditions"],
                      "no_vision": bool(no_vision), "attention": meta["attention"],
-                     "config": dataclasses.asdict(config)},
+                     "config": dataclasses.asdict(config),
+                     **({"object_state": True} if meta.get("object_state") else {})},
              "scenario_seed": int(scenario.random_seed), "task": scenario.task}
     if raw is not None:  # the frozen conv layers travel with the policy
         from drake_objattn.perception.raw_pixels import rawpixel_payload
