@@ -21,6 +21,11 @@ import dataclasses
 import numpy as np
 
 
+#: A point nearer than this [m] along the camera's axis has no image
+#: position: its box stays the expert's.
+MIN_DEPTH = 0.05
+
+
 @dataclasses.dataclass(frozen=True)
 class NuModel:
     """One condition's nu (T, M, 4), the expert's projected orange centre
@@ -34,13 +39,15 @@ class NuModel:
     X_CW: np.ndarray
     intrinsics: tuple
 
-    def project(self, p_W) -> tuple[np.ndarray, np.ndarray]:
-        """(uv (2,) normalised, d uv / d p_W (2, 3)) of a world point."""
+    def project(self, p_W):
+        """(uv (2,) normalised, d uv / d p_W (2, 3)) of a world point; None
+        for a point less than MIN_DEPTH in front of the camera (an orange
+        fallen off the table)."""
         fx, fy, cx, cy, W, H = self.intrinsics
         p = self.X_CW[:3, :3] @ np.asarray(p_W, float) + self.X_CW[:3, 3]
         x, y, z = p
-        if z <= 1e-6:
-            raise ValueError(f"the point {p_W} is behind the head camera")
+        if z <= MIN_DEPTH:
+            return None
         uv = np.array([(fx * x / z + cx) / W, (fy * y / z + cy) / H])
         d = np.array([[fx / (z * W), 0.0, -fx * x / (z * z * W)],
                       [0.0, fy / (z * H), -fy * y / (z * z * H)]])
@@ -51,8 +58,9 @@ class NuModel:
         nu = np.array(self.nu[t], float)
         D = np.zeros((nu.size, 3))
         j = self.orange_vector
-        if j is not None:
-            uv, d = self.project(orange)
+        seen = None if j is None else self.project(orange)
+        if seen is not None:
+            uv, d = seen
             shift = uv - self.centre[t, j]
             nu[j] += np.tile(shift, 2)
             D[4 * j:4 * j + 4] = np.vstack([d, d])
