@@ -38,13 +38,16 @@ LIP_FADE = 0.03
 
 
 def planned_orange(p_front: np.ndarray, orange0: np.ndarray, direction: np.ndarray, *,
-                   touch: float) -> np.ndarray:
+                   touch: float, push_start: int) -> np.ndarray:
     """(T, 3) o*_t: the orange's start, pushed along `direction` (unit, xy)
     as far as the planned front edge p_front (T, 3) has passed the point
-    `touch` behind it (never back)."""
+    `touch` behind it (never back), from step `push_start` on (before it the
+    brush passes over the orange, in the air: along the push it can be
+    anywhere)."""
     u = np.array([*np.asarray(direction, float)[:2], 0.0])
     u /= max(np.linalg.norm(u), 1e-9)
     ahead = (p_front - orange0) @ u + touch  # > 0: the front edge pushes the orange
+    ahead[:int(push_start)] = 0.0
     progress = np.maximum.accumulate(np.maximum(ahead, 0.0))
     return orange0[None] + progress[:, None] * u[None]
 

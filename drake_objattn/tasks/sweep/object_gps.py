@@ -63,6 +63,10 @@ from drake_objattn.tasks.sweep.task_state import (
 #: Pseudo-observations per regressor of the object rows' prior
 #: (gps/object_dynamics.fit_rows) and the steps either side pooled.
 PRIOR_STRENGTH, POOL_WINDOW = 10.0, 2
+#: The prior's orange velocity one control period on, per unit of it now
+#: (1: it rolls on unchanged; the LQR then extrapolates a pushed orange's
+#: sideways velocity over the rest of the push).
+ORANGE_VELOCITY_PERSISTENCE = 1.0
 
 
 class SweepObjectGpsProblem(SweepGpsProblem):
@@ -97,7 +101,8 @@ class SweepObjectGpsProblem(SweepGpsProblem):
             direction = X_WD.multiply(np.array([ENTRY_X, 0.0, 0.0]))[:2] - o0[:2]
             plan_cost = PourCost(self.kinematics, cond.nominal, plan_weights, dt=self.dt)
             o_star = planned_orange(plan_cost.p_target, o0, direction,
-                                    touch=reader.lift + HEAD_PROUD)
+                                    touch=reader.lift + HEAD_PROUD,
+                                    push_start=int(np.ceil(PUSH_START_S / self.dt - 1e-9)))
             lip = np.array([X_WD.inverse().multiply(o)[0] - LIP_X for o in o_star])
             cond.cost = SweepObjectCost(plan_cost, o_star, lip,
                                         ShiftWeights(weights.mouth_pour, PUSH_START_S), direction,
@@ -155,6 +160,7 @@ class SweepObjectGpsProblem(SweepGpsProblem):
         f[:, ARM] = fa
         eye = np.eye(n)
         F[:, OBJECTS, OBJECTS] = eye[OBJECTS, OBJECTS]
+        F[:, ORANGE_V, ORANGE_V] = ORANGE_VELOCITY_PERSISTENCE * np.eye(3)
         F[:, ORANGE_P, ORANGE_V] = self.dt * np.eye(3)
         return F, f
 
