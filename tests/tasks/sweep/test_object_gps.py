@@ -137,3 +137,12 @@ def test_pooled_fit_recovers_a_coupling_and_keeps_the_prior_without_data():
     assert np.allclose(pred[:, :, :2], X[:, 1:, :2], atol=1e-2)
     with pytest.raises(ValueError, match="strength"):
         fit_rows(samples, prior, [0], strength=0.0)
+
+
+def test_object_state_is_the_sweeps_only():
+    from drake_objattn.tasks.sweep.object_gps import SweepObjectGpsProblem
+    from drake_objattn.tasks.train_policy import gps_problem_class
+
+    assert gps_problem_class("sweep", object_state=True) is SweepObjectGpsProblem
+    with pytest.raises(ValueError, match="object_state"):
+        gps_problem_class("pour", object_state=True)
