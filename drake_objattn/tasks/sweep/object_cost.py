@@ -15,11 +15,9 @@ with a_t = 1 until the planned orange reaches the dustpan's lip, falling to
 0 over LIP_FADE beyond it (an orange rolling on inside the pan does not pull
 the brush in after it). Along the push the target stays the plan's: with
 the whole offset (n n^T replaced by the identity) the initial controllers
-chased an orange that the push had set rolling, which rolled faster
-(condition 0 of the 40: the brush 105-165 mm off its plan at 3.5-4 s, the
-orange off the table; the plan-tracking controller 21-24 mm). The term is
-quadratic in (q, o) with the front
-edge's Jacobian, so the LQR's gains get object columns: an orange off the
+chased an orange that the push had set rolling, which rolled faster (in a
+first trial it went off the table). The term is quadratic in (q, o) with
+the front edge's Jacobian, so the LQR's gains get object columns: an orange off the
 push moves the commanded brush the same way.
 """
 
