@@ -179,6 +179,15 @@ def incomplete(result: dict) -> str | None:
         return f"{sum(len(f) for f in failed)} rollout job(s) failed: {failed[0][0]}"
     for part in _dicts(result):
         if "cells" in part and isinstance(part.get("positions"), int):
+            if isinstance(part.get("overall"), dict):
+                # a sweep's rollouts split by the fruit drawn (lemon, lime): the
+                # variants' cells share the positions, the whole holds them all
+                shared = sum(c.get("n") or 0 for c in part["cells"].values()
+                             if isinstance(c, dict))
+                if part["overall"].get("n") != part["positions"] or shared != part["positions"]:
+                    return (f"cells {', '.join(part['cells'])} hold {shared} rollouts (all: "
+                            f"{part['overall'].get('n')}), the row asked for {part['positions']}")
+                continue
             for name, cell in part["cells"].items():
                 if isinstance(cell, dict) and cell.get("n") != part["positions"]:
                     return (f"cell {name!r} holds {cell.get('n')} rollouts, the row asked for "

@@ -191,6 +191,13 @@ def test_a_row_short_of_rollouts_or_with_a_failed_job_fails_loudly(tmp_path):
     assert pt.incomplete(whole) is None
     mesh = {"positions": 4, "policy": {"pink": {"mesh": {"k": 2, "n": 2}, "failed_jobs": []}}}
     assert "mesh mug 'pink' holds 2 rollouts" in pt.incomplete(mesh)
+    # a sweep split by the fruit drawn: the variants share the positions
+    split = {"positions": 4, "failed_jobs": [], "overall": {"k": 2, "n": 4},
+             "cells": {"lemon": {"k": 1, "n": 1}, "lime": {"k": 1, "n": 3}}}
+    assert pt.incomplete(split) is None
+    split_short = {**split, "overall": {"k": 2, "n": 3},
+                   "cells": {"lemon": {"k": 1, "n": 1}, "lime": {"k": 1, "n": 2}}}
+    assert "hold 3 rollouts (all: 3), the row asked for 4" in pt.incomplete(split_short)
     text = json.dumps(short)
     row = pt.Row("s", "short", ("-c", f"print({text!r})"), pt.per_mug("", {}, {}, "ours"))
     entry = pt.run_row(row, tmp_path, log=lambda m: None)
