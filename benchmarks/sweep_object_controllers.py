@@ -43,10 +43,18 @@ def main() -> None:
     from drake_objattn.resources import diagrams_dir
     from drake_objattn.scenario import load_scenario
     from drake_objattn.tasks.sweep.conditions import sweep_scenario
-    from drake_objattn.tasks.sweep.contact_sampler import ContactSpec, contact_sample_job, contact_world
+    from drake_objattn.tasks.sweep.contact_sampler import (
+        ContactSpec,
+        contact_sample_job,
+        contact_world,
+    )
     from drake_objattn.tasks.sweep.gps import SweepGpsProblem
     from drake_objattn.tasks.sweep.object_gps import SweepObjectGpsProblem
-    from drake_objattn.tasks.sweep.object_sampler import ObjectSpec, object_models, object_sample_job
+    from drake_objattn.tasks.sweep.object_sampler import (
+        ObjectSpec,
+        object_models,
+        object_sample_job,
+    )
     from drake_objattn.tasks.sweep.success import sweep_objects
 
     start = time.perf_counter()

@@ -7,8 +7,6 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_objattn.tasks.sweep.task_state import NUM_STATES, TaskStateReader
-
 
 class SweepTaskState(LeafSystem):
     """plant_state -> task_state.
@@ -24,17 +22,19 @@ class SweepTaskState(LeafSystem):
     ``plant_state`` is the whole plant's (positions, velocities) vector
     (MultibodyPlant.get_state_output_port()); the output is computed on a
     scratch context of `plant` (direct feedthrough). Training-time ground
-    truth: only the local controllers read it.
+    truth: only the local controllers read it. `reader` turns a plant
+    context into x (tasks/sweep/task_state.TaskStateReader: its `read`),
+    `num_states` is x's size.
     """
 
-    def __init__(self, plant, world, scenario):
+    def __init__(self, *, plant, reader, num_states: int):
         super().__init__()
         self._plant = plant
-        self._reader = TaskStateReader(plant, world, scenario)
+        self._reader = reader
         self._scratch = plant.CreateDefaultContext()
         n = plant.num_multibody_states()
         self._input = self.DeclareVectorInputPort("plant_state", n)
-        self.DeclareVectorOutputPort("task_state", NUM_STATES, self._calc)
+        self.DeclareVectorOutputPort("task_state", int(num_states), self._calc)
 
     def get_plant_state_input_port(self):
         return self._input

@@ -20,7 +20,6 @@ import dataclasses
 
 import numpy as np
 
-
 #: A point nearer than this [m] along the camera's axis has no image
 #: position: its box stays the expert's.
 MIN_DEPTH = 0.05

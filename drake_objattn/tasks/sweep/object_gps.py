@@ -46,9 +46,9 @@ from drake_objattn.tasks.sweep.nu_model import NuModel
 from drake_objattn.tasks.sweep.object_cost import ShiftWeights, SweepObjectCost, planned_orange
 from drake_objattn.tasks.sweep.object_sampler import (
     ObjectSpec,
+    object_models,
     object_policy_rollout,
     object_sample_job,
-    object_models,
 )
 from drake_objattn.tasks.sweep.task_state import (
     ARM,

@@ -40,8 +40,9 @@ class ObjectStateSampler:
         self.world, self.scenario = parts.world, scenario
         self.reader = TaskStateReader(parts.plant, parts.world, scenario)
         self.effort_limits = np.asarray(parts.world.pr2.effort_limits, float)
-        state = builder.AddNamedSystem("task_state", SweepTaskState(parts.plant, parts.world,
-                                                                    scenario))
+        state = builder.AddNamedSystem(
+            "task_state", SweepTaskState(plant=parts.plant, reader=self.reader,
+                                         num_states=NUM_STATES))
         self.controller = LinearGaussianController.AddToBuilder(
             builder=builder, num_states=NUM_STATES, num_inputs=7, horizon=horizon, dt=dt,
             effort_limits=self.effort_limits)

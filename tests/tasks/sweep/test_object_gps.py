@@ -58,7 +58,7 @@ def test_the_local_controller_moves_the_brush_with_the_orange(problem):
         sampler._simulator.Initialize()
         sampler._simulator.AdvanceTo(t * problem.dt + 1e-6)
         _, X, U = sampler.controller.get_record(sampler.controller.GetMyContextFromRoot(context))
-        assert np.allclose(X[-1][ORANGE_P], orange, atol=1e-3)  # the system read this orange
+        np.testing.assert_allclose(X[-1][ORANGE_P], orange, atol=1e-3)  # the system read it
         actions.append(U[-1])
         edges.append(_front_edge_after_one_period(problem, t, x_nom, U[-1]))
     assert not np.allclose(actions[0], actions[1], atol=0.05)
@@ -127,14 +127,18 @@ def test_pooled_fit_recovers_a_coupling_and_keeps_the_prior_without_data():
         F0[:, 2, 2] = 1.0
         prior.append((F0, np.zeros((T - 1, n))))
     fitted = fit_rows(samples, prior, [0, 1, 2], window=1, strength=1e-3)
-    for F, f in fitted:
-        assert np.allclose(F[:, :2, :2], A[:2, :2], atol=1e-2)
-        assert np.allclose(F[:, :2, 3], A[:2, 3], atol=1e-2)
-        assert np.allclose(F[:, 2, :], [0.0, 0.0, 1.0, 0.0])  # the prior's
+    for F, _ in fitted:
+        steps = F.shape[0]
+        np.testing.assert_allclose(F[:, :2, :2], np.broadcast_to(A[:2, :2], (steps, 2, 2)),
+                                   atol=1e-2)
+        np.testing.assert_allclose(F[:, :2, 3], np.broadcast_to(A[:2, 3], (steps, 2)),
+                                   atol=1e-2)
+        np.testing.assert_allclose(F[:, 2, :], np.broadcast_to([0.0, 0.0, 1.0, 0.0],
+                                                               (steps, 4)))  # the prior's
     X, U = samples[5]
     F, f = fitted[5]
     pred = np.einsum("tij,ntj->nti", F, np.concatenate([X, U], axis=2)[:, :-1]) + f
-    assert np.allclose(pred[:, :, :2], X[:, 1:, :2], atol=1e-2)
+    np.testing.assert_allclose(pred[:, :, :2], X[:, 1:, :2], atol=1e-2)
     with pytest.raises(ValueError, match="strength"):
         fit_rows(samples, prior, [0], strength=0.0)
 
