@@ -172,12 +172,32 @@ def warm_mark_parent_and_threads(_):
             "email.mime.text" in sys.modules)
 
 
-def test_prestarted_workers_are_forked_from_one_server_that_imported_their_modules():
+@pytest.fixture
+def fresh_forkserver(monkeypatch):
+    """A forkserver of this test's own: multiprocessing keeps one per
+    process, and another test of the same pytest worker (the bad-input
+    runner's) may have started it already; the module's server and its
+    bound functions are swapped for a new one, and put back after."""
+    import signal
     from multiprocessing import forkserver
 
     executor.shutdown_workers()
-    if forkserver._forkserver._forkserver_pid is not None:
-        pytest.skip("this process's forkserver was started by another test")
+    server = forkserver.ForkServer()
+    monkeypatch.setattr(forkserver, "_forkserver", server)
+    for name in ("ensure_running", "get_inherited_fds", "connect_to_new_process",
+                 "set_forkserver_preload"):
+        monkeypatch.setattr(forkserver, name, getattr(server, name))
+    yield server
+    executor.shutdown_workers()
+    if server._forkserver_pid is not None:  # a failed test's server: end it
+        os.kill(server._forkserver_pid, signal.SIGTERM)
+        os.waitpid(server._forkserver_pid, 0)
+
+
+def test_prestarted_workers_are_forked_from_one_server_that_imported_their_modules(
+        fresh_forkserver):
+    from multiprocessing import forkserver
+
     executor.prestart(2, warm_this_worker, preload=("email.mime.text",))
     rows = map_jobs(warm_mark_parent_and_threads, range(4), workers=2, executor="spawn")
     server = forkserver._forkserver._forkserver_pid
@@ -191,16 +211,14 @@ def test_prestarted_workers_are_forked_from_one_server_that_imported_their_modul
     assert forkserver._forkserver._forkserver_pid is None  # the server ended and was waited for
 
 
-def test_a_forkserver_still_importing_is_ended_at_shutdown(tmp_path, monkeypatch):
+def test_a_forkserver_still_importing_is_ended_at_shutdown(tmp_path, monkeypatch,
+                                                           fresh_forkserver):
     """A bad input found after prestart: the command ends without waiting for
     the server's imports (here a module that takes 60 s to import)."""
     import sys
     import time
     from multiprocessing import forkserver
 
-    executor.shutdown_workers()
-    if forkserver._forkserver._forkserver_pid is not None:
-        pytest.skip("this process's forkserver was started by another test")
     (tmp_path / "slow_to_import_module.py").write_text("import time\ntime.sleep(60)\n")
     monkeypatch.setattr(sys, "path", [str(tmp_path), *sys.path])
     executor.prestart(2, warm_this_worker, preload=("slow_to_import_module",))
