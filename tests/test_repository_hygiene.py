@@ -81,13 +81,13 @@ def test_scan_finds_planted_lines_and_spares_look_alikes():
     assert found[0] == (2, "a work session", "Sess" + "ion 14")
     assert found[1][2] == "sess" + "ions 16-18"
     assert {what for _, what, _ in found[2:7]} == {"a machine path"}
-    WORK = "wo" + "rk"
+    segment = "wo" + "rk"
     benign = "\n".join([
         '@pytest.fixture(scope="session")',
         "sessionid 3, a session-scoped fixture, session_4",
         # a URL's and a relative folder's "work/" are no machine path (built
         # from parts so that this file holds none of the strings it tests)
-        f"https://example.org/{WORK}/x and docs/{WORK}/ and ~/tmp/x",
+        f"https://example.org/{segment}/x and docs/{segment}/ and ~/tmp/x",
         "a bare /tmp/ is not a path; /tmpfile neither",
         "objattn --x 1e-3",
         "tissue 3, an issue of 2 lines, [up](../README.md)",
