@@ -60,7 +60,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
 
     from drake_objattn import executor
     from drake_objattn.tasks.loaded_policy import load_policy_for
-    from drake_objattn.tasks.pour.conditions import split_stream
+    from drake_objattn.tasks.pour.conditions import LAYOUT_STREAMS, split_stream
     from drake_objattn.tasks.sweep.conditions import (
         flat_pose,
         heldout_poses,
@@ -94,7 +94,7 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
         return round(1000 * float(np.linalg.norm(t - np.asarray(row)[[0, 1, 3, 4]],
                                                  axis=1).min()), 1)
 
-    episodes = [sweep_episode(scenario, poses, first_position + k, split=split or "heldout",
+    episodes = [sweep_episode(scenario, poses, first_position + k, split=split,
                               redraw_layout=redraw_layout)
                 for k, poses in enumerate(layouts)]
     jobs = [RolloutJob(
@@ -141,8 +141,8 @@ def evaluate_sweep(policy_path, scenario, *, positions: int = 16, attention=None
         "success_overall": round(cell["k"] / max(cell["n"], 1), 4),
         "cells": cells,
         **({"overall": cell} if len(cells) > 1 else {}),
-        "layout_seed": ([int(scenario.random_seed), "layout stream", split or "heldout",
-                         "position"] if redraw_layout else int(scenario.random_seed)),
+        "layout_seed": ([int(scenario.random_seed), LAYOUT_STREAMS[split], "position"]
+                        if redraw_layout else int(scenario.random_seed)),
         "behind_lip_m_median": (round(float(np.median([r["behind_lip_m"] for r in rows])), 4)
                                 if rows else None),
         "realtime_factor_mean": (round(float(np.mean([r["realtime_factor"] for r in rows])), 3)

@@ -151,6 +151,19 @@ def linearize_job(job):
 DIVERGED_SPEED = 50.0
 
 
+def applied_torque(u, noise, t: int, limits, *, condition=None) -> np.ndarray:
+    """The policy's torque `u` at step t as a rollout applies it: plus
+    noise[t] (if any), refused when not finite (FloatingPointError naming the
+    step and condition), clipped to the effort limits."""
+    if noise is not None:
+        u = u + noise[t]
+    if not np.all(np.isfinite(u)):
+        raise FloatingPointError(f"the policy gave a non-finite torque at step {t}"
+                                 + (f" of condition {condition}" if condition is not None
+                                    else ""))
+    return np.clip(u, -limits, limits)
+
+
 def policy_rollout(kinematics, dynamics, x0, nu, act, noise=None, *, horizon: int,
                    condition: int | None = None):
     """(X (T, 14), U (T, 7)) of the global policy in the loop: u_t =
@@ -166,13 +179,7 @@ def policy_rollout(kinematics, dynamics, x0, nu, act, noise=None, *, horizon: in
     for t in range(horizon):
         p, v, _ = kinematics.tool_and_jacobian(x)
         u = np.asarray(act(np.concatenate([x, p, v, nu[t]])), float)
-        if noise is not None:
-            u = u + noise[t]
-        if not np.all(np.isfinite(u)):
-            raise FloatingPointError(f"the policy gave a non-finite torque at step {t}"
-                                     + (f" of condition {condition}" if condition is not None
-                                        else ""))
-        u = np.clip(u, -limits, limits)
+        u = applied_torque(u, noise, t, limits, condition=condition)
         X[t], U[t] = x, u
         if t < horizon - 1:
             try:

@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from drake_objattn.tasks.pour.sampling import DIVERGED_SPEED
+from drake_objattn.tasks.pour.sampling import DIVERGED_SPEED, applied_torque
 from drake_objattn.tasks.sweep.contact_sampler import ContactWorld
 from drake_objattn.tasks.sweep.task_state import ARM, NUM_STATES, ORANGE_P, TaskStateReader
 
@@ -117,13 +117,7 @@ def object_policy_rollout(kinematics, world: ObjectContactWorld, x0_arm, nu_mode
     limits = world.effort_limits
     for t in range(horizon):
         u = np.asarray(act(policy_observation(kinematics, x, nu_model, t)), float)
-        if noise is not None:
-            u = u + noise[t]
-        if not np.all(np.isfinite(u)):
-            raise FloatingPointError(f"the policy gave a non-finite torque at step {t}"
-                                     + (f" of condition {condition}" if condition is not None
-                                        else ""))
-        u = np.clip(u, -limits, limits)
+        u = applied_torque(u, noise, t, limits, condition=condition)
         X[t], U[t] = x, u
         if t < horizon - 1:
             try:
