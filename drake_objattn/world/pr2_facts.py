@@ -182,9 +182,16 @@ def _parse_link(name: str, row: dict) -> LinkFact:
     )
 
 
+#: The YAML loader of the facts table: libyaml's scanner and parser under
+#: PyYAML's safe constructors where PyYAML was built with libyaml (the same
+#: table, in 0.04 s instead of 0.23 s of every process that builds a PR2),
+#: else the pure-Python one.
+FACTS_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def load_pr2_facts(path: str | Path = DEFAULT_FACTS_FILE) -> Pr2Facts:
-    """Reads the facts table (once per file: parsing it takes ~0.3 s); a
-    missing file or a malformed row names itself."""
+    """Reads the facts table (once per file and process); a missing file or
+    a malformed row names itself."""
     return _load_pr2_facts(str(Path(path).resolve()))
 
 
@@ -194,7 +201,7 @@ def _load_pr2_facts(path: str) -> Pr2Facts:
     if not path.is_file():
         raise FileNotFoundError(f"PR2 facts file not found: {path}")
     with open(path) as f:
-        table = yaml.safe_load(f)
+        table = yaml.load(f, Loader=FACTS_LOADER)
     if not isinstance(table, dict) or table.get("schema") != "pr2_facts/1":
         raise ValueError(f"{path}: expected 'schema: pr2_facts/1' at the top")
     joints, links = {}, {}

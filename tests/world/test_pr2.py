@@ -10,11 +10,19 @@ from drake_objattn.scenario import Pr2Config
 from drake_objattn.world.pr2 import TOOL_FRAME, add_pr2
 from drake_objattn.world.pr2_facts import (
     DEFAULT_FACTS_FILE,
+    FACTS_LOADER,
     RIGHT_ARM_JOINTS,
     load_pr2_facts,
 )
 
 RAW = yaml.safe_load(DEFAULT_FACTS_FILE.read_text())
+
+
+def test_facts_loader_reads_the_table_the_pure_python_loader_reads():
+    # libyaml's parser (where PyYAML has it) under the same safe constructors
+    if yaml.__with_libyaml__:
+        assert FACTS_LOADER is yaml.CSafeLoader
+    assert yaml.load(DEFAULT_FACTS_FILE.read_text(), Loader=FACTS_LOADER) == RAW
 
 
 def _rpy_matrix(rpy):
