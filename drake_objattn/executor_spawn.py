@@ -6,10 +6,11 @@ JobFailure). The workers are kept for the next call of the same process
 
 `prestart` starts the kept workers ahead of the jobs, each running a warm-up
 function (the models its jobs need) while the caller goes on with its own
-checks, forked from a server that imported the modules they need once. With `groups`, a worker runs the jobs of one group in turn (jobs
-that share what a worker keeps, e.g. a built diagram) and moves on to a
-group no other worker is on, then helps the group with the most jobs left
-(`GroupedQueue`). Neither changes a job's result, only where it runs.
+checks, forked from a server that imported the modules they need and ran
+the warm-up once (forkserver_warmup.py). With `groups`, a worker runs the
+jobs of one group in turn (jobs that share what a worker keeps, e.g. a
+built diagram) and moves on to a group no other worker is on, then helps
+the group with the most jobs left (`GroupedQueue`). Neither changes a job's result, only where it runs.
 """
 
 from __future__ import annotations
@@ -171,6 +172,44 @@ class _one_thread_environment:
                 os.environ.pop(k, None)
 
 
+#: The environment variable that carries prestart's warm-up to its
+#: forkserver alone (forkserver_warmup.py).
+WARMUP_VARIABLE = "OBJATTN_FORKSERVER_WARMUP"
+
+
+def _warmup_payload(warm) -> str | None:
+    """This process's module path and `warm`, pickled, as WARMUP_VARIABLE's
+    value; None without a warm-up or if it does not pickle."""
+    import base64
+    import pickle
+
+    if warm is None:
+        return None
+    try:
+        return base64.b64encode(pickle.dumps((list(sys.path), pickle.dumps(warm)))).decode()
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return None
+
+
+class _variable:
+    """The environment variable `name` set to `value` (nothing if None) for
+    the processes started inside; as before afterwards."""
+
+    def __init__(self, name: str, value: str | None):
+        self._name, self._value = name, value
+
+    def __enter__(self):
+        self._saved = os.environ.get(self._name)
+        if self._value is not None:
+            os.environ[self._name] = self._value
+
+    def __exit__(self, *exc):
+        if self._saved is None:
+            os.environ.pop(self._name, None)
+        else:
+            os.environ[self._name] = self._saved
+
+
 def _start_worker(pool: dict, method: str = "spawn"):
     """A new worker in `pool`, started by `method` ("spawn" or "forkserver");
     its connection."""
@@ -217,8 +256,10 @@ def prestart(workers: int, warm=None, preload: tuple = ()) -> None:
     e.g. the models its jobs need) while this process goes on. A failing
     warm-up is ignored: the jobs report their own errors. With `preload`
     (module names) and no kept worker yet, the workers are forked from a
-    forkserver that imported those modules once (where the platform has
-    one), instead of each importing them afresh."""
+    forkserver that imported those modules and ran `warm()` once (where the
+    platform has one; forkserver_warmup.py), instead of each importing them
+    afresh; each still runs `warm()`, a cache hit for what the server
+    loaded."""
     import multiprocessing
     import threading
 
@@ -228,9 +269,12 @@ def prestart(workers: int, warm=None, preload: tuple = ()) -> None:
         from multiprocessing import forkserver
 
         if forkserver._forkserver._forkserver_pid is None:  # noqa: SLF001 - not started yet
-            multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
-            with _one_thread_environment():  # the server's, which its workers inherit
-                forkserver.ensure_running()
+            # the server runs `warm` once after its imports (forkserver_warmup.py),
+            # so its workers start with what it loaded
+            multiprocessing.get_context("forkserver").set_forkserver_preload(
+                [*preload, "drake_objattn.forkserver_warmup"])
+            with _one_thread_environment(), _variable(WARMUP_VARIABLE, _warmup_payload(warm)):
+                forkserver.ensure_running()  # the server's environment, its workers'
             _START.update(method="forkserver", server=True)
     method, missing = _START["method"], workers - len(pool)
 

@@ -138,8 +138,10 @@ _WARMED: dict = {}
 
 
 def warm_this_worker():
-    """A warm-up (executor.prestart): leaves a mark the jobs can see."""
+    """A warm-up (executor.prestart): leaves a mark the jobs can see, and
+    the process it ran in first (a forked worker inherits the server's)."""
     _WARMED["pid"] = os.getpid()
+    _WARMED.setdefault("first_pid", os.getpid())
 
 
 def warm_mark(_):
@@ -209,6 +211,34 @@ def test_prestarted_workers_are_forked_from_one_server_that_imported_their_modul
     executor.shutdown_workers()
     assert [p.exitcode for p in processes] == [0, 0]
     assert forkserver._forkserver._forkserver_pid is None  # the server ended and was waited for
+
+
+def warm_first_and_environment(_):
+    return (os.getpid(), _WARMED.get("first_pid"), os.getppid(),
+            os.environ.get(executor_spawn.WARMUP_VARIABLE))
+
+
+def test_the_forkserver_runs_the_warm_up_once_before_it_forks_the_workers(fresh_forkserver):
+    from multiprocessing import forkserver
+
+    executor.prestart(2, warm_this_worker, preload=("email.mime.text",))
+    rows = map_jobs(warm_first_and_environment, range(4), workers=2, executor="spawn")
+    server = forkserver._forkserver._forkserver_pid
+    assert len({r[0] for r in rows}) == 2 and {r[2] for r in rows} == {server}
+    # the warm-up ran in the server first: its workers inherited what it left
+    assert {r[1] for r in rows} == {server}
+    # the server's alone
+    assert {r[3] for r in rows} == {None} and executor_spawn.WARMUP_VARIABLE not in os.environ
+
+
+def raise_in_warm_up():
+    raise RuntimeError("a warm-up that fails")
+
+
+def test_a_warm_up_failing_in_the_forkserver_leaves_the_workers_to_their_jobs(
+        fresh_forkserver):
+    executor.prestart(2, raise_in_warm_up, preload=("email.mime.text",))
+    assert map_jobs(square_and_pid, range(4), workers=2, executor="spawn")[3][0] == 9
 
 
 def test_a_forkserver_still_importing_is_ended_at_shutdown(tmp_path, monkeypatch,

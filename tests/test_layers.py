@@ -11,8 +11,9 @@ The layers, lowest first; a module may import from its own layer and from the
 layers below it, never from a layer above:
 
     0 base        atomic_io, cache_paths, errors, resources, timing, torch_io,
-                  executor, executor_spawn, executor_ray, job_failure, plots,
-                  replay_view, provenance: plumbing that knows no robot
+                  executor, executor_spawn, executor_ray, forkserver_warmup,
+                  job_failure, plots, replay_view, provenance: plumbing that
+                  knows no robot
     1 world       world/*, scenario, scenario_schema, scenario_validation (the scene
                   description the world builds)
     2 perception  perception/*: backbone, proposals, boxes, f(o), occlusion
@@ -50,7 +51,8 @@ LAYERS = {
 PLACE = {
     "atomic_io": "base", "cache_paths": "base", "errors": "base", "resources": "base",
     "timing": "base", "torch_io": "base", "executor": "base", "executor_spawn": "base",
-    "executor_ray": "base", "job_failure": "base", "plots": "base",
+    "executor_ray": "base", "forkserver_warmup": "base", "job_failure": "base",
+    "plots": "base",
     "replay_view": "base", "provenance": "base",
     "world": "world", "scenario": "world", "scenario_schema": "world",
     "scenario_validation": "world",

@@ -191,9 +191,11 @@ WORKER_MODULES = ("torch", "pydrake.systems.analysis", "drake_objattn.closed_loo
 def warm_rollout_worker(policy_path: str, attention: str | None = None) -> None:
     """What a worker does before its first rollout job, ahead of it
     (executor.prestart, while the parent makes the jobs): the imports of a
-    rollout (WORKER_MODULES), one torch thread, and the models of
-    `policy_path` with its attention (`attention`, else the file's own,
-    resolved as loaded_policy.load_policy_for does), kept for the jobs."""
+    rollout (WORKER_MODULES), one torch thread, the models of `policy_path`
+    with its attention (`attention`, else the file's own, resolved as
+    loaded_policy.load_policy_for does) and the PR2 facts table a build
+    reads, kept for the jobs. Run once in the forkserver the workers are
+    forked from (executor.prestart), so they start with all of it."""
     import importlib
 
     for module in WORKER_MODULES:
@@ -202,10 +204,12 @@ def warm_rollout_worker(policy_path: str, attention: str | None = None) -> None:
 
     from drake_objattn.gps.policy_net import load_policy
     from drake_objattn.tasks.loaded_policy import loaded_policy, policy_attention_path
+    from drake_objattn.world.pr2_facts import load_pr2_facts
 
     one_torch_thread(torch)
     policy = load_policy(policy_path)
     loaded_policy(policy_path, policy_attention_path(policy, policy_path, attention))
+    load_pr2_facts()
 
 
 @dataclasses.dataclass(frozen=True)
