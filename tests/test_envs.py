@@ -30,6 +30,16 @@ def test_importing_the_package_registers_both_without_pydrake_or_torch():
     assert out.strip() == "heavy: []"
 
 
+def test_the_package_imports_gymnasium_only_when_asked_and_registers_both_then():
+    code = ("import sys, drake_objattn\n"
+            "print('gymnasium' in sys.modules)\n"
+            "from gymnasium import spaces, registry\n"
+            "print({'drake_objattn/Pour-v0', 'drake_objattn/Sweep-v0'} <= set(registry))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         check=True).stdout
+    assert out.split() == ["False", "True"]
+
+
 def test_the_action_hold_steps_at_the_policys_offset():
     from drake_objattn.envs.action_hold import POLICY_OFFSET
     from drake_objattn.systems.policy_mlp import PolicyMlp
