@@ -52,6 +52,12 @@ class ObjectHypotheses:
         object.__setattr__(self, "features", _readonly(features))
         object.__setattr__(self, "image_size", (width, height))
 
+    def __deepcopy__(self, memo):
+        # immutable (frozen, read-only arrays): copies share it. Drake copies
+        # a diagram's abstract state at every unrestricted update (20 a
+        # simulated second in the closed loop), each a deep copy of this.
+        return self
+
     @staticmethod
     def empty(image_size: tuple[int, int], feature_dim: int = 0) -> ObjectHypotheses:
         return ObjectHypotheses(np.zeros((0, 4)), np.zeros(0), np.zeros((0, feature_dim)),

@@ -13,13 +13,20 @@ from drake_objattn.perception.hypotheses import ObjectHypotheses
 class BackboneMaps:
     """The backbone's feature maps of one frame (an opaque dict of tensors),
     passed to the ObjectFeaturizer so the frame is not run twice, with the
-    frame's depth image when the perception reads depth."""
+    frame's depth image when the perception reads depth. A value: made
+    once per frame and never changed, so copies share it (Drake copies the
+    diagram's abstract state at every unrestricted update, 20 a simulated
+    second in the closed loop; a deep copy of the maps and the depth image
+    each time)."""
 
     def __init__(self, maps: dict | None = None, time: float = -1.0,
                  depth: np.ndarray | None = None):
         self.maps = maps or {}
         self.time = time
         self.depth = depth
+
+    def __deepcopy__(self, memo):
+        return self
 
 
 class RegionProposer(LeafSystem):

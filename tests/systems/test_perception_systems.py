@@ -133,6 +133,29 @@ def test_latched_featurizer_holds_the_first_frame_with_hypotheses(perception, po
             assert len(later) == 0
 
 
+def test_copies_of_the_state_share_the_hypotheses_and_maps(perception, pour_frame):
+    """Values never changed once made: Drake's copies of the abstract state
+    (a Context clone, the copy at every unrestricted update) share them."""
+    rgb, _ = pour_frame
+    diagram, simulator = _pipeline(perception, rgb, latch=True)
+    simulator.AdvanceTo(3e-3)
+    context = simulator.get_context()
+    clone = context.Clone()
+    held = {}
+    for name in ("proposer", "featurizer"):
+        system = diagram.GetSubsystemByName(name)
+        mine, its = (system.GetMyContextFromRoot(c) for c in (context, clone))
+        for i in range(system.num_abstract_states()):
+            value = mine.get_abstract_state(i).get_value()
+            assert its.get_abstract_state(i).get_value() is value
+            held[name, i] = value
+    assert len(held[("featurizer", 0)]) >= 1
+    simulator.AdvanceTo(2 * PERIOD + 3e-3)  # two more ticks, the featurizer latched
+    featurizer = diagram.GetSubsystemByName("featurizer")
+    later = featurizer.GetMyContextFromRoot(simulator.get_context())
+    assert later.get_abstract_state(0).get_value() is held[("featurizer", 0)]
+
+
 def test_empty_table_gives_no_hypotheses(perception):
     station = MakeObjAttnDiagram(load_scenario(text="held: {kind: none}"))
     rgb, _ = render_now(station, station.diagram.CreateDefaultContext())
