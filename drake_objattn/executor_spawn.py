@@ -236,9 +236,13 @@ def _start_worker(pool: dict, method: str = "spawn"):
 def _kept_pool(workers: int) -> dict:
     """The kept workers, without dead or surplus ones."""
     import atexit
+    import multiprocessing.util  # noqa: F401 - registers its exit handler now
 
     _prestarted()
     if not _POOL:
+        # atexit runs the last registered first: the kept workers are told
+        # to end before multiprocessing's own handler joins every child
+        # process, which would otherwise wait for them forever
         atexit.register(shutdown_workers)
     for conn, (process, _) in list(_POOL.items()):
         if not process.is_alive() or len(_POOL) > workers:

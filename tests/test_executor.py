@@ -262,6 +262,25 @@ def test_a_forkserver_still_importing_is_ended_at_shutdown(tmp_path, monkeypatch
         os.waitpid(server, os.WNOHANG)
 
 
+def test_a_process_with_prestarted_workers_ends_at_its_exit():
+    """The kept workers are ended by this module's exit handler before
+    multiprocessing's joins them, in a process that had not imported
+    multiprocessing before its first map_jobs (else it waits forever)."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    code = ("import math, sys\n"
+            "assert 'multiprocessing' not in sys.modules\n"
+            "from drake_objattn import executor\n"
+            "executor.prestart(2)\n"
+            "print(executor.map_jobs(math.sqrt, [1.0, 4.0, 9.0], workers=2))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         timeout=60, check=True).stdout
+    assert out.split() == ["[1.0,", "2.0,", "3.0]"]
+
+
 def test_a_worker_still_warming_up_is_ended_at_shutdown():
     import time
 
