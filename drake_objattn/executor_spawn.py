@@ -10,7 +10,8 @@ checks, forked from a server that imported the modules they need and ran
 the warm-up once (forkserver_warmup.py). With `groups`, a worker runs the
 jobs of one group in turn (jobs that share what a worker keeps, e.g. a
 built diagram) and moves on to a group no other worker is on, then helps
-the group with the most jobs left (`GroupedQueue`). Neither changes a job's result, only where it runs.
+the group with the most jobs left (`GroupedQueue`). Neither changes a job's
+result, only where it runs.
 """
 
 from __future__ import annotations
