@@ -15,8 +15,8 @@ objects:
     variant: lemon
     variant_choices: [lemon, lime]
     role: target
-    region: {low: [0.58, -0.28, -180], high: [0.66, -0.05, 180]}
+    region: {low: [0.57, -0.34, -180], high: [0.67, -0.02, 180]}
   - name: dustpan
     kind: dustpan
     role: target
-    region: {low: [0.80, -0.22, 160], high: [0.86, 0.02, 200]}
+    region: {low: [0.80, -0.28, 160], high: [0.87, 0.04, 200]}

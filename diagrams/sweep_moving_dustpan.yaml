@@ -5,12 +5,7 @@
 # holding it would (docs/scenarios.md, "The moving dustpan").
 random_seed: 3
 task: sweep
-# The spine raised from the default 0.15 m: at 0.15 the arm could not plan a
-# cleared sweep (the arm 1 cm off the table) for 7 of the first 48 held-out
-# layouts (an orange near the body, or a push from the far left); at 0.22 for
-# none (and for 2 of the first 40 GPS grid layouts, against 6). The head
-# rises with it. The demonstrations the attention learned from were recorded
-# at 0.15 (diagrams/sweep_demos.yaml).
+# The spine and the regions are sweep.yaml's (see there why).
 pr2: {torso_lift: 0.22}
 held: {kind: sweeper}
 objects:
@@ -18,9 +13,9 @@ objects:
     kind: fruit
     variant: orange
     role: target
-    region: {low: [0.58, -0.28, -180], high: [0.66, -0.05, 180]}
+    region: {low: [0.57, -0.34, -180], high: [0.67, -0.02, 180]}
   - name: dustpan
     kind: dustpan
     role: target
-    region: {low: [0.80, -0.22, 160], high: [0.86, 0.02, 200]}
+    region: {low: [0.80, -0.28, 160], high: [0.87, 0.04, 200]}
 dustpan_move: {distance: [0.05, 0.10], time: [0.0, 2.5], direction_deg: [-180, 180], duration: 0.5}

@@ -3,8 +3,9 @@ subcommand or a benchmark script; its JSON read from stdout), the parser
 that turns that JSON into cells (k/n with the Wilson 95 % interval, beside
 the paper's number and the goal), and the commands that make a missing input
 file (`MAKE`). The pour and sweep rows run on the test split (SPLIT), 32
-placements per cell (POSITIONS); every method is measured in every pour
-scene (SCENES x METHODS)."""
+placements per cell (POSITIONS; the sweep's two headline rows 64,
+SWEEP_POSITIONS); every method is measured in every pour scene (SCENES x
+METHODS)."""
 
 from __future__ import annotations
 
@@ -25,6 +26,11 @@ POSITIONS = 32
 
 
 SPLIT = "test"
+
+#: Layouts of the sweep's headline rows (vision against none): 64, the
+#: count the sweep's goals are set on; at 32 the two Wilson intervals of a
+#: 0.6 and a 0.35 still overlap.
+SWEEP_POSITIONS = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -231,10 +237,11 @@ def sweep_cells(label: str, paper: str, goal: str, series: str = "") -> Callable
     return parse
 
 
-def _sweep_evaluate(policy: str) -> tuple:
+def _sweep_evaluate(policy: str, scene: str = "diagrams/sweep.yaml",
+                    positions: int = SWEEP_POSITIONS) -> tuple:
     """evaluate of a sweep policy at the table's layouts (the test split)."""
-    return objattn("evaluate", "--policy", policy, "--scenario_file", "diagrams/sweep.yaml",
-                   "--split", SPLIT, "--positions", str(POSITIONS), "--workers", "2",
+    return objattn("evaluate", "--policy", policy, "--scenario_file", scene,
+                   "--split", SPLIT, "--positions", str(positions), "--workers", "2",
                    "--replay_dir", "none", "--quiet", "--json")
 
 
@@ -379,6 +386,15 @@ ROWS = (
         sweep_cells("sweep, no vision", "11%", "measured", "no vision"),
         needs=("policies/sweep_novision.pt",),
         group="sweep"),
+    Row("sweep_moving_ours", "sweep, ours, the dustpan moved 5-10 cm in the first half",
+        _sweep_evaluate("policies/sweep.pt", "diagrams/sweep_moving_dustpan.yaml", POSITIONS),
+        sweep_cells("sweep, ours, moving dustpan", "qualitative", ">= 0.6", "ours"),
+        needs=("policies/sweep.pt",), group="sweep"),
+    Row("sweep_moving_novision", "sweep, no vision, the dustpan moved 5-10 cm in the first half",
+        _sweep_evaluate("policies/sweep_novision.pt", "diagrams/sweep_moving_dustpan.yaml",
+                        POSITIONS),
+        sweep_cells("sweep, no vision, moving dustpan", "", "measured", "no vision"),
+        needs=("policies/sweep_novision.pt",), group="sweep"),
     Row("citrus", "citrus attention (argmax on the fruit), after broadening",
         objattn("eval-attention", "--attention", "attention/sweep_citrus_dustpan.pt",
                 "--scenario_file", "diagrams/eval_citrus.yaml", "--targets", "fruit,dustpan",

@@ -240,12 +240,12 @@ def add_parsers(sub) -> None:
                         "file's frozen conv feature points in place of nu, a 2x40 network")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--conditions", type=int_at_least(1, 64), default=None,
-                   help="mug positions (sweep: layouts) to train on (default 8; the sweep 40)")
+                   help="mug positions (sweep: layouts) to train on (default 8; the sweep 60)")
     p.add_argument("--mug_scales", type=scale_list, default=(1.0,),
                    help="comma-separated uniform scales of the training mug, given to the "
                         "conditions in turn (e.g. 0.75,1,1.3: three rim heights)")
     p.add_argument("--iterations", type=int_at_least(1, 1000), default=None,
-                   help="MDGPS iterations (default 20; the sweep 4)")
+                   help="MDGPS iterations (default 20; the sweep 1)")
     p.add_argument("--samples", type=int_at_least(1, 100), default=None,
                    help="rollouts per condition and iteration (default 5; the sweep 2)")
     p.add_argument("--train_steps", type=int_at_least(1, 1000000), default=None,

@@ -68,23 +68,19 @@ from drake_objattn.timing import CONTROL_DT, HORIZON
 SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 
 #: The sweep's MDGPS recipe (train-policy --task sweep uses it unless a flag
-#: says otherwise): 40 layouts, 2 samples each, 4 iterations, a 4x160
+#: says otherwise): 60 layouts, 2 samples each, 1 iteration, a 4x160
 #: network, SWEEP_TRAIN_STEPS. Coverage of the layouts is what the sweep
-#: lacked: with 8 layouts (5 samples, 20 iterations, 4x80) the held-out
-#: layouts lay a median 81 mm from the nearest training one, and closed loop
-#: the brush reached the push's start 89-235 mm from where that layout's
-#: own plan puts it, pushing 24-161 degrees off its line (5 held-out
-#: layouts); 5/16 held out swept. With 40 (median 36 mm): 12-41 mm and
-#: 1-13 degrees, 8/16 swept (9/16 after 2 and after 3 iterations), for 320
-#: rollouts where the 8-layout recipe sampled 800. The 4x80 network fit 16
-#: layouts worse than 8 (brush edge 13.6 mm against 7.2 mm at 5 s); 4x160
-#: fits 40 to 12.7 mm. 4 iterations was a time budget, not an optimum; the
-#: checkpoints of an 8-iteration run (--keep_iterations) sweep 5-8 of held-out
-#: layouts 16..31 after 1..8 iterations, so no count stands out
-#: (docs/sweeping.md). On the nominals pulled toward one arm posture
-#: (expert.SWEEP_POSTURE) the network fits the 40 to 14.4 mm
-#: (23.4 mm without it) and sweeps 10/16 of the table's layouts.
-SWEEP_RECIPE = {"conditions": 40, "samples": 2, "iterations": 4,
+#: lacked: with 8 layouts the held-out ones lay a median 81 mm from the
+#: nearest training one and 5/16 were swept; 40 covered the demonstrations'
+#: narrower regions (median 36 mm) and 60 cover sweep.yaml's wider ones.
+#: The iteration count was chosen on held-out layouts 500..563 for two
+#: seeds (the vision policy after 1, 2, 3, 4 iterations: seed 3 39, 26, 32,
+#: 32 of 64; seed 4 35, 36, 36, 29): the C-steps did not pay on the wider
+#: regions. Each pulls the local controllers toward the policy (KL about
+#: 150-200 nats a step) and the samples' cost rises from 144 to 440-1290,
+#: the blind policy's to 6500-17000; one iteration is the S-step on the
+#: initial controllers' samples (docs/sweeping.md, "The regions").
+SWEEP_RECIPE = {"conditions": 60, "samples": 2, "iterations": 1,
                 "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS}
 
 

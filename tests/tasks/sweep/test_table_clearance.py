@@ -1,5 +1,7 @@
 """The sweep's GPS nominal keeps the arm off the table (tasks/table_clearance.py)."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -103,11 +105,12 @@ def test_the_raised_spine_plans_the_layouts_the_default_one_cannot(scenario, lay
     from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
     from drake_objattn.tasks.table_clearance import TableClearance
 
-    raised = load_scenario(filename=DIAGRAMS / "sweep.yaml")
+    # The demonstrations' scene with sweep.yaml's spine and nothing else
+    # changed (sweep.yaml's own regions are wider), so the same layout.
+    raised = copy.deepcopy(scenario)
+    raised.pr2.torso_lift = load_scenario(filename=DIAGRAMS / "sweep.yaml").pr2.torso_lift
     assert raised.pr2.torso_lift > scenario.pr2.torso_lift
-    # The same layout in both scenes: the regions and seeds are the same.
     poses = heldout_poses(scenario, layout + 1)[layout]
-    assert poses == heldout_poses(raised, layout + 1)[layout]
     cond = sweep_scenario(scenario, poses)
     with pytest.raises(PlanningError, match="sweep (start|approach)"):
         plan_for(cond, MakeObjAttnDiagram(cond).world, clear_table=True)
