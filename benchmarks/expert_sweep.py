@@ -5,6 +5,7 @@ sweep policy: its keyframes are the GPS nominal's).
     python benchmarks/expert_sweep.py --positions 16 --clear_table --json
     python benchmarks/expert_sweep.py --first_position 16 --positions 48 --clear_table --json
     python benchmarks/expert_sweep.py --teacher replan --first_position 16 --positions 32 --json
+    python benchmarks/expert_sweep.py --clear_table --first_position 500 --positions 64 --json
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
@@ -28,12 +29,15 @@ and per layout the outcome, the orange's centre in the dustpan frame,
 to_pan_m (its horizontal distance to the dustpan's footprint, 0 over it)
 and, for the replan teacher, teacher_step_ms (one law call's wall time).
 
-Held-out layouts 16..47 / 48..79: the plan teacher (--clear_table) 28/32
+On diagrams/sweep_narrow.yaml (the regions of the design studies), held-out
+layouts 16..47 / 48..79: the plan teacher (--clear_table) 28/32
 [0.72, 0.95] / 27/32 [0.68, 0.93], the replan teacher 31/32 [0.84, 0.99]
 / 28/32 [0.72, 0.95] (tasks/sweep/replan.py lists the designs measured on
 the way; two of 48..79 are out of the cleared plan's reach for both).
 Layouts 100..163, once, the replan design fixed before: the plan teacher
-56/64 [0.77, 0.94], the replan teacher 53/64 [0.72, 0.90].
+56/64 [0.77, 0.94], the replan teacher 53/64 [0.72, 0.90]. On
+diagrams/sweep.yaml's wider regions, layouts 500..563: the plan teacher
+50/64 [0.67, 0.87], the replan teacher 47/64 [0.62, 0.83].
 """
 
 import argparse

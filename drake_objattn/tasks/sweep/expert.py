@@ -34,7 +34,8 @@ BRUSH_CLEARANCE = 0.012
 #: high is pushed up and rides over it. 5.5 cm behind, the tracking expert's
 #: brush can arrive still settling (held-out layout 23, cleared plan: 17 mm
 #: over the table at 3.0 s, the plan 9 mm; 49 mm at 3.25 s, and the orange
-#: left behind). Cleared expert, held-out layouts 16..63
+#: left behind). Cleared expert, held-out layouts 16..63 of
+#: diagrams/sweep_narrow.yaml (the regions of the design studies)
 #: (benchmarks/expert_sweep.py --clear_table --first_position 16
 #: --positions 48): 34/48 swept at 5.5 cm, 42/48 at 7 cm, 41/48
 #: at 8.5 cm. 7 cm for the cleared plan alone was tried and not kept: the

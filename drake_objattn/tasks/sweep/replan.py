@@ -6,7 +6,8 @@ control step; a DAgger labeller can call it at any visited state).
 * Before the push (t < PUSH_START_S) the arm tracks the cleared plan
   (tasks/sweep/expert.plan_sweep, drawn from the orange's first pose) with
   a computed-torque PD law: the approach, where the orange lies still
-  (held-out layouts 16..47, benchmarks/expert_sweep.py --teacher replan
+  (held-out layouts 16..47 of diagrams/sweep_narrow.yaml,
+  benchmarks/expert_sweep.py --teacher replan
   --first_position 16 --positions 32: the orange had moved 0.0 mm at the
   push's start in all 32, the brush's front edge was a median 1.9 mm, at
   most 4.5 mm, from the plan's push start), so there is nothing to

@@ -85,7 +85,7 @@ def make_dustpan(
 #: nylon bristles and a lacquered head on a waxed peel, about 0.2 (Drake
 #: combines it with the orange's 0.7 / 0.5 to 0.31 / 0.29). The cleared
 #: expert (benchmarks/expert_sweep.py --clear_table --first_position 16
-#: --positions 32) sweeps 23/32 of held-out layouts 16..47 at the scene's
+#: --positions 32, on diagrams/sweep_narrow.yaml) sweeps 23/32 of held-out layouts 16..47 at the scene's
 #: default 0.7 / 0.5, 26/32 at 0.3, 28/32 at 0.2 and at 0.1, 29/32 at 0.05
 #: (only this number changed). It does not remove the kick that
 #: makes the sweep chaotic: in held-out layout 25 the orange's push-back
@@ -96,7 +96,7 @@ SWEEPER_FRICTION = (0.2, 0.2)
 
 #: The brush's face: flat (0), or a shallow V, concave ahead, each half of
 #: the head (bristles and wood) turned this far [deg] about the vertical.
-#: Flat, measured (held-out layouts, docs/sweeping.md): at 20 degrees the cleared expert swept 29/32 of layouts 16..47
+#: Flat, measured (held-out layouts of diagrams/sweep_narrow.yaml, docs/sweeping.md): at 20 degrees the cleared expert swept 29/32 of layouts 16..47
 #: and 29/32 of 48..79, flat 28/32 and 27/32 (12 and 30 degrees: 28/32 on
 #: 16..47): 3 of 64, inside the 3-6 of 32 a 2 mm shift of the orange flips
 #: (benchmarks/expert_sweep.py --clear_table). And the camera sees the V's
