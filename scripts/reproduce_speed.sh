@@ -34,6 +34,7 @@ $P benchmarks/perception.py --json > docs/results/speed/perception_after.json
 $P benchmarks/perception_levers.py --json --processes 6 > docs/results/speed/perception_levers.json
 $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_before.json > docs/results/speed/evaluate_throughput_after.json
 $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_workers_before.json > docs/results/speed/evaluate_throughput_workers_after.json
+$P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_idle.json > docs/results/speed/evaluate_throughput_startup_idle.json
 $P benchmarks/evaluate_timeline.py --json > docs/results/speed/evaluate_timeline_after.json
 $P benchmarks/outcome_settling.py --json > docs/results/speed/outcome_settling.json
 $P benchmarks/rollout_reuse.py --json > docs/results/speed/rollout_reuse.json
