@@ -315,9 +315,9 @@ CASES = [
          r"--training_layouts: only the sweep evaluates on its training layouts"),
     Case("evaluate-training-layouts-past-the-end",
          ["evaluate", "--policy", SWEEP_POLICY, "--scenario_file", SWEEP, "--training_layouts",
-          "--first_position", "39", "--positions", "2"],
-         r"--training_layouts: .*sweep\.pt records 40 GPS training layout\(s\); "
-         r"--first_position 39 --positions 2 asks for up to layout 40"),
+          "--first_position", "59", "--positions", "2"],
+         r"--training_layouts: .*sweep\.pt records 60 GPS training layout\(s\); "
+         r"--first_position 59 --positions 2 asks for up to layout 60"),
     Case("train-policy-task-scenario", ["train-policy", "--task", "pour", "--no_vision",
                                         "--scenario_file", SWEEP, "--out", "{tmp}/p.pt"],
          r"--task pour: the scenario is a sweep scenario"),

@@ -89,7 +89,7 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
     defaults = MdgpsConfig()
     sweep = tuple(SWEEP_RECIPE[k] for k in ("conditions", "samples", "iterations", "hidden",
                                             "first_train_steps", "train_steps"))
-    assert sweep == (40, 2, 4, (160, 160, 160, 160), 20000, 5000)
+    assert sweep == (60, 2, 1, (160, 160, 160, 160), 20000, 5000)
     assert [recipe(kw) for kw in seen] == [
         sweep, (3, *sweep[1:3], (20, 20), 20000, 7),
         (8, defaults.samples, defaults.iterations, None, defaults.first_train_steps,
