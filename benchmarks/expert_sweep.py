@@ -6,6 +6,7 @@ sweep policy: its keyframes are the GPS nominal's).
     python benchmarks/expert_sweep.py --first_position 16 --positions 48 --clear_table --json
     python benchmarks/expert_sweep.py --teacher replan --first_position 16 --positions 32 --json
     python benchmarks/expert_sweep.py --clear_table --first_position 500 --positions 64 --json
+    python benchmarks/expert_sweep.py --clear_table --split test --positions 64 --json
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
@@ -77,6 +78,9 @@ def main() -> None:
     parser.add_argument("--positions", type=int, default=16)
     parser.add_argument("--first_position", type=int, default=0,
                         help="run held-out layouts K..K+positions-1 of the same draw")
+    parser.add_argument("--split", choices=("heldout", "test"), default="heldout",
+                        help="the layouts' seed stream: heldout (design), or the paper "
+                             "table's test split (report only)")
     parser.add_argument("--clear_table", action="store_true",
                         help="track the cleared plan (GPS's nominal), not the demonstrations'")
     parser.add_argument("--training_layouts", type=Path, default=None, metavar="POLICY",
@@ -97,6 +101,8 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     orange_error = tuple(args.orange_error)
+    if args.training_layouts is not None and args.split != "heldout":
+        parser.error("--split chooses held-out layouts; --training_layouts runs the policy's own")
     if args.teacher == "replan" and (args.clear_table or any(orange_error)):
         parser.error("--clear_table and --orange_error are the plan teacher's: the replan "
                      "teacher always draws its approach through the cleared plan")
@@ -132,7 +138,7 @@ def main() -> None:
                          f"training layouts; --first_position {args.first_position} "
                          f"--positions {args.positions} asks for more")
     else:
-        draw = heldout_poses(scenario, args.first_position + args.positions)
+        draw = heldout_poses(scenario, args.first_position + args.positions, split=args.split)
     for k, poses in enumerate(draw[args.first_position:args.first_position + args.positions],
                               start=args.first_position):
         episode = sweep_scenario(scenario, poses)
@@ -168,6 +174,7 @@ def main() -> None:
               "positions": len(rows), "first_position": args.first_position, "horizon_s": EPISODE_S,
               "teacher": args.teacher, "max_turn_rate": args.max_turn_rate,
               "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),
+              "split": args.split,
               "layouts": ("held_out" if args.training_layouts is None
                           else f"training layouts of {args.training_layouts}"),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},
