@@ -87,7 +87,8 @@ def test_scan_finds_planted_lines_and_spares_look_alikes():
         "sessionid 3, a session-scoped fixture, session_4",
         # a URL's and a relative folder's "work/" are no machine path (built
         # from parts so that this file holds none of the strings it tests)
-        f"https://example.org/{segment}/x and docs/{segment}/ and ~/tmp/x",
+        " and ".join(["https://example.org/" + segment + "/x", "docs/" + segment + "/",
+                      "~/tmp/x"]),
         "a bare /tmp/ is not a path; /tmpfile neither",
         "objattn --x 1e-3",
         "tissue 3, an issue of 2 lines, [up](../README.md)",
