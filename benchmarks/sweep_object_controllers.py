@@ -42,6 +42,7 @@ def main() -> None:
 
     from drake_objattn.resources import diagrams_dir
     from drake_objattn.scenario import load_scenario
+    from drake_objattn.tasks.pour.sampling import SamplerSpec
     from drake_objattn.tasks.sweep.conditions import sweep_scenario
     from drake_objattn.tasks.sweep.contact_sampler import (
         ContactSpec,
@@ -50,11 +51,7 @@ def main() -> None:
     )
     from drake_objattn.tasks.sweep.gps import SweepGpsProblem
     from drake_objattn.tasks.sweep.object_gps import SweepObjectGpsProblem
-    from drake_objattn.tasks.sweep.object_sampler import (
-        ObjectSpec,
-        object_models,
-        object_sample_job,
-    )
+    from drake_objattn.tasks.sweep.object_sampler import object_models, object_sample_job
     from drake_objattn.tasks.sweep.success import sweep_objects
 
     start = time.perf_counter()
@@ -75,7 +72,7 @@ def main() -> None:
             layout = sweep_scenario(scenario, {fruit: (xy[0] + off * across[0],
                                                        xy[1] + off * across[1], xy[2]),
                                                pan: tuple(xy[3:6])})
-            spec = ObjectSpec(layout, obj.T, obj.dt, obj.x0_arm)
+            spec = SamplerSpec(layout, obj.T, obj.dt, obj.x0_arm)
             object_sample_job((spec, "controller", k_obj, None, None))
             sampler = object_models(spec)[0]
             ok_obj = sampler.outcome().success

@@ -240,13 +240,11 @@ def sweep_cells(label: str, paper: str, goal: str, series: str = "") -> Callable
 def _sweep_evaluate(policy: str, scene: str = "diagrams/sweep.yaml",
                     positions: int = SWEEP_POSITIONS) -> tuple:
     """evaluate of a sweep policy at the table's layouts (the test split)."""
-    return objattn("evaluate", "--policy", policy, "--scenario_file", scene,
-                   "--split", SPLIT, "--positions", str(positions), "--workers", "2",
-                   "--replay_dir", "none", "--quiet", "--json")
+    return _evaluate("--policy", policy, "--scenario_file", scene, positions=positions)
 
 
-def _evaluate(*args, replay_dir: str = "none") -> tuple:
-    return objattn("evaluate", *args, "--split", SPLIT, "--positions", str(POSITIONS),
+def _evaluate(*args, replay_dir: str = "none", positions: int = POSITIONS) -> tuple:
+    return objattn("evaluate", *args, "--split", SPLIT, "--positions", str(positions),
                    "--workers", "2", "--replay_dir", replay_dir, "--quiet", "--json")
 
 

@@ -61,7 +61,8 @@ class ArmSampler:
 
 @dataclasses.dataclass(frozen=True)
 class SamplerSpec:
-    """What a worker needs to rebuild the arm-only rollout models."""
+    """What a worker needs to rebuild one condition's rollout models (the
+    pour's arm-only plant, the sweep's object-state world); x0 the arm's."""
 
     scenario: object
     horizon: int
@@ -84,21 +85,29 @@ def _arm_models(spec: SamplerSpec):
     return _SAMPLERS[key]
 
 
-def sample_job(job):
-    """One GPS rollout on the arm-only plant in any worker: (spec,
-    'controller', LinearGaussianPolicy, None, noise) or (spec, 'policy', nu
-    (T, M, 4), network weights, noise) -> (X, U), as PourGpsProblem.sample /
-    sample_policy compute it."""
+def run_sample_job(job, models, rollout_policy):
+    """One GPS rollout in any worker: (spec, 'controller',
+    LinearGaussianPolicy, None, noise) or (spec, 'policy', the observation
+    source, network weights, noise) -> (X, U). `models(spec)` gives the
+    process's (sampler, kinematics, dynamics or world); `rollout_policy` runs
+    the network in them."""
     import torch
 
     spec, kind, payload, weights, noise = job
     torch.set_num_threads(1)
-    sampler, kinematics, dynamics = _arm_models(spec)
+    sampler, kinematics, dynamics = models(spec)
     if kind == "controller":
         return sampler.rollout(spec.x0, payload, noise)
-    return policy_rollout(kinematics, dynamics, spec.x0, payload,
+    return rollout_policy(kinematics, dynamics, spec.x0, payload,
                           network_from_weights(weights).act_on_observation, noise,
                           horizon=spec.horizon)
+
+
+def sample_job(job):
+    """One GPS rollout on the arm-only plant (run_sample_job; the policy's
+    payload is nu (T, M, 4)), as PourGpsProblem.sample / sample_policy
+    compute it."""
+    return run_sample_job(job, _arm_models, policy_rollout)
 
 
 def network_weights(net) -> bytes:

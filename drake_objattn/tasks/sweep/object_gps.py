@@ -41,11 +41,11 @@ from drake_objattn.gps.linear_gaussian import LinearGaussianPolicy
 from drake_objattn.gps.lqr import lqr_backward
 from drake_objattn.tasks.pour.cost import PourCost
 from drake_objattn.tasks.pour.kinematics import robot_features_and_jacobian
+from drake_objattn.tasks.pour.sampling import SamplerSpec
 from drake_objattn.tasks.sweep.gps import SweepGpsProblem, sweep_cost_weights
 from drake_objattn.tasks.sweep.nu_model import NuModel
 from drake_objattn.tasks.sweep.object_cost import ShiftWeights, SweepObjectCost, planned_orange
 from drake_objattn.tasks.sweep.object_sampler import (
-    ObjectSpec,
     object_models,
     object_policy_rollout,
     object_sample_job,
@@ -183,14 +183,14 @@ class SweepObjectGpsProblem(SweepGpsProblem):
     # -- samples --------------------------------------------------------------
     sample_job_function = staticmethod(object_sample_job)
 
-    def sample_spec(self, i: int) -> ObjectSpec:
-        return ObjectSpec(self.conditions[i].scenario, self.T, self.dt, self.x0_arm)
+    def sample_spec(self, i: int) -> SamplerSpec:
+        return SamplerSpec(self.conditions[i].scenario, self.T, self.dt, self.x0_arm)
 
     def sample(self, i: int, policy, noise=None):
         return object_sample_job((self.sample_spec(i), "controller", policy, None, noise))
 
     def sample_policy(self, i: int, act, noise=None):
-        _, world, kinematics = object_models(self.sample_spec(i))
+        _, kinematics, world = object_models(self.sample_spec(i))
         return object_policy_rollout(kinematics, world, self.x0_arm, self.nu_models[i], act,
                                      noise, horizon=self.T, condition=i)
 

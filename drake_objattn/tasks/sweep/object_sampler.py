@@ -13,11 +13,9 @@ never x's objects.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from drake_objattn.tasks.pour.sampling import DIVERGED_SPEED, applied_torque
+from drake_objattn.tasks.pour.sampling import DIVERGED_SPEED, applied_torque, run_sample_job
 from drake_objattn.tasks.sweep.contact_sampler import ContactWorld
 from drake_objattn.tasks.sweep.task_state import ARM, NUM_STATES, ORANGE_P, TaskStateReader
 
@@ -131,20 +129,11 @@ def object_policy_rollout(kinematics, world: ObjectContactWorld, x0_arm, nu_mode
     return X, U
 
 
-@dataclasses.dataclass(frozen=True)
-class ObjectSpec:
-    """What a worker needs to rebuild one condition's world."""
-
-    scenario: object
-    horizon: int
-    dt: float
-    x0_arm: np.ndarray
+_MODELS: dict = {}  # per process: key -> (ObjectStateSampler, BrushKinematics, ObjectContactWorld)
 
 
-_MODELS: dict = {}  # per process: key -> (ObjectStateSampler, ObjectContactWorld, BrushKinematics)
-
-
-def object_models(spec: ObjectSpec):
+def object_models(spec):
+    """The process's (sampler, kinematics, world) of a SamplerSpec's condition."""
     from drake_objattn.tasks.sweep.kinematics import BrushKinematics
 
     key = (repr(spec.scenario), spec.horizon, spec.dt)
@@ -152,23 +141,12 @@ def object_models(spec: ObjectSpec):
         if len(_MODELS) > 48:
             _MODELS.clear()
         _MODELS[key] = (ObjectStateSampler(spec.scenario, horizon=spec.horizon, dt=spec.dt),
-                        ObjectContactWorld(spec.scenario, dt=spec.dt),
-                        BrushKinematics(spec.scenario))
+                        BrushKinematics(spec.scenario),
+                        ObjectContactWorld(spec.scenario, dt=spec.dt))
     return _MODELS[key]
 
 
 def object_sample_job(job):
-    """One rollout in any worker: (spec, 'controller', LinearGaussianPolicy,
-    None, noise) or (spec, 'policy', NuModel, network weights, noise) -> (X, U)."""
-    import torch
-
-    from drake_objattn.tasks.pour.sampling import network_from_weights
-
-    spec, kind, payload, weights, noise = job
-    torch.set_num_threads(1)
-    sampler, world, kinematics = object_models(spec)
-    if kind == "controller":
-        return sampler.rollout(spec.x0_arm, payload, noise)
-    return object_policy_rollout(kinematics, world, spec.x0_arm, payload,
-                                 network_from_weights(weights).act_on_observation, noise,
-                                 horizon=spec.horizon)
+    """One rollout in any worker (tasks/pour/sampling.run_sample_job; the
+    policy's payload is a NuModel) -> (X, U)."""
+    return run_sample_job(job, object_models, object_policy_rollout)
