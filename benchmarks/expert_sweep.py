@@ -7,6 +7,8 @@ sweep policy: its keyframes are the GPS nominal's).
     python benchmarks/expert_sweep.py --teacher replan --first_position 16 --positions 32 --json
     python benchmarks/expert_sweep.py --clear_table --first_position 500 --positions 64 --json
     python benchmarks/expert_sweep.py --clear_table --split test --positions 64 --json
+    python benchmarks/expert_sweep.py --teacher search --split test --positions 64 --json
+    python benchmarks/expert_sweep.py --teacher search --variants left10 --first_position 500 --positions 64 --json
 
 `--clear_table`: the plan GPS's nominal is drawn through (the arm kept 1 cm
 off the table; tasks/sweep/expert.plan_sweep), not the demonstrations'.
@@ -22,7 +24,11 @@ the evaluation's held-out layouts (tasks/sweep/conditions.heldout_poses).
 (systems/sweep_replanner.SweepReplanner, tasks/sweep/replan.py: the cleared
 plan's approach, then the push re-aimed from the orange's true centre at
 every control step, torques sample-and-hold at 20 Hz; the world without
-the camera). `--clear_table` and `--orange_error` are the plan teacher's.
+the camera). `--teacher search`: the searching teacher
+(tasks/sweep/plan_variants.py: per layout the first of the plan variants
+`--variants` whose tracked rollout sweeps; each row names the variant kept
+and every variant tried; one variant alone is that plan's teacher).
+`--clear_table` and `--orange_error` are the plan teacher's.
 
 Success (tasks/sweep/success.py): the orange's centre ends inside the
 dustpan's footprint, behind its lip. Prints k/n with the Wilson interval
@@ -91,10 +97,14 @@ def main() -> None:
                         help="plan for an orange this far [m] off along the push and to its "
                              "left, the world's orange where it is (how far the teacher "
                              "forgives a plan that misses)")
-    parser.add_argument("--teacher", choices=("plan", "replan"), default="plan",
+    parser.add_argument("--variants", default=None, metavar="NAME,...",
+                        help="search teacher: the plan variants tried, in order "
+                             "(tasks/sweep/plan_variants.VARIANTS; default SEARCH_VARIANTS)")
+    parser.add_argument("--teacher", choices=("plan", "replan", "search"), default="plan",
                         help="plan: track the plan made once from the first poses "
                              "(tasks/sweep/expert.py); replan: re-aim the push from the true "
-                             "state at every control step (tasks/sweep/replan.py)")
+                             "state at every control step (tasks/sweep/replan.py); search: the "
+                             "first plan variant that sweeps (tasks/sweep/plan_variants.py)")
     parser.add_argument("--max_turn_rate", type=float, default=None,
                         help="replan teacher: cap the tool's commanded turn rate [rad/s] "
                              "(ReplanGains.max_turn_rate; default: no cap)")
@@ -103,9 +113,21 @@ def main() -> None:
     orange_error = tuple(args.orange_error)
     if args.training_layouts is not None and args.split != "heldout":
         parser.error("--split chooses held-out layouts; --training_layouts runs the policy's own")
-    if args.teacher == "replan" and (args.clear_table or any(orange_error)):
-        parser.error("--clear_table and --orange_error are the plan teacher's: the replan "
-                     "teacher always draws its approach through the cleared plan")
+    if args.teacher != "plan" and (args.clear_table or any(orange_error)):
+        parser.error(f"--clear_table and --orange_error are the plan teacher's: the "
+                     f"{args.teacher} teacher always draws its plans cleared")
+    if args.variants is not None and args.teacher != "search":
+        parser.error("--variants is the search teacher's (--teacher search)")
+    from drake_objattn.tasks.sweep import plan_variants
+
+    variants = plan_variants.SEARCH_VARIANTS
+    if args.variants is not None:
+        names = [n.strip() for n in args.variants.split(",") if n.strip()]
+        unknown = [n for n in names if n not in plan_variants.VARIANTS]
+        if unknown or not names:
+            parser.error(f"--variants {args.variants!r}: unknown {unknown or 'empty list'}; "
+                         f"known: {', '.join(plan_variants.VARIANTS)}")
+        variants = tuple(plan_variants.VARIANTS[n] for n in names)
 
     from pydrake.systems.analysis import Simulator
 
@@ -143,6 +165,12 @@ def main() -> None:
                               start=args.first_position):
         episode = sweep_scenario(scenario, poses)
         layout = [round(v, 4) for v in flat_pose(poses, scenario)]
+        if args.teacher == "search":
+            found = plan_variants.search_teacher(episode, variants)
+            rows.append({"position": k, "layout": layout, **found.outcome,
+                         "variant": None if found.variant is None else found.variant.name,
+                         "tried": [t["variant"] for t in found.tried]})
+            continue
         try:
             if args.teacher == "replan":
                 from drake_objattn.tasks.sweep.replan import ReplanGains
@@ -175,6 +203,7 @@ def main() -> None:
               "teacher": args.teacher, "max_turn_rate": args.max_turn_rate,
               "clear_table": bool(args.clear_table), "orange_error_m": list(orange_error),
               "split": args.split,
+              "variants": ([v.name for v in variants] if args.teacher == "search" else None),
               "layouts": ("held_out" if args.training_layouts is None
                           else f"training layouts of {args.training_layouts}"),
               "cell": {"k": k, "n": len(rows), "ci95": wilson_interval(k, len(rows))},

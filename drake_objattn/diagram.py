@@ -297,6 +297,8 @@ def export_world_ports(builder: DiagramBuilder, parts: WorldParts, *,
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(parts.scene_graph.get_query_output_port(), "query_object")
     camera = parts.camera
+    if camera is None:  # AddObjAttnWorld(camera=False): the plant alone
+        return
     builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
     builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")
     builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")

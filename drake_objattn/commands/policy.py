@@ -64,6 +64,10 @@ def cmd_train_policy(args) -> int:
     if args.redraw_layout and args.task != "pour":
         raise UserError(f"--redraw_layout: the conditions' own layouts are for --task pour, not "
                         f"{args.task}")
+    if args.teacher is not None and (args.task != "sweep" or args.method == "dagger"
+                                     or args.object_state):
+        raise UserError(f"--teacher {args.teacher}: the plan or search nominal is for MDGPS on "
+                        "--task sweep without --object_state")
     if args.object_state and (args.task != "sweep" or args.method == "dagger"):
         raise UserError("--object_state: the local controllers that see the orange are MDGPS's "
                         "for --task sweep")
@@ -98,7 +102,8 @@ def cmd_train_policy(args) -> int:
                            workers=args.workers, mug_scales=args.mug_scales,
                            hidden=recipe["hidden"], keep_iterations=args.keep_iterations,
                            redraw_layout=args.redraw_layout,
-                           object_state=args.object_state)
+                           object_state=args.object_state,
+                           plan_search=_plan_search(args))
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -106,6 +111,18 @@ def cmd_train_policy(args) -> int:
                                                title=f"MDGPS, {args.out}"))
     print(json.dumps(summary, indent=None if args.json else 2))
     return 0
+
+
+def _plan_search(args):
+    """The sweep's searching teacher's plan variants (tasks/sweep/plan_variants),
+    or None for the cleared plan: --teacher, else SWEEP_RECIPE's "teacher"."""
+    if args.task != "sweep" or args.object_state:
+        return None
+    from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
+    from drake_objattn.tasks.sweep.plan_variants import SEARCH_VARIANTS
+
+    teacher = args.teacher or SWEEP_RECIPE.get("teacher", "plan")
+    return SEARCH_VARIANTS if teacher == "search" else None
 
 
 def _train_dagger(args, scenario) -> int:
@@ -271,6 +288,11 @@ def add_parsers(sub) -> None:
                         "velocity) and the dustpan's pose (ground truth, training only), their "
                         "cost re-aims the push at the orange (tasks/sweep/object_gps.py); the "
                         "policy's inputs do not change (default: the arm alone)")
+    p.add_argument("--teacher", choices=("plan", "search"), default=None,
+                   help="sweep: the local controllers' nominal is the cleared plan (plan) or "
+                        "the searching teacher's, the first plan variant that sweeps in the "
+                        "layout's world (search, tasks/sweep/plan_variants.py; a layout none "
+                        "sweeps is replaced by the next grid's); default: SWEEP_RECIPE's")
     p.add_argument("--keep_iterations", action="store_true",
                    help="also write the policy after every iteration (OUT's stem.itN.pt), to "
                         "rank the checkpoints with evaluate on layouts of their own")

@@ -50,10 +50,12 @@ def _task_objects(world, task: str) -> dict:
 
 
 def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False,
-             orange_error: tuple[float, float] = (0.0, 0.0)):
+             orange_error: tuple[float, float] = (0.0, 0.0), sweep_variant=None):
     """The expert's plan (pour: `pour_style`, default the demonstrations'
     DEMO_POUR; sweep: `clear_table` and `orange_error`, see
-    tasks/sweep/expert.plan_sweep)."""
+    tasks/sweep/expert.plan_sweep, or a `sweep_variant`
+    (tasks/sweep/plan_variants.SweepPlanVariant: the cleared plan with its
+    keyword arguments)."""
     from drake_objattn.tasks.pour.expert import DEMO_POUR, plan_pour
     from drake_objattn.tasks.sweep.expert import plan_sweep
     from drake_objattn.world import shapes
@@ -71,6 +73,10 @@ def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False,
     if scenario.task == "sweep":
         fruit = next(o for o in targets.values() if o.kind == "fruit")
         pan = next(o for o in targets.values() if o.kind == "dustpan")
+        if sweep_variant is not None:
+            return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
+                              world.table_top_z, q0, clear_table=True,
+                              **sweep_variant.plan_kwargs())
         return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
                           world.table_top_z, q0, clear_table=clear_table,
                           orange_error=orange_error)
@@ -90,9 +96,11 @@ class ExpertRig:
 
 def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
                      clear_table: bool = False,
-                     orange_error: tuple[float, float] = (0.0, 0.0)) -> ExpertRig:
+                     orange_error: tuple[float, float] = (0.0, 0.0), sweep_variant=None,
+                     camera: bool = True) -> ExpertRig:
     """The expert tracking plan_for's plan (`pour_style`, `clear_table`,
-    `orange_error`)."""
+    `orange_error`, `sweep_variant`). `camera=False` (no perception): the
+    world without the head camera, the same physics at less cost."""
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -101,11 +109,13 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
     from drake_objattn.world.counterbalance import make_counterbalance_plant
 
     builder = DiagramBuilder()
-    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat)
+    if perception is not None and not camera:
+        raise ValueError("perception needs the camera: camera=False takes perception=None")
+    parts = AddObjAttnWorld(builder, scenario, meshcat=meshcat, camera=camera)
     export_world_ports(builder, parts, export_actuation=False)
     featurizer = None if perception is None else AddPerception(builder, parts, perception)[1]
     plan = plan_for(scenario, parts.world, pour_style=pour_style, clear_table=clear_table,
-                    orange_error=orange_error)
+                    orange_error=orange_error, sweep_variant=sweep_variant)
     arm_model, _ = make_counterbalance_plant(scenario, payload=False)
     controller = builder.AddNamedSystem("expert_controller", InverseDynamicsController(
         arm_model, kp=np.full(7, KP), ki=np.zeros(7), kd=np.full(7, KD),

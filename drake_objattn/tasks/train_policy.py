@@ -63,7 +63,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
                  config=None, perception=None, progress: bool = True, log=print,
                  workers: int = 1, rawpixels=None, mug_scales=(1.0,), hidden=None,
                  keep_iterations: bool = False, redraw_layout: bool = False,
-                 object_state: bool = False) -> dict:
+                 object_state: bool = False, plan_search=None) -> dict:
     """Runs MDGPS to `config.iterations` and writes the policy to `out`.
 
     `attention=None` trains the no-vision baseline (nu left out);
@@ -80,7 +80,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     (iteration_path), a file evaluate takes like the final one, so that
     checkpoints can be ranked on layouts of their own. `redraw_layout`
     (pour): each condition's clutter drawn from its own seed, the odd
-    conditions bare (PourGpsProblem)."""
+    conditions bare (PourGpsProblem). `plan_search` (sweep): the plan
+    variants of the searching teacher (SweepGpsProblem), None the cleared
+    plan."""
     import torch
     from tqdm import tqdm
 
@@ -112,7 +114,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
         raw = RawPixelPerception.from_file(rawpixels)
     task_only = ({"rawpixels": raw, "mug_scales": mug_scales, "redraw_layout": redraw_layout}
                  if scenario.task == "pour" else
-                 {"attention_path": attention if nu_in_workers else None})
+                 {"attention_path": attention if nu_in_workers else None,
+                  **({} if plan_search is None else {"plan_search": tuple(plan_search)})})
     problem = problem_class(scenario, num_conditions=conditions, perception=perception,
                             attention_model=attention_model, progress=progress,
                             workers=workers, **task_only)

@@ -87,7 +87,9 @@ PUSH_START_S, PUSH_END_S, PUSH_KEYFRAMES = 2.7, 4.4, 4
 
 def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: float, q0, *,
                push_end_before_lip: float | None = None, clear_table: bool = False,
-               orange_error: tuple[float, float] = (0.0, 0.0)) -> ExpertPlan:
+               orange_error: tuple[float, float] = (0.0, 0.0),
+               start_behind: float = START_BEHIND, posture=SWEEP_POSTURE,
+               turn_start: float = 0.0) -> ExpertPlan:
     """Keyframes: start, brush raised behind the orange, brush down, push to
     the dustpan's opening, lift. With `clear_table` every keyframe, and the
     path a trajectory optimisation draws through them (the plan's
@@ -96,7 +98,12 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     one the demonstrations were recorded with. `orange_error` (along,
     across) [m]: the plan is made for an orange this far off along the push
     and to its left (benchmarks/expert_sweep.py --orange_error: how far the
-    teacher forgives a plan that misses)."""
+    teacher forgives a plan that misses). `start_behind` [m]: where the
+    brush goes down behind the orange; `posture`: the arm posture the
+    cleared plan's IK is pulled toward (SWEEP_POSTURE; None: none, each
+    keyframe's IK from the one before); `turn_start`: the fraction of the
+    brush's turn toward the pan already made when it goes down (0: square
+    to the push; an oblique brush keeps the wrist nearer the body)."""
     plant, pr2 = make_counterbalance_plant(scenario, payload=False)
     tool = pr2.frame(TOOL_FRAME)
     constraints, restarts = (), CLEARED_IK_RESTARTS if clear_table else 0
@@ -127,13 +134,14 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     def tool_at(front_xy, z, yaw):
         return np.array([*(front_xy - BRUSH_FRONT_X * np.array([np.cos(yaw), np.sin(yaw)])), z])
 
-    start = orange - START_BEHIND * u
+    start = orange - float(start_behind) * u
     d = PUSH_END_BEFORE_LIP if push_end_before_lip is None else float(push_end_before_lip)
     end = lip[:2] - d * u
-    R = level_tool(yaw_push)
-    posture = np.asarray(SWEEP_POSTURE, float) if clear_table else None
+    yaw_down = yaw_push + float(turn_start) * (yaw_pan - yaw_push)
+    R = level_tool(yaw_down)
+    posture = np.asarray(posture, float) if clear_table and posture is not None else None
     box = None if posture is None else (posture - POSTURE_BOX, posture + POSTURE_BOX)
-    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_push), R,
+    q_up = solve_arm_ik(plant, tool, tool_at(start, height + 0.06, yaw_down), R,
                         q0 if posture is None else posture, q_nominal=posture, q_box=box,
                         constraints=constraints, restarts=restarts, what="sweep approach")
     # High over the start first: a joint-space spline from q0 straight to
@@ -141,20 +149,21 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     # (Lower when the arm cannot reach that high there.)
     for via in (VIA_HEIGHT, 0.5 * (VIA_HEIGHT + 0.06), 0.06):
         try:
-            q_via = solve_arm_ik(plant, tool, tool_at(start, height + via, yaw_push), R, q_up,
+            q_via = solve_arm_ik(plant, tool, tool_at(start, height + via, yaw_down), R, q_up,
                                  q_nominal=posture, q_box=box, constraints=constraints, restarts=restarts,
                                  what="sweep via")
             break
         except PlanningError:
             continue
-    q_down = solve_arm_ik(plant, tool, tool_at(start, height, yaw_push), R, q_up,
+    q_down = solve_arm_ik(plant, tool, tool_at(start, height, yaw_down), R, q_up,
                           q_nominal=posture, q_box=box, constraints=constraints, restarts=restarts,
                           what="sweep start")
     # The push is a straight line: IK keyframes along it (a joint-space
     # spline between its two ends alone bows the brush off the line).
     push = [q_down]
     for s in np.linspace(0.0, 1.0, PUSH_KEYFRAMES + 1)[1:]:
-        yaw = yaw_push + TURN * s * (yaw_pan - yaw_push)
+        yaw = (yaw_push + TURN * s * (yaw_pan - yaw_push) if not turn_start else
+               yaw_down + s * (yaw_push + TURN * (yaw_pan - yaw_push) - yaw_down))
         push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),
                                  level_tool(yaw), push[-1], q_nominal=posture, q_box=box,
                                  constraints=constraints, restarts=restarts, what="sweep push"))

@@ -109,12 +109,13 @@ class NuTrace:
 
 
 def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD_BELOW,
-              horizon: int = HORIZON, dt: float = CONTROL_DT, clear_table: bool = True
-              ) -> NuTrace:
+              horizon: int = HORIZON, dt: float = CONTROL_DT, clear_table: bool = True,
+              sweep_variant=None) -> NuTrace:
     """nu along the expert's full-contact rollout of `scenario` (one layout),
-    tracking the plan GPS's nominal is drawn through (`clear_table`, as
-    SweepGpsProblem's): every layout with a nominal has its nu, also those
-    whose keyframes only the cleared plan's IK restarts reach."""
+    tracking the plan GPS's nominal is drawn through (`clear_table`, or the
+    searching teacher's `sweep_variant`, as SweepGpsProblem's): every layout
+    with a nominal has its nu, also those whose keyframes only the cleared
+    plan's IK restarts reach."""
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.perception.boxes import gt_boxes_from_label
@@ -127,7 +128,8 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
         vector_targets,
     )
 
-    rig = build_expert_rig(scenario, perception, clear_table=clear_table)
+    rig = build_expert_rig(scenario, perception, clear_table=clear_table,
+                           sweep_variant=sweep_variant)
     info = rig.parts.camera_info
     W, H = info.width(), info.height()
     attention = TaskAttention(model=attention_model, width=W, height=H, period=dt)
@@ -181,7 +183,7 @@ def expert_nu(scenario, perception, attention_model, *, hold_below: float = HOLD
 
 def expert_nu_job(job) -> NuTrace:
     """expert_nu in any worker: job = (layout scenario, attention file,
-    hold_below, horizon, dt, clear_table). The model and its perception are
+    hold_below, horizon, dt, clear_table[, sweep_variant]). The model and its perception are
     loaded once per process (attention.pipeline.attention_and_perception); torch
     runs on one thread, as in train_policy's own process, so that the nu is
     the one a serial setup computes."""
@@ -189,11 +191,11 @@ def expert_nu_job(job) -> NuTrace:
 
     from drake_objattn.attention.pipeline import attention_and_perception
 
-    scenario, attention_path, hold_below, horizon, dt, clear_table = job
+    scenario, attention_path, hold_below, horizon, dt, clear_table, *variant = job
     torch.set_num_threads(1)
     model, perception = attention_and_perception(attention_path)
     return expert_nu(scenario, perception, model, hold_below=hold_below, horizon=horizon, dt=dt,
-                     clear_table=clear_table)
+                     clear_table=clear_table, sweep_variant=variant[0] if variant else None)
 
 
 class SweepGpsProblem(PourGpsProblem):
@@ -205,13 +207,20 @@ class SweepGpsProblem(PourGpsProblem):
     perception is `perception_for(attention_model)`; with it and workers > 1
     the layouts' expert nu (one full-contact rollout with the camera and the
     attention each) run in the workers (expert_nu_job), the same nu as a
-    serial setup's."""
+    serial setup's.
+
+    `plan_search` (a tuple of tasks/sweep/plan_variants.SweepPlanVariant):
+    each layout's nominal is the searching teacher's, the first variant
+    whose tracked rollout sweeps in the layout's world (the searches run in
+    the workers); a layout none of them sweeps is replaced by the next
+    grid's, as an unplannable one is. None: the cleared plan
+    (`clear_table`), swept or not."""
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
                  weights: PourCostWeights | None = None, progress: bool = True,
                  workers: int = 1, hold_below: float = HOLD_BELOW, clear_table: bool = True,
-                 attention_path=None):
+                 attention_path=None, plan_search=None):
         from tqdm import tqdm
 
         from drake_objattn import executor
@@ -240,14 +249,19 @@ class SweepGpsProblem(PourGpsProblem):
         spare = iter(p for k in range(1, 20)
                      for p in condition_poses(scenario, num_conditions,
                                               seed_offset=seed_offset + 1000 * k))
+        self.variants = [None] * int(num_conditions)
+        if plan_search is not None:
+            wanted, self.variants = self._searched_layouts(scenario, wanted, spare, plan_search,
+                                                           progress)
         bar = tqdm(total=int(num_conditions), desc="conditions", disable=not progress)
         planned = []  # (poses, layout scenario, station, nominal) per condition
-        for poses in wanted:
+        for poses, variant in zip(wanted, self.variants):
             while True:
                 cond = sweep_scenario(scenario, poses)
                 station = MakeObjAttnDiagram(cond)
                 try:
-                    plan = plan_for(cond, station.world, clear_table=clear_table)
+                    plan = plan_for(cond, station.world, clear_table=clear_table,
+                                    sweep_variant=variant)
                     nominal = nominal_trajectory(plan, self.kinematics.plant, horizon=horizon,
                                                  dt=dt)
                     break
@@ -263,8 +277,8 @@ class SweepGpsProblem(PourGpsProblem):
                 bar = tqdm(total=len(planned), desc="expert nu", disable=not progress)
                 self.traces = executor.map_jobs(
                     expert_nu_job,
-                    [(cond, str(attention_path), hold_below, horizon, dt, clear_table)
-                     for _, cond, _, _ in planned],
+                    [(cond, str(attention_path), hold_below, horizon, dt, clear_table, v)
+                     for (_, cond, _, _), v in zip(planned, self.variants)],
                     workers=self.workers, on_done=lambda _: bar.update(1))
                 bar.close()
                 failed = executor.failures(self.traces)
@@ -273,9 +287,10 @@ class SweepGpsProblem(PourGpsProblem):
             else:
                 self.traces = [expert_nu(cond, perception, attention_model,
                                          hold_below=hold_below, horizon=horizon, dt=dt,
-                                         clear_table=clear_table)
-                               for _, cond, _, _ in tqdm(planned, desc="expert nu",
-                                                          disable=not progress)]
+                                         clear_table=clear_table, sweep_variant=v)
+                               for (_, cond, _, _), v in tqdm(list(zip(planned, self.variants)),
+                                                              desc="expert nu",
+                                                              disable=not progress)]
         for k, (poses, cond, station, nominal) in enumerate(planned):
             cost = PourCost(self.kinematics, nominal, weights, dt=dt)
             nu = (self.traces[k].nu if attention_model is not None
@@ -284,6 +299,45 @@ class SweepGpsProblem(PourGpsProblem):
             self.conditions.append(PourCondition(len(self.conditions),
                                                  tuple(flat_pose(poses, scenario)), cond,
                                                  nominal, cost, nu))
+
+    def _searched_layouts(self, scenario, wanted, spare, variants, progress):
+        """(layouts, variant kept per layout): the searching teacher on every
+        wanted layout (in the workers), a layout it does not sweep replaced
+        by the next spare, searched in turn; self.skipped says why."""
+        from tqdm import tqdm
+
+        from drake_objattn import executor
+        from drake_objattn.tasks.sweep.conditions import flat_pose, sweep_scenario
+        from drake_objattn.tasks.sweep.plan_variants import search_job
+
+        variants = tuple(variants)
+        layouts, kept = list(wanted), [None] * len(wanted)
+        todo = list(range(len(layouts)))
+        bar = tqdm(total=len(layouts), desc="teacher search", disable=not progress)
+        while todo:
+            found = executor.map_jobs(search_job,
+                                      [(sweep_scenario(scenario, layouts[i]), variants)
+                                       for i in todo], workers=self.workers)
+            failed = executor.failures(found)
+            if failed:
+                raise RuntimeError(f"the teacher's search failed in the workers: {failed}")
+            again = []
+            for i, result in zip(todo, found):
+                if result.success:
+                    kept[i] = result.variant
+                    bar.update(1)
+                    continue
+                self.skipped.append({"layout": flat_pose(layouts[i], scenario),
+                                     "why": "no plan variant sweeps: " + "; ".join(
+                                         f"{t['variant']} " + (t["unreachable"]
+                                                                if "unreachable" in t else
+                                                                f"to_pan_m {t['to_pan_m']}")
+                                         for t in result.tried)})
+                layouts[i] = next(spare)
+                again.append(i)
+            todo = again
+        bar.close()
+        return layouts, kept
 
     #: One rollout job in any worker (sample_batch): the full world's.
     sample_job_function = staticmethod(contact_sample_job)
@@ -307,4 +361,6 @@ class SweepGpsProblem(PourGpsProblem):
 
     def describe(self) -> list[dict]:
         return [{"condition": c.index, "layout": [round(v, 4) for v in c.xy_yaw],
-                 "nu_first": c.nu[0].round(3).tolist()} for c in self.conditions]
+                 "nu_first": c.nu[0].round(3).tolist(),
+                 **({} if v is None else {"plan_variant": v.name})}
+                for c, v in zip(self.conditions, self.variants)]

@@ -1,0 +1,132 @@
+"""The searching sweep teacher: per layout, the first of a fixed list of
+plan variants whose full-contact rollout sweeps the orange into the pan.
+
+The plan teacher (tasks/sweep/expert.plan_sweep, tracked by the expert's
+inverse-dynamics controller) is one open-loop plan made from the true poses.
+It misses a layout in two ways: the cleared plan's IK has no solution (the
+orange far to the right with the pan to its left: the wrist would lie
+0.45-0.52 m right of the robot, pointing left), or the push under real
+contact leaves the orange outside the pan (a steep push, an orange that
+rolls along the pan's side wall). Different plans fail on different
+layouts, so the teacher tries each `SweepPlanVariant` of its list in turn
+in the layout's own world (true poses, real contact, the same simulator the
+samples run in) and keeps the first that sweeps. This is trajectory
+optimisation by a deterministic shooting search over K plans with the
+simulator as the model: a teacher for one layout at training time (what
+GPS's local controllers are), not a policy. When no variant sweeps, it
+keeps the first variant that plans (the plain plan where it exists), so
+every plannable layout still has a nominal.
+
+`search_job` runs one layout's search in any worker (executor.map_jobs).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from drake_objattn.tasks.sweep.expert import START_BEHIND, SWEEP_POSTURE
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepPlanVariant:
+    """One cleared sweep plan's keyword arguments (tasks/sweep/expert.plan_sweep):
+    `across` [m] aims the plan that far to the left of the orange along the
+    push (plan_sweep's orange_error across), `start_behind` [m] where the
+    brush goes down behind it, `turn_start` the part of the brush's turn
+    toward the pan made before it goes down, `free_posture` drops the pull
+    toward SWEEP_POSTURE (each keyframe's IK from the one before)."""
+
+    name: str
+    across: float = 0.0
+    start_behind: float = START_BEHIND
+    turn_start: float = 0.0
+    free_posture: bool = False
+
+    def plan_kwargs(self) -> dict:
+        return {"orange_error": (0.0, float(self.across)), "start_behind": float(self.start_behind),
+                "turn_start": float(self.turn_start),
+                "posture": None if self.free_posture else SWEEP_POSTURE}
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+#: The plan GPS's nominal was before the search (the cleared plan).
+PLAN = SweepPlanVariant("plan")
+
+#: Every variant by name (benchmarks/expert_sweep.py --variants).
+VARIANTS = {v.name: v for v in (
+    PLAN,
+    SweepPlanVariant("left10", across=0.01),
+    SweepPlanVariant("left20", across=0.02),
+    SweepPlanVariant("right10", across=-0.01),
+    SweepPlanVariant("behind45", start_behind=0.045),
+    SweepPlanVariant("behind70", start_behind=0.07),
+    SweepPlanVariant("oblique30", turn_start=0.3),
+    SweepPlanVariant("oblique50", turn_start=0.5),
+    SweepPlanVariant("free", free_posture=True),
+)}
+
+#: The searching teacher's list, in the order tried.
+SEARCH_VARIANTS = tuple(VARIANTS[n] for n in ("plan", "left10", "left20", "oblique30"))
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchResult:
+    """The variant kept for one layout (None: none plans), its rollout's
+    outcome row (tasks/sweep/success.SweepOutcome.as_dict, or
+    {"success": False, "unreachable": why}) and every variant's row tried."""
+
+    variant: SweepPlanVariant | None
+    outcome: dict
+    tried: list
+
+    @property
+    def success(self) -> bool:
+        return bool(self.outcome.get("success", False))
+
+
+def plan_rollout(scenario, variant: SweepPlanVariant) -> dict:
+    """The outcome row of `variant`'s plan tracked for the episode in the
+    layout's world (no camera), or {"success": False, "unreachable": why}."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_objattn.tasks.collect_demos import build_expert_rig
+    from drake_objattn.tasks.planning import PlanningError
+    from drake_objattn.tasks.sweep.success import sweep_objects, sweep_outcome
+    from drake_objattn.timing import EPISODE_S
+
+    fruit, pan = sweep_objects(scenario)
+    try:
+        rig = build_expert_rig(scenario, None, sweep_variant=variant, camera=False)
+    except PlanningError as e:
+        return {"success": False, "unreachable": str(e)}
+    simulator = Simulator(rig.diagram)
+    context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
+    simulator.AdvanceTo(EPISODE_S)
+    return sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit,
+                         dustpan=pan).as_dict()
+
+
+def search_teacher(scenario, variants=SEARCH_VARIANTS) -> SearchResult:
+    """The first of `variants` whose rollout sweeps in `scenario` (one
+    layout); when none does, the first that plans, with its outcome."""
+    if not variants:
+        raise ValueError("search_teacher needs at least one plan variant")
+    tried, fallback = [], None
+    for variant in variants:
+        row = {"variant": variant.name, **plan_rollout(scenario, variant)}
+        tried.append(row)
+        if row["success"]:
+            return SearchResult(variant, row, tried)
+        if fallback is None and "unreachable" not in row:
+            fallback = (variant, row)
+    if fallback is None:
+        return SearchResult(None, tried[0], tried)
+    return SearchResult(fallback[0], fallback[1], tried)
+
+
+def search_job(job) -> SearchResult:
+    """search_teacher in any worker: job = (layout scenario, variants)."""
+    scenario, variants = job
+    return search_teacher(scenario, variants)

@@ -1,0 +1,127 @@
+"""The searching sweep teacher (tasks/sweep/plan_variants.py): its plan
+variants, the search's choice, and the flags that select it."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import DIAGRAMS, ROOT
+from drake_objattn.scenario import load_scenario
+from drake_objattn.tasks.sweep.conditions import heldout_poses, sweep_scenario
+from drake_objattn.tasks.sweep.plan_variants import (
+    PLAN,
+    SEARCH_VARIANTS,
+    VARIANTS,
+    SweepPlanVariant,
+    search_teacher,
+)
+
+#: An orange far to the right with the pan to its left and ahead: the
+#: square brush's wrist would lie about 0.5 m right of the robot.
+FAR_RIGHT = {"orange": (0.655, -0.328, 0.0), "dustpan": (0.862, 0.021, 167.6)}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(filename=DIAGRAMS / "sweep.yaml")
+
+
+def _world(cond):
+    from drake_objattn.diagram import MakeObjAttnDiagram
+
+    return MakeObjAttnDiagram(cond).world
+
+
+def test_the_plain_variant_is_the_cleared_plan_bit_for_bit(scenario):
+    from drake_objattn.tasks.collect_demos import plan_for
+
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 1)[0])
+    world = _world(cond)
+    plain = plan_for(cond, world, clear_table=True)
+    variant = plan_for(cond, world, sweep_variant=PLAN)
+    np.testing.assert_array_equal(plain.q_knots, variant.q_knots)
+    np.testing.assert_array_equal(plain.times, variant.times)
+
+
+def test_the_oblique_brush_reaches_a_layout_the_square_one_cannot(scenario):
+    """The far-right orange: the square brush's IK fails; 30 % of the turn
+    made before the brush goes down plans it, and the brush then goes down
+    turned that far toward the pan."""
+    from pydrake.math import RollPitchYaw
+
+    from drake_objattn.tasks.collect_demos import plan_for
+    from drake_objattn.tasks.planning import PlanningError
+    from drake_objattn.world.counterbalance import make_counterbalance_plant
+    from drake_objattn.world.pr2 import TOOL_FRAME
+
+    cond = sweep_scenario(scenario, FAR_RIGHT)
+    world = _world(cond)
+    with pytest.raises(PlanningError, match="inverse kinematics failed for sweep approach"):
+        plan_for(cond, world, clear_table=True)
+    plan = plan_for(cond, world, sweep_variant=VARIANTS["oblique30"])
+    u = plan.targets["direction"]
+    yaw_push = np.arctan2(u[1], u[0])
+    plant, pr2 = make_counterbalance_plant(cond, payload=False)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, plan.q_knots[3])  # the brush down behind the orange
+    X = plant.CalcRelativeTransform(context, plant.world_frame(), pr2.frame(TOOL_FRAME))
+    yaw_down = RollPitchYaw(X.rotation()).yaw_angle()
+    # The brush faces into the pan at the push's end (the pan's -x, its yaw
+    # 167.6 deg); it goes down turned 0.3 of the way there from the push's yaw.
+    yaw_pan = np.deg2rad(167.6 - 180.0)
+    assert yaw_push > 1.0
+    # (within the IK's orientation tolerance, 0.02 rad)
+    np.testing.assert_allclose(yaw_down, yaw_push + 0.3 * (yaw_pan - yaw_push), atol=0.025)
+    assert abs(yaw_down - yaw_push) > 0.3
+
+
+def test_the_search_keeps_the_first_variant_that_sweeps(scenario):
+    """Layout 0 is swept by the plain plan: the search stops there. Before
+    it, a plan aimed 15 cm beside the orange (it plans, the push misses)
+    and one a metre behind it (out of reach) are tried and passed over;
+    with no variant that sweeps, the search keeps the first that plans, and
+    with none that plans, none."""
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 1)[0])
+    found = search_teacher(cond, SEARCH_VARIANTS)
+    assert found.success and found.variant == PLAN, found.tried
+    assert [t["variant"] for t in found.tried] == ["plan"]
+    miss = SweepPlanVariant("miss", across=0.15)
+    unreachable = SweepPlanVariant("unreachable", start_behind=1.0)
+    found = search_teacher(cond, (unreachable, miss, PLAN))
+    assert found.variant == PLAN and found.success
+    assert [t["variant"] for t in found.tried] == ["unreachable", "miss", "plan"]
+    assert "unreachable" in found.tried[0] and not found.tried[1]["success"]
+    assert found.tried[1]["to_pan_m"] > 0.0
+    fallback = search_teacher(cond, (unreachable, miss))
+    assert fallback.variant == miss and not fallback.success
+    none = search_teacher(cond, (unreachable,))
+    assert none.variant is None and not none.success and "unreachable" in none.outcome
+    with pytest.raises(ValueError, match="at least one plan variant"):
+        search_teacher(cond, ())
+
+
+def _benchmark(*flags):
+    return subprocess.run([sys.executable, str(ROOT / "benchmarks" / "expert_sweep.py"), *flags],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+
+
+def test_the_benchmark_refuses_unknown_variants_and_variants_without_the_search():
+    run = _benchmark("--teacher", "search", "--variants", "plan,sideways")
+    assert run.returncode == 2
+    last = run.stderr.strip().splitlines()[-1]
+    assert "--variants 'plan,sideways': unknown ['sideways']" in last and "left10" in last
+    run = _benchmark("--variants", "plan")
+    assert run.returncode == 2
+    assert "--variants is the search teacher's" in run.stderr.strip().splitlines()[-1]
+
+
+def test_train_policy_takes_the_teacher_only_for_the_sweep():
+    run = subprocess.run([sys.executable, "-m", "drake_objattn.cli", "train-policy", "--task",
+                          "pour", "--no_vision", "--teacher", "search", "--out",
+                          "never_written.pt"], capture_output=True, text=True, timeout=120,
+                         cwd=ROOT)
+    assert run.returncode != 0 and not (ROOT / "never_written.pt").exists()
+    assert "--teacher search: the plan or search nominal is for MDGPS on --task sweep" in (
+        run.stderr.strip().splitlines()[-1])
