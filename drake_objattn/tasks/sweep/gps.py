@@ -81,7 +81,7 @@ SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 #: the blind policy's to 6500-17000; one iteration is the S-step on the
 #: initial controllers' samples (docs/sweeping.md, "The regions").
 SWEEP_RECIPE = {"conditions": 60, "samples": 2, "iterations": 1,
-                "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS}
+                "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS, "teacher": "search"}
 
 
 def sweep_cost_weights() -> PourCostWeights:

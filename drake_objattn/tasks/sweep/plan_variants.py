@@ -65,10 +65,29 @@ VARIANTS = {v.name: v for v in (
     SweepPlanVariant("oblique30", turn_start=0.3),
     SweepPlanVariant("oblique50", turn_start=0.5),
     SweepPlanVariant("free", free_posture=True),
+    SweepPlanVariant("oblique15", turn_start=0.15),
+    SweepPlanVariant("oblique40", turn_start=0.4),
+    SweepPlanVariant("oblique30_left10", across=0.01, turn_start=0.3),
+    SweepPlanVariant("oblique30_left20", across=0.02, turn_start=0.3),
+    SweepPlanVariant("oblique30_right10", across=-0.01, turn_start=0.3),
+    SweepPlanVariant("oblique30_behind70", start_behind=0.07, turn_start=0.3),
 )}
 
-#: The searching teacher's list, in the order tried.
-SEARCH_VARIANTS = tuple(VARIANTS[n] for n in ("plan", "left10", "left20", "oblique30"))
+#: The searching teacher's list, in the order tried. Chosen on held-out
+#: layouts 500..563 and 600..727 of diagrams/sweep.yaml (192; the paper
+#: table's test split not looked at), each variant alone
+#: (benchmarks/expert_sweep.py --teacher search --variants NAME
+#: --first_position 500 --positions 64, and 600 / 128): the plain plan
+#: sweeps 141/192, oblique15 160, oblique30 152, oblique50 133, free 147,
+#: left10 147, left20 145, right10 131, behind45 141, behind70 147,
+#: oblique40 145, oblique30 with left10 / left20 / right10 / behind70 153 /
+#: 145 / 156 / 152. The order is the greedy cover of those layouts: 160,
+#: 170, 174, 176, 177, 178, 179 after each variant; all 15 sweep 179/192.
+#: The brush turned 15 % toward the pan before it goes down is the best
+#: single plan (the arm reaches the far-right oranges pushed to the left,
+#: which the square brush's IK misses).
+SEARCH_VARIANTS = tuple(VARIANTS[n] for n in ("oblique15", "free", "oblique50", "oblique30",
+                                              "left20", "plan", "right10"))
 
 
 @dataclasses.dataclass(frozen=True)

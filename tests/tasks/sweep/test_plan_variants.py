@@ -84,7 +84,7 @@ def test_the_search_keeps_the_first_variant_that_sweeps(scenario):
     with no variant that sweeps, the search keeps the first that plans, and
     with none that plans, none."""
     cond = sweep_scenario(scenario, heldout_poses(scenario, 1)[0])
-    found = search_teacher(cond, SEARCH_VARIANTS)
+    found = search_teacher(cond, (PLAN, *SEARCH_VARIANTS))
     assert found.success and found.variant == PLAN, found.tried
     assert [t["variant"] for t in found.tried] == ["plan"]
     miss = SweepPlanVariant("miss", across=0.15)
