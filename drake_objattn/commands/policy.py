@@ -21,6 +21,7 @@ from drake_objattn.errors import (
 )
 
 unit_interval = float_in(0.0, 1.0)
+init_variance = float_in(1e-6, 100.0)
 
 
 def _task_scenario_default(args):
@@ -39,7 +40,7 @@ def _task_scenario_default(args):
 #: overrides them for --task sweep.
 TRAIN_DEFAULTS = {"conditions": 8, "samples": 5, "iterations": 20, "hidden": None,
                   "train_steps": None, "first_train_steps": None,
-                  "dynamics_mean_residual": False}
+                  "dynamics_mean_residual": False, "init_var": None}
 
 
 def check_policy_inputs(args) -> None:
@@ -92,7 +93,8 @@ def cmd_train_policy(args) -> int:
 
         recipe.update(SWEEP_RECIPE)
     recipe.update({k: getattr(args, k) for k in recipe if getattr(args, k) is not None})
-    steps = {k: recipe[k] for k in ("train_steps", "first_train_steps") if recipe[k] is not None}
+    steps = {k: recipe[k] for k in ("train_steps", "first_train_steps", "init_var")
+             if recipe[k] is not None}
     config = MdgpsConfig(iterations=recipe["iterations"], samples=recipe["samples"],
                          dynamics_mean_residual=recipe["dynamics_mean_residual"], **steps)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
@@ -131,6 +133,7 @@ def _train_dagger(args, scenario) -> int:
         raise UserError(f"--method dagger: the re-planning teacher is the sweep's, not "
                         f"--task {args.task}")
     given = [f for f, on in (("--samples", args.samples is not None),
+                             ("--init_var", args.init_var is not None),
                              ("--dynamics_mean_residual", bool(args.dynamics_mean_residual)),
                              ("--plot", args.plot is not None)) if on]
     if args.rawpixels is not None or given:
@@ -265,6 +268,10 @@ def add_parsers(sub) -> None:
                    help="MDGPS iterations (default 20; the sweep 1)")
     p.add_argument("--samples", type=int_at_least(1, 100), default=None,
                    help="rollouts per condition and iteration (default 5; the sweep 2)")
+    p.add_argument("--init_var", type=init_variance, default=None,
+                   help="the initial local controllers' covariance [(N m)^2], largest joint: "
+                        "how far the samples spread about the nominal (MdgpsConfig.init_var, "
+                        "default 0.2)")
     p.add_argument("--train_steps", type=int_at_least(1, 1000000), default=None,
                    help="S-step minibatch steps per iteration after the first (default 1000; "
                         "the sweep 5000)")
