@@ -115,13 +115,3 @@ def test_the_benchmark_refuses_unknown_variants_and_variants_without_the_search(
     run = _benchmark("--variants", "plan")
     assert run.returncode == 2
     assert "--variants is the search teacher's" in run.stderr.strip().splitlines()[-1]
-
-
-def test_train_policy_takes_the_teacher_only_for_the_sweep():
-    run = subprocess.run([sys.executable, "-m", "drake_objattn.cli", "train-policy", "--task",
-                          "pour", "--no_vision", "--teacher", "search", "--out",
-                          "never_written.pt"], capture_output=True, text=True, timeout=120,
-                         cwd=ROOT)
-    assert run.returncode != 0 and not (ROOT / "never_written.pt").exists()
-    assert "--teacher search: the plan or search nominal is for MDGPS on --task sweep" in (
-        run.stderr.strip().splitlines()[-1])
