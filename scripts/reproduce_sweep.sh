@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces the shipped sweep policies with guided policy search (orange +
 # dustpan; the sweep's recipe tasks/sweep/gps.SWEEP_RECIPE: 60 training
-# layouts, 2 samples each, 1 MDGPS iteration, a 4x160 network; the vision
+# layouts, 5 samples each, the searching teacher's nominals, 1 MDGPS iteration,
+# a 4x160 network; the vision
 # policy sees the two-vector attention attention/sweep_orange_dustpan.pt)
 # and prints the sweep figures of docs/sweeping.md: the scripted expert's own success
 # in full contact, the local controllers', the policies' success at 16
@@ -18,6 +19,7 @@ rm -f policies/sweep.pt.gps_state.pt policies/sweep_novision.pt.gps_state.pt
 $P benchmarks/expert_sweep.py --positions 16 --json
 $P benchmarks/expert_sweep.py --positions 16 --clear_table --json
 $P benchmarks/expert_sweep.py --clear_table --first_position 500 --positions 64 --json
+$P benchmarks/expert_sweep.py --teacher search --split test --positions 64 --json
 $O train-policy --task sweep --attention attention/sweep_orange_dustpan.pt --out policies/sweep.pt --plot results/gps_sweep.png --workers 2 --quiet --json
 $O train-policy --task sweep --no_vision --out policies/sweep_novision.pt --plot results/gps_sweep_novision.png --workers 2 --quiet --json
 $P benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json

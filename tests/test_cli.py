@@ -79,6 +79,8 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
                  "--conditions", "3", "--hidden", "20,20", "--keep_iterations",
                  "--dynamics_mean_residual", "--out", out, "--json"]) == 0
     assert main(["train-policy", "--task", "pour", "--no_vision", "--out", out, "--json"]) == 0
+    assert main(["train-policy", "--task", "sweep", "--no_vision", "--teacher", "plan",
+                 "--init_var", "0.5", "--out", out, "--json"]) == 0
     capsys.readouterr()
 
     def recipe(kw):
@@ -89,13 +91,19 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
     defaults = MdgpsConfig()
     sweep = tuple(SWEEP_RECIPE[k] for k in ("conditions", "samples", "iterations", "hidden",
                                             "first_train_steps", "train_steps"))
-    assert sweep == (60, 2, 1, (160, 160, 160, 160), 20000, 5000)
+    assert sweep == (60, 5, 1, (160, 160, 160, 160), 20000, 5000)
     assert [recipe(kw) for kw in seen] == [
         sweep, (3, *sweep[1:3], (20, 20), 20000, 7),
         (8, defaults.samples, defaults.iterations, None, defaults.first_train_steps,
-         defaults.train_steps)]
-    assert [kw["keep_iterations"] for kw in seen] == [False, True, False]
-    assert [kw["config"].dynamics_mean_residual for kw in seen] == [False, True, False]
+         defaults.train_steps), sweep]
+    assert [kw["keep_iterations"] for kw in seen] == [False, True, False, False]
+    assert [kw["config"].dynamics_mean_residual for kw in seen] == [False, True, False, False]
+    # The sweep's nominal: the searching teacher's (SWEEP_RECIPE), the plan's with --teacher plan.
+    from drake_objattn.tasks.sweep.plan_variants import SEARCH_VARIANTS
+
+    assert SWEEP_RECIPE["teacher"] == "search"
+    assert [kw["plan_search"] for kw in seen] == [SEARCH_VARIANTS, SEARCH_VARIANTS, None, None]
+    assert [kw["config"].init_var for kw in seen] == [defaults.init_var] * 3 + [0.5]
 
 
 def test_every_subcommand_has_its_function():

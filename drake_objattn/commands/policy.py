@@ -267,7 +267,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--iterations", type=int_at_least(1, 1000), default=None,
                    help="MDGPS iterations (default 20; the sweep 1)")
     p.add_argument("--samples", type=int_at_least(1, 100), default=None,
-                   help="rollouts per condition and iteration (default 5; the sweep 2)")
+                   help="rollouts per condition and iteration (default 5, the sweep's too)")
     p.add_argument("--init_var", type=init_variance, default=None,
                    help="the initial local controllers' covariance [(N m)^2], largest joint: "
                         "how far the samples spread about the nominal (MdgpsConfig.init_var, "

@@ -68,7 +68,7 @@ from drake_objattn.timing import CONTROL_DT, HORIZON
 SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 
 #: The sweep's MDGPS recipe (train-policy --task sweep uses it unless a flag
-#: says otherwise): 60 layouts, 2 samples each, 1 iteration, a 4x160
+#: says otherwise): 60 layouts, 5 samples each, 1 iteration, a 4x160
 #: network, SWEEP_TRAIN_STEPS. Coverage of the layouts is what the sweep
 #: lacked: with 8 layouts the held-out ones lay a median 81 mm from the
 #: nearest training one and 5/16 were swept; 40 covered the demonstrations'
@@ -80,7 +80,13 @@ SWEEP_TRAIN_STEPS = {"first_train_steps": 20000, "train_steps": 5000}
 #: 150-200 nats a step) and the samples' cost rises from 144 to 440-1290,
 #: the blind policy's to 6500-17000; one iteration is the S-step on the
 #: initial controllers' samples (docs/sweeping.md, "The regions").
-SWEEP_RECIPE = {"conditions": 60, "samples": 2, "iterations": 1,
+#: The nominal is the searching teacher's (tasks/sweep/plan_variants.py),
+#: with 5 samples a layout: on held-out layouts 500..563 the vision policy
+#: (seed 3) swept 38/64 from the searching teacher with 2 samples, 43/64
+#: with 5 and 44/64 with 5 and --init_var 1.0; the plan teacher's with 2,
+#: 39/64. On its own 60 training layouts (all swept by the teacher) the
+#: 2-sample policy swept 40/60: the fit, not the coverage, loses the most.
+SWEEP_RECIPE = {"conditions": 60, "samples": 5, "iterations": 1,
                 "hidden": (160, 160, 160, 160), **SWEEP_TRAIN_STEPS, "teacher": "search"}
 
 
