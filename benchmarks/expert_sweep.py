@@ -44,7 +44,10 @@ the way; two of 48..79 are out of the cleared plan's reach for both).
 Layouts 100..163, once, the replan design fixed before: the plan teacher
 56/64 [0.77, 0.94], the replan teacher 53/64 [0.72, 0.90]. On
 diagrams/sweep.yaml's wider regions, layouts 500..563: the plan teacher
-50/64 [0.67, 0.87], the replan teacher 47/64 [0.62, 0.83].
+50/64 [0.67, 0.87], the replan teacher 47/64 [0.62, 0.83]; the search
+teacher (its list chosen on 500..563 and 600..727) 179/192 of those, and
+60/64 [0.85, 0.98] of the paper table's test split (--split test), where
+the plan teacher sweeps 44/64 and the replan teacher 45/64.
 """
 
 import argparse
