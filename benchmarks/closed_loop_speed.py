@@ -1,7 +1,7 @@
 """Real-time factor of the closed loop: camera + perception at 10 Hz,
 attention + policy at 20 Hz, the pour scene; and evaluation throughput.
 
-    python benchmarks/closed_loop_speed.py --json [--duration 3] [--policy FILE]
+    python benchmarks/closed_loop_speed.py --json [--duration 3] [--repeats 3] [--policy FILE]
         [--rollouts 8] [--throughput inprocess:1,spawn:2,ray:2]
 
 Throughput: `evaluate_policy` (the `objattn evaluate` call) of the shipped
@@ -41,6 +41,9 @@ def main() -> None:
                              "attention/pour_brown.pt)")
     parser.add_argument("--policy", type=Path, default=None)
     parser.add_argument("--duration", type=float, default=3.0)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="fresh loops timed one after the other; the factors are their "
+                             "medians (this machine's CPU speed drifts between runs)")
     parser.add_argument("--torque_scale", type=float, default=0.05,
                         help="output scale [N m] of the untrained network (keeps the arm near rest)")
     parser.add_argument("--baseline", action="store_true",
@@ -90,7 +93,12 @@ def main() -> None:
         _, _, b_wall, b_cpu = run(False)
         baseline = {"realtime_factor": round(args.duration / b_wall, 3),
                     "realtime_factor_cpu": round(args.duration / b_cpu, 3)}
-    loop, simulator, wall, cpu = run(True)
+    if args.repeats < 1:
+        parser.error(f"--repeats must be >= 1, got {args.repeats}")
+    runs = [run(True) for _ in range(args.repeats)]
+    walls, cpus = [r[2] for r in runs], [r[3] for r in runs]
+    loop, simulator = runs[-1][0], runs[-1][1]
+    wall, cpu = float(np.median(walls)), float(np.median(cpus))
     context = simulator.get_context()
     result = {
         "benchmark": "closed_loop_speed",
@@ -99,6 +107,9 @@ def main() -> None:
         "wall_s": round(wall, 3),
         "realtime_factor": round(args.duration / wall, 3),
         "realtime_factor_cpu": round(args.duration / cpu, 3),
+        "repeats": args.repeats,
+        "realtime_factor_runs": [round(args.duration / w, 3) for w in walls],
+        "realtime_factor_cpu_runs": [round(args.duration / c, 3) for c in cpus],
         "policy": str(args.policy) if args.policy else "untrained (seeded)",
         "task": scenario.task,
         "camera_hz": scenario.camera.fps,
