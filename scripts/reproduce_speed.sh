@@ -30,6 +30,8 @@ fi
 $P benchmarks/closed_loop_profile.py --json --policy policies/pour.pt > docs/results/speed/profile_after.json
 $P benchmarks/closed_loop_speed.py --policy policies/pour.pt --rollouts 0 --json > docs/results/speed/closed_loop_speed_pour.json
 $P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --rollouts 0 --json > docs/results/speed/closed_loop_speed_sweep.json
+$P benchmarks/closed_loop_speed.py --policy policies/pour.pt --rollouts 0 --repeats 5 --json > docs/results/speed/closed_loop_speed_pour_repeats.json
+$P benchmarks/closed_loop_speed.py --policy policies/sweep.pt --scenario_file diagrams/sweep.yaml --rollouts 0 --repeats 3 --json > docs/results/speed/closed_loop_speed_sweep_repeats.json
 $P benchmarks/perception.py --json > docs/results/speed/perception_after.json
 $P benchmarks/perception_levers.py --json --processes 6 > docs/results/speed/perception_levers.json
 $P benchmarks/evaluate_throughput.py --json --compare docs/results/speed/evaluate_throughput_before.json > docs/results/speed/evaluate_throughput_after.json
