@@ -125,12 +125,10 @@ def main() -> None:
 
     variants = plan_variants.SEARCH_VARIANTS
     if args.variants is not None:
-        names = [n.strip() for n in args.variants.split(",") if n.strip()]
-        unknown = [n for n in names if n not in plan_variants.VARIANTS]
-        if unknown or not names:
-            parser.error(f"--variants {args.variants!r}: unknown {unknown or 'empty list'}; "
-                         f"known: {', '.join(plan_variants.VARIANTS)}")
-        variants = tuple(plan_variants.VARIANTS[n] for n in names)
+        try:
+            variants = plan_variants.variants_named(args.variants)
+        except ValueError as e:
+            parser.error(str(e))
 
     from pydrake.systems.analysis import Simulator
 

@@ -20,6 +20,7 @@ $P benchmarks/expert_sweep.py --positions 16 --json
 $P benchmarks/expert_sweep.py --positions 16 --clear_table --json
 $P benchmarks/expert_sweep.py --clear_table --first_position 500 --positions 64 --json
 $P benchmarks/expert_sweep.py --teacher search --split test --positions 64 --json
+$P benchmarks/sweep_plan_noise.py --variants plan,oblique15,free,left20 --noise 0.01 --first_position 500 --positions 32 --json
 $O train-policy --task sweep --attention attention/sweep_orange_dustpan.pt --out policies/sweep.pt --plot results/gps_sweep.png --workers 2 --quiet --json
 $O train-policy --task sweep --no_vision --out policies/sweep_novision.pt --plot results/gps_sweep_novision.png --workers 2 --quiet --json
 $P benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json

@@ -97,10 +97,14 @@ class ExpertRig:
 def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
                      clear_table: bool = False,
                      orange_error: tuple[float, float] = (0.0, 0.0), sweep_variant=None,
-                     camera: bool = True) -> ExpertRig:
+                     camera: bool = True, torque_noise: float = 0.0) -> ExpertRig:
     """The expert tracking plan_for's plan (`pour_style`, `clear_table`,
     `orange_error`, `sweep_variant`). `camera=False` (no perception): the
-    world without the head camera, the same physics at less cost."""
+    world without the head camera, the same physics at less cost.
+    `torque_noise` > 0: Gaussian torque of that share of each joint's effort
+    limit added to the controller's, drawn by Drake's RandomSource and held
+    for each control period (CONTROL_DT); seed it with the diagram's
+    SetRandomContext."""
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import TrajectorySource
@@ -125,7 +129,23 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
     arm_state = parts.plant.get_state_output_port(parts.world.pr2.arm_instance)
     builder.Connect(arm_state, controller.get_input_port_estimated_state())
     builder.Connect(reference.get_output_port(), controller.get_input_port_desired_state())
-    builder.Connect(controller.get_output_port_control(), parts.actuation_input)
+    if torque_noise > 0.0:
+        from pydrake.systems.primitives import Adder, Gain, RandomSource
+        from pydrake.common import RandomDistribution
+
+        from drake_objattn.systems.torque_output import PR2_ARM_EFFORT_LIMITS
+        from drake_objattn.timing import CONTROL_DT
+
+        source = builder.AddNamedSystem("torque_noise", RandomSource(
+            RandomDistribution.kGaussian, 7, CONTROL_DT))
+        scale = builder.AddSystem(Gain(float(torque_noise) * np.asarray(PR2_ARM_EFFORT_LIMITS)))
+        total = builder.AddSystem(Adder(2, 7))
+        builder.Connect(source.get_output_port(0), scale.get_input_port())
+        builder.Connect(controller.get_output_port_control(), total.get_input_port(0))
+        builder.Connect(scale.get_output_port(), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), parts.actuation_input)
+    else:
+        builder.Connect(controller.get_output_port_control(), parts.actuation_input)
     if featurizer is not None:
         builder.ExportOutput(featurizer.get_object_hypotheses_output_port(),
                              "perception.object_hypotheses")

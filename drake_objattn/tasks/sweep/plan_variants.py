@@ -90,6 +90,17 @@ SEARCH_VARIANTS = tuple(VARIANTS[n] for n in ("oblique15", "free", "oblique50", 
                                               "left20", "plan", "right10"))
 
 
+def variants_named(text: str) -> tuple:
+    """The VARIANTS named in `text` (comma-separated), in its order; a
+    ValueError naming the unknown ones (or the empty list) otherwise."""
+    names = [n.strip() for n in str(text).split(",") if n.strip()]
+    unknown = [n for n in names if n not in VARIANTS]
+    if unknown or not names:
+        raise ValueError(f"--variants {text!r}: unknown {unknown or 'empty list'}; "
+                         f"known: {', '.join(VARIANTS)}")
+    return tuple(VARIANTS[n] for n in names)
+
+
 @dataclasses.dataclass(frozen=True)
 class SearchResult:
     """The variant kept for one layout (None: none plans), its rollout's
@@ -105,9 +116,13 @@ class SearchResult:
         return bool(self.outcome.get("success", False))
 
 
-def plan_rollout(scenario, variant: SweepPlanVariant) -> dict:
+def plan_rollout(scenario, variant: SweepPlanVariant, *, torque_noise: float = 0.0,
+                 seed: int = 0) -> dict:
     """The outcome row of `variant`'s plan tracked for the episode in the
-    layout's world (no camera), or {"success": False, "unreachable": why}."""
+    layout's world (no camera), or {"success": False, "unreachable": why}.
+    `torque_noise`: the tracking torque perturbed by that share of the effort
+    limits (build_expert_rig), drawn from `seed`."""
+    from pydrake.common import RandomGenerator
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.tasks.collect_demos import build_expert_rig
@@ -117,10 +132,14 @@ def plan_rollout(scenario, variant: SweepPlanVariant) -> dict:
 
     fruit, pan = sweep_objects(scenario)
     try:
-        rig = build_expert_rig(scenario, None, sweep_variant=variant, camera=False)
+        rig = build_expert_rig(scenario, None, sweep_variant=variant, camera=False,
+                               torque_noise=torque_noise)
     except PlanningError as e:
         return {"success": False, "unreachable": str(e)}
     simulator = Simulator(rig.diagram)
+    if torque_noise > 0.0:
+        rig.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(int(seed)))
+        simulator.Initialize()
     context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
     simulator.AdvanceTo(EPISODE_S)
     return sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit,

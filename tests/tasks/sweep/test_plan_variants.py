@@ -115,3 +115,27 @@ def test_the_benchmark_refuses_unknown_variants_and_variants_without_the_search(
     run = _benchmark("--variants", "plan")
     assert run.returncode == 2
     assert "--variants is the search teacher's" in run.stderr.strip().splitlines()[-1]
+
+
+def test_torque_noise_is_seeded_and_moves_the_outcome(scenario):
+    """plan_rollout's torque noise (benchmarks/sweep_plan_noise.py): the same
+    seed gives the same rollout, another seed another, and no noise is the
+    plain rollout."""
+    from drake_objattn.tasks.sweep.plan_variants import plan_rollout
+
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 1)[0])
+    plain = plan_rollout(cond, PLAN)
+    assert plan_rollout(cond, PLAN, torque_noise=0.0, seed=5) == plain
+    a, again = (plan_rollout(cond, PLAN, torque_noise=0.05, seed=1) for _ in range(2))
+    other = plan_rollout(cond, PLAN, torque_noise=0.05, seed=2)
+    assert a == again
+    assert a["fruit_in_pan_m"] != plain["fruit_in_pan_m"]
+    assert other["fruit_in_pan_m"] != a["fruit_in_pan_m"]
+
+
+def test_the_noise_benchmark_refuses_unknown_variants():
+    run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "sweep_plan_noise.py"),
+                          "--variants", "sideways"], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    assert run.returncode == 2
+    assert "--variants 'sideways': unknown ['sideways']" in run.stderr.strip().splitlines()[-1]
