@@ -33,6 +33,8 @@ sys.path.insert(0, str(ROOT))  # this checkout's package, whatever is installed
 
 
 def main() -> None:
+    from drake_objattn.errors import int_at_least
+
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario_file", type=Path, default=ROOT / "diagrams" / "pour.yaml")
@@ -41,7 +43,7 @@ def main() -> None:
                              "attention/pour_brown.pt)")
     parser.add_argument("--policy", type=Path, default=None)
     parser.add_argument("--duration", type=float, default=3.0)
-    parser.add_argument("--repeats", type=int, default=3,
+    parser.add_argument("--repeats", type=int_at_least(1, 100), default=3,
                         help="fresh loops timed one after the other; the factors are their "
                              "medians (this machine's CPU speed drifts between runs)")
     parser.add_argument("--torque_scale", type=float, default=0.05,
@@ -93,8 +95,6 @@ def main() -> None:
         _, _, b_wall, b_cpu = run(False)
         baseline = {"realtime_factor": round(args.duration / b_wall, 3),
                     "realtime_factor_cpu": round(args.duration / b_cpu, 3)}
-    if args.repeats < 1:
-        parser.error(f"--repeats must be >= 1, got {args.repeats}")
     runs = [run(True) for _ in range(args.repeats)]
     walls, cpus = [r[2] for r in runs], [r[3] for r in runs]
     loop, simulator = runs[-1][0], runs[-1][1]

@@ -88,7 +88,7 @@ def test_scan_finds_planted_lines_and_spares_look_alikes():
         # a URL's and a relative folder's "work/" are no machine path (built
         # from parts so that this file holds none of the strings it tests)
         " and ".join(["https://example.org/" + segment + "/x", "docs/" + segment + "/",
-                      "~/tmp/x"]),
+                      "~/" + "tmp/x"]),
         "a bare /tmp/ is not a path; /tmpfile neither",
         "objattn --x 1e-3",
         "tissue 3, an issue of 2 lines, [up](../README.md)",

@@ -105,7 +105,7 @@ def cmd_train_policy(args) -> int:
                            hidden=recipe["hidden"], keep_iterations=args.keep_iterations,
                            redraw_layout=args.redraw_layout,
                            object_state=args.object_state,
-                           plan_search=_plan_search(args))
+                           plan_search=_plan_search(recipe, args))
     if args.plot:
         from drake_objattn.plots import plot_gps_history
 
@@ -115,16 +115,15 @@ def cmd_train_policy(args) -> int:
     return 0
 
 
-def _plan_search(args):
+def _plan_search(recipe: dict, args):
     """The sweep's searching teacher's plan variants (tasks/sweep/plan_variants),
-    or None for the cleared plan: --teacher, else SWEEP_RECIPE's "teacher"."""
-    if args.task != "sweep" or args.object_state:
+    or None for the cleared plan: the recipe's "teacher" (SWEEP_RECIPE's, or
+    --teacher)."""
+    if recipe.get("teacher") != "search" or args.object_state:
         return None
-    from drake_objattn.tasks.sweep.gps import SWEEP_RECIPE
     from drake_objattn.tasks.sweep.plan_variants import SEARCH_VARIANTS
 
-    teacher = args.teacher or SWEEP_RECIPE.get("teacher", "plan")
-    return SEARCH_VARIANTS if teacher == "search" else None
+    return SEARCH_VARIANTS
 
 
 def _train_dagger(args, scenario) -> int:

@@ -73,13 +73,11 @@ def plan_for(scenario, world, *, pour_style=None, clear_table: bool = False,
     if scenario.task == "sweep":
         fruit = next(o for o in targets.values() if o.kind == "fruit")
         pan = next(o for o in targets.values() if o.kind == "dustpan")
-        if sweep_variant is not None:
-            return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
-                              world.table_top_z, q0, clear_table=True,
-                              **sweep_variant.plan_kwargs())
+        options = ({"clear_table": True, **sweep_variant.plan_kwargs()}
+                   if sweep_variant is not None else
+                   {"clear_table": clear_table, "orange_error": orange_error})
         return plan_sweep(scenario, fruit.X_WO.translation()[:2], pan.X_WO,
-                          world.table_top_z, q0, clear_table=clear_table,
-                          orange_error=orange_error)
+                          world.table_top_z, q0, **options)
     raise ValueError(f"no expert for task {scenario.task!r} (pour or sweep)")
 
 

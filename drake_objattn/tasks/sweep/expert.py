@@ -162,6 +162,7 @@ def plan_sweep(scenario, orange_xy, dustpan_X_WO: RigidTransform, table_top: flo
     # spline between its two ends alone bows the brush off the line).
     push = [q_down]
     for s in np.linspace(0.0, 1.0, PUSH_KEYFRAMES + 1)[1:]:
+        # (turn_start 0 keeps the expression the shipped plans were made with, bit for bit)
         yaw = (yaw_push + TURN * s * (yaw_pan - yaw_push) if not turn_start else
                yaw_down + s * (yaw_push + TURN * (yaw_pan - yaw_push) - yaw_down))
         push.append(solve_arm_ik(plant, tool, tool_at(start + s * (end - start), height, yaw),

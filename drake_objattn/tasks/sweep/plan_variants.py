@@ -139,7 +139,6 @@ def plan_rollout(scenario, variant: SweepPlanVariant, *, torque_noise: float = 0
     simulator = Simulator(rig.diagram)
     if torque_noise > 0.0:
         rig.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(int(seed)))
-        simulator.Initialize()
     context = rig.parts.plant.GetMyContextFromRoot(simulator.get_context())
     simulator.AdvanceTo(EPISODE_S)
     return sweep_outcome(rig.parts.plant, context, rig.parts.world, fruit=fruit,
