@@ -99,11 +99,17 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
     assert [kw["keep_iterations"] for kw in seen] == [False, True, False, False]
     assert [kw["config"].dynamics_mean_residual for kw in seen] == [False, True, False, False]
     # The sweep's nominal: the searching teacher's (SWEEP_RECIPE), the plan's with --teacher plan.
-    from drake_objattn.tasks.sweep.plan_variants import SEARCH_VARIANTS
+    from drake_objattn.tasks.sweep.plan_variants import ROBUST_SEARCH, PlanSearch
 
     assert SWEEP_RECIPE["teacher"] == "search"
-    assert [kw["plan_search"] for kw in seen] == [SEARCH_VARIANTS, SEARCH_VARIANTS, None, None]
+    assert [kw["plan_search"] for kw in seen] == [PlanSearch(), PlanSearch(), None, None]
     assert [kw["config"].init_var for kw in seen] == [defaults.init_var] * 3 + [0.5]
+    # --teacher robust: the variants that sweep ranked by their noisy rollouts.
+    seen.clear()
+    assert main(["train-policy", "--task", "sweep", "--no_vision", "--teacher", "robust",
+                 "--out", out, "--json"]) == 0
+    assert [kw["plan_search"] for kw in seen] == [ROBUST_SEARCH]
+    assert ROBUST_SEARCH.draws > 0 and ROBUST_SEARCH.noise > 0
 
 
 def test_every_subcommand_has_its_function():

@@ -67,8 +67,8 @@ def cmd_train_policy(args) -> int:
                         f"{args.task}")
     if args.teacher is not None and (args.task != "sweep" or args.method == "dagger"
                                      or args.object_state):
-        raise UserError(f"--teacher {args.teacher}: the plan or search nominal is for MDGPS on "
-                        "--task sweep without --object_state")
+        raise UserError(f"--teacher {args.teacher}: the plan, search or robust nominal is for "
+                        "MDGPS on --task sweep without --object_state")
     if args.object_state and (args.task != "sweep" or args.method == "dagger"):
         raise UserError("--object_state: the local controllers that see the orange are MDGPS's "
                         "for --task sweep")
@@ -119,11 +119,11 @@ def _plan_search(recipe: dict, args):
     """The sweep's searching teacher's plan variants (tasks/sweep/plan_variants),
     or None for the cleared plan: the recipe's "teacher" (SWEEP_RECIPE's, or
     --teacher)."""
-    if recipe.get("teacher") != "search" or args.object_state:
+    if recipe.get("teacher") not in ("search", "robust") or args.object_state:
         return None
-    from drake_objattn.tasks.sweep.plan_variants import SEARCH_VARIANTS
+    from drake_objattn.tasks.sweep.plan_variants import ROBUST_SEARCH, PlanSearch
 
-    return SEARCH_VARIANTS
+    return ROBUST_SEARCH if recipe["teacher"] == "robust" else PlanSearch()
 
 
 def _train_dagger(args, scenario) -> int:
@@ -294,11 +294,13 @@ def add_parsers(sub) -> None:
                         "velocity) and the dustpan's pose (ground truth, training only), their "
                         "cost re-aims the push at the orange (tasks/sweep/object_gps.py); the "
                         "policy's inputs do not change (default: the arm alone)")
-    p.add_argument("--teacher", choices=("plan", "search"), default=None,
-                   help="sweep: the local controllers' nominal is the cleared plan (plan) or "
+    p.add_argument("--teacher", choices=("plan", "search", "robust"), default=None,
+                   help="sweep: the local controllers' nominal is the cleared plan (plan), "
                         "the searching teacher's, the first plan variant that sweeps in the "
                         "layout's world (search, tasks/sweep/plan_variants.py; a layout none "
-                        "sweeps is replaced by the next grid's); default: SWEEP_RECIPE's")
+                        "sweeps is replaced by the next grid's), or the variant among those "
+                        "that sweep whose rollouts with 1 %% torque noise sweep most (robust); "
+                        "default: SWEEP_RECIPE's")
     p.add_argument("--keep_iterations", action="store_true",
                    help="also write the policy after every iteration (OUT's stem.itN.pt), to "
                         "rank the checkpoints with evaluate on layouts of their own")

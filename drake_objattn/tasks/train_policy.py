@@ -80,9 +80,9 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     (iteration_path), a file evaluate takes like the final one, so that
     checkpoints can be ranked on layouts of their own. `redraw_layout`
     (pour): each condition's clutter drawn from its own seed, the odd
-    conditions bare (PourGpsProblem). `plan_search` (sweep): the plan
-    variants of the searching teacher (SweepGpsProblem), None the cleared
-    plan."""
+    conditions bare (PourGpsProblem). `plan_search` (sweep): the searching
+    teacher's tasks/sweep/plan_variants.PlanSearch (SweepGpsProblem), None
+    the cleared plan."""
     import torch
     from tqdm import tqdm
 
@@ -115,7 +115,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     task_only = ({"rawpixels": raw, "mug_scales": mug_scales, "redraw_layout": redraw_layout}
                  if scenario.task == "pour" else
                  {"attention_path": attention if nu_in_workers else None,
-                  **({} if plan_search is None else {"plan_search": tuple(plan_search)})})
+                  **({} if plan_search is None else {"plan_search": plan_search})})
     problem = problem_class(scenario, num_conditions=conditions, perception=perception,
                             attention_model=attention_model, progress=progress,
                             workers=workers, **task_only)
@@ -131,6 +131,8 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
             "num_vectors": num_vectors, "hidden": list(policy_config.hidden)}
     if object_state:
         meta["object_state"] = True
+    if plan_search is not None and hasattr(plan_search, "as_dict"):
+        meta["plan_search"] = plan_search.as_dict()
     if raw is not None:
         meta["rawpixels"] = str(rawpixels)
     if saved.exists():

@@ -215,12 +215,13 @@ class SweepGpsProblem(PourGpsProblem):
     attention each) run in the workers (expert_nu_job), the same nu as a
     serial setup's.
 
-    `plan_search` (a tuple of tasks/sweep/plan_variants.SweepPlanVariant):
-    each layout's nominal is the searching teacher's, the first variant
-    whose tracked rollout sweeps in the layout's world (the searches run in
-    the workers); a layout none of them sweeps is replaced by the next
-    grid's, as an unplannable one is. None: the cleared plan
-    (`clear_table`), swept or not."""
+    `plan_search` (a tasks/sweep/plan_variants.PlanSearch, or a tuple of
+    its SweepPlanVariant): each layout's nominal is the searching teacher's,
+    the first variant whose tracked rollout sweeps in the layout's world or,
+    with the PlanSearch's draws, the one whose noisy rollouts sweep most
+    (the searches run in the workers); a layout none of them sweeps is
+    replaced by the next grid's, as an unplannable one is. None: the
+    cleared plan (`clear_table`), swept or not."""
 
     def __init__(self, scenario, *, num_conditions: int, perception=None, attention_model=None,
                  seed_offset: int = 0, horizon: int = HORIZON, dt: float = CONTROL_DT,
@@ -314,16 +315,19 @@ class SweepGpsProblem(PourGpsProblem):
 
         from drake_objattn import executor
         from drake_objattn.tasks.sweep.conditions import flat_pose, sweep_scenario
-        from drake_objattn.tasks.sweep.plan_variants import search_job
+        from drake_objattn.tasks.sweep.plan_variants import PlanSearch, search_job
 
-        variants = tuple(variants)
+        search = variants if isinstance(variants, PlanSearch) else PlanSearch(tuple(variants))
         layouts, kept = list(wanted), [None] * len(wanted)
-        todo = list(range(len(layouts)))
+        todo, attempt = list(range(len(layouts))), 0
         bar = tqdm(total=len(layouts), desc="teacher search", disable=not progress)
         while todo:
+            # the robust search's noise: one seed per (layout slot, attempt)
             found = executor.map_jobs(search_job,
-                                      [(sweep_scenario(scenario, layouts[i]), variants)
-                                       for i in todo], workers=self.workers)
+                                      [(sweep_scenario(scenario, layouts[i]), search,
+                                        100 * i + attempt) for i in todo],
+                                      workers=self.workers)
+            attempt += 1
             failed = executor.failures(found)
             if failed:
                 raise RuntimeError(f"the teacher's search failed in the workers: {failed}")

@@ -17,6 +17,13 @@ GPS's local controllers are), not a policy. When no variant sweeps, it
 keeps the first variant that plans (the plain plan where it exists), so
 every plannable layout still has a nominal.
 
+The robust search (`PlanSearch` with draws > 0) ranks instead: every
+variant that sweeps is rolled out `draws` more times with Gaussian torque
+noise added to its tracking torque, and the one whose noisy rollouts sweep
+most is kept (ties: the earlier in the list). The network that imitates
+the nominal makes torque errors of that kind, so a plan whose sweep
+survives them is one the policy can keep.
+
 `search_job` runs one layout's search in any worker (executor.map_jobs).
 """
 
@@ -102,6 +109,38 @@ def variants_named(text: str) -> tuple:
 
 
 @dataclasses.dataclass(frozen=True)
+class PlanSearch:
+    """The searching teacher's settings: `variants` tried in order; with
+    `draws` > 0 each one that sweeps is rolled out `draws` more times with
+    torque noise of `noise` times each joint's effort limit (held for each
+    control period) and the one whose noisy rollouts sweep most is kept,
+    ties to the earlier; with draws 0 the first that sweeps."""
+
+    variants: tuple = SEARCH_VARIANTS
+    noise: float = 0.0
+    draws: int = 0
+
+    def __post_init__(self):
+        if not self.variants:
+            raise ValueError("PlanSearch needs at least one plan variant")
+        if not 0.0 <= float(self.noise) <= 0.5:
+            raise ValueError(f"PlanSearch noise={self.noise!r} must lie in [0, 0.5]")
+        if int(self.draws) != self.draws or not 0 <= self.draws <= 10:
+            raise ValueError(f"PlanSearch draws={self.draws!r} must be an integer in [0, 10]")
+        if self.draws > 0 and self.noise == 0.0:
+            raise ValueError("PlanSearch draws > 0 needs noise > 0")
+
+    def as_dict(self) -> dict:
+        return {"variants": [v.name for v in self.variants], "noise": float(self.noise),
+                "draws": int(self.draws)}
+
+
+#: The robust search's setting: 2 draws at 1 % of the effort limits, the
+#: size of torque error benchmarks/sweep_plan_noise.py measured plans on.
+ROBUST_SEARCH = PlanSearch(SEARCH_VARIANTS, noise=0.01, draws=2)
+
+
+@dataclasses.dataclass(frozen=True)
 class SearchResult:
     """The variant kept for one layout (None: none plans), its rollout's
     outcome row (tasks/sweep/success.SweepOutcome.as_dict, or
@@ -145,25 +184,36 @@ def plan_rollout(scenario, variant: SweepPlanVariant, *, torque_noise: float = 0
                          dustpan=pan).as_dict()
 
 
-def search_teacher(scenario, variants=SEARCH_VARIANTS) -> SearchResult:
-    """The first of `variants` whose rollout sweeps in `scenario` (one
-    layout); when none does, the first that plans, with its outcome."""
-    if not variants:
-        raise ValueError("search_teacher needs at least one plan variant")
-    tried, fallback = [], None
-    for variant in variants:
+def search_teacher(scenario, variants=SEARCH_VARIANTS, *, seed: int = 0) -> SearchResult:
+    """The searching teacher on `scenario` (one layout). `variants`: a
+    PlanSearch, or a sequence of variants (the first that sweeps is kept).
+    When none sweeps, the first that plans, with its outcome. `seed` draws
+    the robust search's noise (draw j of variant i: seed * 1000 + 10 * i + j)."""
+    search = variants if isinstance(variants, PlanSearch) else PlanSearch(tuple(variants))
+    tried, fallback, best = [], None, None
+    for i, variant in enumerate(search.variants):
         row = {"variant": variant.name, **plan_rollout(scenario, variant)}
         tried.append(row)
         if row["success"]:
-            return SearchResult(variant, row, tried)
-        if fallback is None and "unreachable" not in row:
+            if search.draws == 0:
+                return SearchResult(variant, row, tried)
+            row["noisy_swept"] = int(sum(
+                plan_rollout(scenario, variant, torque_noise=search.noise,
+                             seed=int(seed) * 1000 + 10 * i + j)["success"]
+                for j in range(search.draws)))
+            if best is None or row["noisy_swept"] > best[1]["noisy_swept"]:
+                best = (variant, row)
+        elif fallback is None and "unreachable" not in row:
             fallback = (variant, row)
+    if best is not None:
+        return SearchResult(best[0], best[1], tried)
     if fallback is None:
         return SearchResult(None, tried[0], tried)
     return SearchResult(fallback[0], fallback[1], tried)
 
 
 def search_job(job) -> SearchResult:
-    """search_teacher in any worker: job = (layout scenario, variants)."""
-    scenario, variants = job
-    return search_teacher(scenario, variants)
+    """search_teacher in any worker: job = (layout scenario, PlanSearch or
+    variants[, seed])."""
+    scenario, search, *seed = job
+    return search_teacher(scenario, search, seed=seed[0] if seed else 0)

@@ -14,6 +14,7 @@ from drake_objattn.tasks.sweep.plan_variants import (
     PLAN,
     SEARCH_VARIANTS,
     VARIANTS,
+    PlanSearch,
     SweepPlanVariant,
     search_teacher,
 )
@@ -100,6 +101,33 @@ def test_the_search_keeps_the_first_variant_that_sweeps(scenario):
     assert none.variant is None and not none.success and "unreachable" in none.outcome
     with pytest.raises(ValueError, match="at least one plan variant"):
         search_teacher(cond, ())
+
+
+def test_the_robust_search_keeps_the_sweep_that_survives_noise_best(scenario):
+    """With draws, every variant that sweeps is rolled out again under
+    torque noise and the one whose noisy rollouts sweep most is kept (ties
+    to the earlier); a variant that misses gets no noisy rollouts; the same
+    seed gives the same draws, and bad settings are refused by name."""
+    cond = sweep_scenario(scenario, heldout_poses(scenario, 1)[0])
+    miss = SweepPlanVariant("miss", across=0.15)
+    search = PlanSearch((miss, PLAN, VARIANTS["left20"]), noise=0.01, draws=2)
+    found = search_teacher(cond, search, seed=5)
+    assert [t["variant"] for t in found.tried] == ["miss", "plan", "left20"]
+    assert "noisy_swept" not in found.tried[0] and not found.tried[0]["success"]
+    swept = [t for t in found.tried if t["success"]]
+    assert swept, found.tried
+    best = max(t["noisy_swept"] for t in swept)
+    assert all(0 <= t["noisy_swept"] <= 2 for t in swept)
+    first_best = next(t for t in swept if t["noisy_swept"] == best)
+    assert found.success and found.variant.name == first_best["variant"]
+    assert found.outcome["noisy_swept"] == best
+    again = search_teacher(cond, search, seed=5)
+    assert [t.get("noisy_swept") for t in again.tried] == [t.get("noisy_swept")
+                                                          for t in found.tried]
+    for kwargs, match in (({"variants": ()}, "at least one"), ({"noise": 0.7}, "noise"),
+                          ({"draws": 11, "noise": 0.01}, "draws"), ({"draws": 2}, "noise > 0")):
+        with pytest.raises(ValueError, match=match):
+            PlanSearch(**{"variants": (PLAN,), **kwargs})
 
 
 def _benchmark(*flags):
