@@ -128,8 +128,8 @@ def build_expert_rig(scenario, perception, *, meshcat=None, pour_style=None,
     builder.Connect(arm_state, controller.get_input_port_estimated_state())
     builder.Connect(reference.get_output_port(), controller.get_input_port_desired_state())
     if torque_noise > 0.0:
-        from pydrake.systems.primitives import Adder, Gain, RandomSource
         from pydrake.common import RandomDistribution
+        from pydrake.systems.primitives import Adder, Gain, RandomSource
 
         from drake_objattn.systems.torque_output import PR2_ARM_EFFORT_LIMITS
         from drake_objattn.timing import CONTROL_DT
