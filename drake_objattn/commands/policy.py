@@ -40,7 +40,8 @@ def _task_scenario_default(args):
 #: overrides them for --task sweep.
 TRAIN_DEFAULTS = {"conditions": 8, "samples": 5, "iterations": 20, "hidden": None,
                   "train_steps": None, "first_train_steps": None,
-                  "dynamics_mean_residual": False, "init_var": None}
+                  "dynamics_mean_residual": False, "init_var": None,
+                  "freeze_controllers": False}
 
 
 def check_policy_inputs(args) -> None:
@@ -96,7 +97,8 @@ def cmd_train_policy(args) -> int:
     steps = {k: recipe[k] for k in ("train_steps", "first_train_steps", "init_var")
              if recipe[k] is not None}
     config = MdgpsConfig(iterations=recipe["iterations"], samples=recipe["samples"],
-                         dynamics_mean_residual=recipe["dynamics_mean_residual"], **steps)
+                         dynamics_mean_residual=recipe["dynamics_mean_residual"],
+                         freeze_controllers=recipe["freeze_controllers"], **steps)
     summary = train_policy(scenario, out=args.out, attention=args.attention,
                            rawpixels=args.rawpixels,
                            conditions=recipe["conditions"], seed=args.seed, config=config,
@@ -134,6 +136,7 @@ def _train_dagger(args, scenario) -> int:
     given = [f for f, on in (("--samples", args.samples is not None),
                              ("--init_var", args.init_var is not None),
                              ("--dynamics_mean_residual", bool(args.dynamics_mean_residual)),
+                             ("--freeze_controllers", bool(args.freeze_controllers)),
                              ("--plot", args.plot is not None)) if on]
     if args.rawpixels is not None or given:
         raise UserError(f"{(given or ['--rawpixels'])[0]}: not a DAgger option (--method "
@@ -283,6 +286,10 @@ def add_parsers(sub) -> None:
                    help="shift each C-step's local dynamics through the samples' mean "
                         "transition (what contact adds to the arm-only linearisation; "
                         "MdgpsConfig.dynamics_mean_residual)")
+    p.add_argument("--freeze_controllers", action="store_true", default=None,
+                   help="no C-step: after iteration 0 the initial local controllers label the "
+                        "states the policy visits itself (DAgger with their feedback as the "
+                        "expert; MdgpsConfig.freeze_controllers)")
     p.add_argument("--plot", type=Path, default=None,
                    help="write cost, KL and step multiplier per iteration as a PNG here")
     p.add_argument("--redraw_layout", action="store_true",

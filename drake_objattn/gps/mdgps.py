@@ -232,7 +232,8 @@ class Mdgps:
         row = {"iteration": it, "conditions": []}
         t_lqr = 0.0
         linearizations = [None] * len(samples)
-        if it > 0 and hasattr(self.problem, "linearize_batch"):
+        c_step = it > 0 and not cfg.freeze_controllers
+        if c_step and hasattr(self.problem, "linearize_batch"):
             # Every condition's linearisation at its sample mean in one batch
             # (the problem may run them in parallel; each is a pure function
             # of its trajectory).
@@ -251,7 +252,7 @@ class Mdgps:
             x0 = self.start_state(i)
             if i in diverged:
                 info["policy_diverged"] = int(diverged[i])
-            if it > 0:
+            if c_step:
                 t0 = time.perf_counter()
                 F, f, dyn_cov = self.local_dynamics(i, X, U, linearizations[i])
                 Xm, Um = X.mean(0), U.mean(0)

@@ -59,6 +59,11 @@ class MdgpsConfig:
     #: so the local model passes through their mean transition (see
     #: `local_dynamics`). False: the residuals only give dyn_cov.
     dynamics_mean_residual: bool = False
+    #: No C-step: the initial linear-Gaussian controllers stay the teacher,
+    #: and after iteration 0 they label the states the global policy visits
+    #: itself (on-policy samples, aggregated): DAgger with the local
+    #: controllers' feedback (u = K_t x + k_t) as the expert's action.
+    freeze_controllers: bool = False
 
     def __post_init__(self):
         for name in ("iterations", "samples", "train_steps", "first_train_steps", "batch_size"):

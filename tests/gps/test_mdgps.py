@@ -341,3 +341,21 @@ def test_saved_controllers_are_the_states_last_c_step_controllers():
         np.testing.assert_array_equal(mine.K, theirs.controller.K)
         np.testing.assert_array_equal(mine.k, theirs.controller.k)
         np.testing.assert_array_equal(mine.chol_cov, theirs.controller.chol_cov)
+
+
+def test_frozen_controllers_label_the_policys_own_states_and_stay_the_initial_ones():
+    """freeze_controllers: no C-step, so the controllers after 3 iterations
+    are the initial ones (here the LQR optimum itself), the later
+    iterations sample the policy and their labels are the controllers'
+    actions at the policy's states; the policy reaches the optimum."""
+    problem, net, gps, rows = _run(0, iterations=3, freeze_controllers=True)
+    for i, cs in enumerate(gps.conditions):
+        first = problem.initial_controller(i, init_var=CONFIG.init_var)
+        np.testing.assert_array_equal(cs.controller.K, first.K)
+        np.testing.assert_array_equal(cs.controller.k, first.k)
+    assert all("kl" not in c for row in rows for c in row["conditions"])
+    assert len(gps.dataset) == 3 and gps.on_policy()
+    for i in range(problem.num_conditions):
+        best = riccati_optimal_cost(problem, i)
+        cost = problem.cost(i, *problem.sample_policy(i, net.act_on_observation)).sum()
+        assert best * (1 - 1e-9) <= cost <= 1.05 * best, (i, cost, best)
