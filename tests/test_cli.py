@@ -107,8 +107,9 @@ def test_train_policy_gives_the_sweep_its_own_recipe(tmp_path, monkeypatch, caps
     # --teacher robust: the variants that sweep ranked by their noisy rollouts.
     seen.clear()
     assert main(["train-policy", "--task", "sweep", "--no_vision", "--teacher", "robust",
-                 "--out", out, "--json"]) == 0
+                 "--freeze_controllers", "--out", out, "--json"]) == 0
     assert [kw["plan_search"] for kw in seen] == [ROBUST_SEARCH]
+    assert seen[0]["config"].freeze_controllers and not defaults.freeze_controllers
     assert ROBUST_SEARCH.draws > 0 and ROBUST_SEARCH.noise > 0
 
 
