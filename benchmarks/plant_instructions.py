@@ -32,7 +32,9 @@ stiction_1e-3 (stiction_tolerance [m/s]), near_rigid_2
 m instead of 1e-3), no_almonds (the pour without its almonds: what they
 cost), closed_loop (the whole closed loop with the shipped policy,
 the plant not replayed: the shares of its instructions in the plant's step,
-the SAP solver, Python and the diagram's dependency tracking; callgrind's
+the SAP solver, the geometry query (its collision candidates, the collision
+filter's look-ups among them, and the poses' update), Python and the
+diagram's dependency tracking; callgrind's
 inclusive counts, the largest of a function's recursion levels). Needs
 valgrind (apt).
 """
@@ -60,6 +62,10 @@ VARIANTS = ("shipped", "before", "all_wall_supports", "point", "similar", "sap",
 #: inclusive costs of these functions).
 SHARES = {"plant_step": "MultibodyPlant<double>::CalcStepUnrestricted(",
           "sap_solver": "SapSolver<double>::SolveWithGuess(",
+          "geometry_query": "MultibodyPlant<double>::CalcGeometryContactData(",
+          "collision_candidates": "ProximityEngine<double>::Impl::FindCollisionCandidates(",
+          "collision_filter": "CollisionFilter::CanCollideWith(",
+          "pose_update": "GeometryState<double>::FinalizePoseUpdate(",
           "python": "_PyEval_EvalFrameDefault",
           "dependency_tracking": "DependencyTracker::NotifySubscribers("}
 #: Callgrind function names whose call counts are reported.

@@ -78,6 +78,10 @@ VARIANTS = {v.name: v for v in (
     SweepPlanVariant("oblique30_left20", across=0.02, turn_start=0.3),
     SweepPlanVariant("oblique30_right10", across=-0.01, turn_start=0.3),
     SweepPlanVariant("oblique30_behind70", start_behind=0.07, turn_start=0.3),
+    SweepPlanVariant("left30", across=0.03),
+    SweepPlanVariant("oblique15_left10", across=0.01, turn_start=0.15),
+    SweepPlanVariant("oblique15_left20", across=0.02, turn_start=0.15),
+    SweepPlanVariant("oblique15_left30", across=0.03, turn_start=0.15),
 )}
 
 #: The searching teacher's list, in the order tried. Chosen on held-out
