@@ -82,19 +82,27 @@ def episode_scenario():
     return condition_scenario(scenario, heldout_positions(scenario, 1)[0])
 
 
-def closed_loop_pour():
+def closed_loop_pour(*, fp32: bool = False):
     """(simulator, diagram): the closed-loop pour of the shipped policy,
-    initialised, on one torch thread."""
+    initialised, on one torch thread. `fp32`: the perception's fp32 path
+    (valgrind does not emulate the AVX-512 instructions of the bf16 one; nu
+    then differs in its rounding only)."""
+    import dataclasses
+
     import torch
     from pydrake.systems.analysis import Simulator
 
     from drake_objattn.closed_loop import MakeClosedLoopDiagram
+    from drake_objattn.perception.loaded_models import Perception
     from drake_objattn.tasks.loaded_policy import load_policy_for
 
     torch.set_num_threads(1)
     episode = episode_scenario()
     loaded = load_policy_for(ROOT / "policies" / "pour.pt", episode)
-    loop = MakeClosedLoopDiagram(episode, perception=loaded.perception,
+    perception = loaded.perception
+    if fp32:
+        perception = Perception(dataclasses.replace(perception.config, bf16=False))
+    loop = MakeClosedLoopDiagram(episode, perception=perception,
                                  attention_model=loaded.attention_model, policy=loaded.policy)
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
@@ -184,7 +192,7 @@ def child(variant: str, torques_file: str, t0: float, t1: float) -> None:
 
 def closed_loop_child(t0: float, t1: float) -> None:
     """The closed-loop pour, instrumented in [t0, t1]."""
-    simulator, _ = closed_loop_pour()
+    simulator, _ = closed_loop_pour(fp32=True)
     simulator.AdvanceTo(t0)
     pid = str(os.getpid())
     subprocess.run(["callgrind_control", "-i", "on", pid], capture_output=True, check=False)
