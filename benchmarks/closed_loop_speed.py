@@ -100,6 +100,8 @@ def main() -> None:
     loop, simulator = runs[-1][0], runs[-1][1]
     wall, cpu = float(np.median(walls)), float(np.median(cpus))
     context = simulator.get_context()
+    from drake_objattn.host_speed import reference_ms
+
     result = {
         "benchmark": "closed_loop_speed",
         "scenario": str(args.scenario_file.name),
@@ -118,6 +120,7 @@ def main() -> None:
         "goal_realtime_factor": 4.0,
         "baseline_lazy_perception_off": baseline,
         "loadavg": [round(v, 2) for v in os.getloadavg()],
+        "host_reference_ms": reference_ms(),
     }
     from drake_objattn.provenance import script_made_by
 

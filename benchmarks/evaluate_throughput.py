@@ -56,6 +56,9 @@ def main() -> None:
                "--positions", str(args.positions), "--workers", str(args.workers), "--json"]
     # `objattn` is `python -m drake_objattn.cli`: run from this checkout, its own package.
     run = [sys.executable, "-m", "drake_objattn.cli", *command[1:]]
+    from drake_objattn.host_speed import reference_ms
+
+    host = reference_ms()
     load_before = [round(v, 2) for v in os.getloadavg()]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
@@ -82,6 +85,7 @@ def main() -> None:
         "goal_rollouts_per_min": 60.0,
         "loadavg_before": load_before,
         "loadavg_after": [round(v, 2) for v in os.getloadavg()],
+        "host_reference_ms": host,
         "outcomes": outcomes(result),
     }
     if args.compare is not None:
