@@ -351,7 +351,7 @@ CASES = [
          r"--init_var: .*0 must be in \[1e-06, 100\]"),
     Case("train-policy-teacher-pour", ["train-policy", "--task", "pour", "--no_vision",
                                        "--teacher", "search", "--out", "{tmp}/p.pt"],
-         r"--teacher search: the plan or search nominal is for MDGPS on --task sweep"),
+         r"--teacher search: the plan, search or robust nominal is for MDGPS on --task sweep"),
     Case("train-policy-method-unknown", ["train-policy", "--method", "ppo", "--no_vision",
                                          "--out", "{tmp}/p.pt"],
          r"--method: invalid choice: 'ppo'"),

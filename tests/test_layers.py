@@ -53,7 +53,7 @@ PLACE = {
     "timing": "base", "torch_io": "base", "executor": "base", "executor_spawn": "base",
     "executor_ray": "base", "forkserver_warmup": "base", "job_failure": "base",
     "plots": "base",
-    "replay_view": "base", "provenance": "base",
+    "replay_view": "base", "provenance": "base", "host_speed": "base",
     "world": "world", "scenario": "world", "scenario_schema": "world",
     "scenario_validation": "world",
     "perception": "perception",
