@@ -21,6 +21,8 @@ $P benchmarks/expert_sweep.py --positions 16 --clear_table --json
 $P benchmarks/expert_sweep.py --clear_table --first_position 500 --positions 64 --json
 $P benchmarks/expert_sweep.py --teacher search --split test --positions 64 --json
 $P benchmarks/sweep_plan_noise.py --variants plan,oblique15,free,left20 --noise 0.01 --first_position 500 --positions 32 --json
+$P benchmarks/sweep_plan_noise.py --variants oblique15_left10,oblique15_left20,oblique15_left30,left30 --noise 0.01 --first_position 500 --positions 32 --json
+$P benchmarks/expert_sweep.py --teacher search --variants oblique15,free,oblique50,oblique30,left20,plan,right10,oblique15_left30,left30 --split test --positions 64 --json
 $O train-policy --task sweep --attention attention/sweep_orange_dustpan.pt --out policies/sweep.pt --plot results/gps_sweep.png --workers 2 --quiet --json
 $O train-policy --task sweep --no_vision --out policies/sweep_novision.pt --plot results/gps_sweep_novision.png --workers 2 --quiet --json
 $P benchmarks/local_controllers.py --scenario_file diagrams/sweep.yaml --json
