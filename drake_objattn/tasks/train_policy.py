@@ -95,6 +95,10 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
     from drake_objattn.torch_io import save_payload, torch_load
 
     problem_class = gps_problem_class(scenario.task, object_state=object_state)
+    if plan_search is not None:
+        from drake_objattn.tasks.sweep.plan_variants import PlanSearch
+
+        plan_search = PlanSearch.of(plan_search)
     config = config or MdgpsConfig()
     seed = int(scenario.random_seed if seed is None else seed)
     torch.set_num_threads(1)  # measured faster than 2 for these small batches
@@ -131,7 +135,7 @@ def train_policy(scenario, *, out, attention=None, conditions: int = 8, seed: in
             "num_vectors": num_vectors, "hidden": list(policy_config.hidden)}
     if object_state:
         meta["object_state"] = True
-    if plan_search is not None and hasattr(plan_search, "as_dict"):
+    if plan_search is not None:
         meta["plan_search"] = plan_search.as_dict()
     if raw is not None:
         meta["rawpixels"] = str(rawpixels)

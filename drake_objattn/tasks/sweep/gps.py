@@ -317,7 +317,7 @@ class SweepGpsProblem(PourGpsProblem):
         from drake_objattn.tasks.sweep.conditions import flat_pose, sweep_scenario
         from drake_objattn.tasks.sweep.plan_variants import PlanSearch, search_job
 
-        search = variants if isinstance(variants, PlanSearch) else PlanSearch(tuple(variants))
+        search = PlanSearch.of(variants)
         layouts, kept = list(wanted), [None] * len(wanted)
         todo, attempt = list(range(len(layouts))), 0
         bar = tqdm(total=len(layouts), desc="teacher search", disable=not progress)

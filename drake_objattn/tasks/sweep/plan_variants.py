@@ -134,6 +134,12 @@ class PlanSearch:
         if self.draws > 0 and self.noise == 0.0:
             raise ValueError("PlanSearch draws > 0 needs noise > 0")
 
+    @classmethod
+    def of(cls, search) -> PlanSearch:
+        """`search` itself when it is a PlanSearch, else the first-that-sweeps
+        search over the sequence of variants it is."""
+        return search if isinstance(search, cls) else cls(tuple(search))
+
     def as_dict(self) -> dict:
         return {"variants": [v.name for v in self.variants], "noise": float(self.noise),
                 "draws": int(self.draws)}
@@ -193,7 +199,7 @@ def search_teacher(scenario, variants=SEARCH_VARIANTS, *, seed: int = 0) -> Sear
     PlanSearch, or a sequence of variants (the first that sweeps is kept).
     When none sweeps, the first that plans, with its outcome. `seed` draws
     the robust search's noise (draw j of variant i: seed * 1000 + 10 * i + j)."""
-    search = variants if isinstance(variants, PlanSearch) else PlanSearch(tuple(variants))
+    search = PlanSearch.of(variants)
     tried, fallback, best = [], None, None
     for i, variant in enumerate(search.variants):
         row = {"variant": variant.name, **plan_rollout(scenario, variant)}
